@@ -1,0 +1,46 @@
+"""Exception types of the device layer. Each refines the built-in it subclasses."""
+
+from __future__ import annotations
+
+__all__ = [
+    "DeviceError",
+    "NotFittedError",
+    "ModelFileError",
+    "OptionalDependencyError",
+    "RobotLinkError",
+    "SensorDisconnectedError",
+    "SensorError",
+    "SensorTimeoutError",
+]
+
+
+class DeviceError(RuntimeError):
+    """A device (sensor, joystick, microphone, robot link) failed."""
+
+
+class SensorError(DeviceError):
+    """The tactile sensor failed."""
+
+
+class SensorDisconnectedError(SensorError, ConnectionError):
+    """The sensor's port disappeared."""
+
+
+class SensorTimeoutError(SensorError, TimeoutError):
+    """The sensor went silent for longer than allowed."""
+
+
+class RobotLinkError(DeviceError, ConnectionError):
+    """The robot link was lost (no odometry) or refused a command."""
+
+
+class NotFittedError(ValueError, AttributeError):
+    """An estimator was used before ``fit``."""
+
+
+class ModelFileError(ValueError):
+    """A saved model file is foreign, tampered with or unreadable."""
+
+
+class OptionalDependencyError(ImportError):
+    """An optional dependency (such as torch for the CNN) is not installed."""

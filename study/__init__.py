@@ -1,0 +1,1 @@
+"""Study layer of Tac-Nav: protocol, sessions, calibration, storage, console, CLI."""

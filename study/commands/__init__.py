@@ -1,0 +1,16 @@
+"""One module per ``tacnav`` subcommand.
+
+Each module defines ``HELP`` (one line), ``add_arguments(parser)`` and
+``run(args) -> int``. Heavy imports happen inside ``run``.
+"""
+
+COMMANDS: dict[str, str] = {
+    "demo": "study.commands.demo",
+    "evaluate": "study.commands.evaluate",
+    "calibrate": "study.commands.calibrate",
+    "session": "study.commands.session",
+    "analyze": "study.commands.analyze",
+    "fake-stretch": "study.commands.fake_stretch",
+    "voice": "study.commands.voice",
+    "bench": "study.commands.bench",
+}
