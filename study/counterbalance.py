@@ -1,0 +1,62 @@
+"""Counterbalancing: a balanced Latin square (Williams design) over the conditions.
+
+For ``n`` conditions the square has ``n`` rows when ``n`` is even and ``2n``
+rows (the square and its mirror) when ``n`` is odd, so that every condition
+appears equally often in every position and follows every other condition
+equally often. For the pilot's three conditions that is six orders; participant
+``k`` (0-based order of enrolment) gets row ``k mod 6``, so a study should
+recruit in multiples of six.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+__all__ = ["balanced_latin_square", "condition_order", "participant_count_warning"]
+
+
+def balanced_latin_square(conditions: Sequence[str]) -> list[tuple[str, ...]]:
+    """All rows of the balanced Latin square over ``conditions``.
+
+    Row 0 is ``c0, c1, c(n-1), c2, c(n-2), ...``; row ``i`` adds ``i`` (mod n)
+    to each index; for odd ``n`` the reversed rows follow.
+
+    Returns
+    -------
+    list of tuple of str
+        ``n`` rows (even ``n``) or ``2n`` rows (odd ``n``), each a permutation.
+    """
+    n = len(conditions)
+    if n == 0 or len(set(conditions)) != n:
+        raise ValueError(f"conditions {list(conditions)!r}: expected a non-empty list of distinct names")
+    first, lo, hi = [0], 1, n - 1
+    while len(first) < n:
+        first.append(lo)
+        lo += 1
+        if len(first) < n:
+            first.append(hi)
+            hi -= 1
+    rows = [tuple(conditions[(j + i) % n] for j in first) for i in range(n)]
+    if n % 2:
+        rows += [tuple(reversed(row)) for row in rows]
+    return rows
+
+
+def condition_order(conditions: Sequence[str], order_index: int) -> tuple[str, ...]:
+    """The condition order of the participant enrolled ``order_index``-th (0-based)."""
+    if isinstance(order_index, bool) or not isinstance(order_index, int) or order_index < 0:
+        raise ValueError(f"participant order index {order_index!r}: expected an integer >= 0")
+    rows = balanced_latin_square(conditions)
+    return rows[order_index % len(rows)]
+
+
+def participant_count_warning(conditions: Sequence[str], n_participants: int) -> str | None:
+    """A sentence to show when ``n_participants`` does not fill whole squares, else None."""
+    k = len(balanced_latin_square(conditions))
+    if n_participants % k == 0 and n_participants > 0:
+        return None
+    return (
+        f"{n_participants} participant(s) is not a multiple of {k}: the balanced Latin square over "
+        f"{len(conditions)} conditions has {k} orders, so the orders are not equally used; "
+        f"recruit in multiples of {k}"
+    )

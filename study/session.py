@@ -1,0 +1,171 @@
+"""The session state machine and its persisted model.
+
+::
+
+    registered --calibrate--> calibrating --calibrated--> briefing
+    briefing --start_trial--> running --end_trial--> questionnaire
+    running --restart--> briefing                (resume after a crash: condition restarts)
+    questionnaire --submit_ratings--> briefing   (next condition), or
+    questionnaire --submit_ratings--> interview  (after the last condition)
+    interview --finish--> done
+
+The machine drives a separate :class:`SessionModel` (what is done, what is
+next) that is written atomically to ``session.json`` after every transition,
+and each transition is logged as a ``state`` event; resuming after a crash is
+reading the model back. An event the current state does not allow raises
+:class:`~study.errors.SessionStateError` naming both.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+from study.errors import SessionStateError, StorageError
+from study.storage import atomic_write, to_json
+
+__all__ = ["TRANSITIONS", "Session", "SessionModel", "State"]
+
+
+class State(StrEnum):
+    REGISTERED = "registered"
+    CALIBRATING = "calibrating"
+    BRIEFING = "briefing"
+    RUNNING = "running"
+    QUESTIONNAIRE = "questionnaire"
+    INTERVIEW = "interview"
+    DONE = "done"
+
+
+#: (state, event) -> next state. ``submit_ratings`` goes to BRIEFING while
+#: conditions remain (resolved in :meth:`Session.send`).
+TRANSITIONS: dict[tuple[State, str], State] = {
+    (State.REGISTERED, "calibrate"): State.CALIBRATING,
+    (State.CALIBRATING, "calibrated"): State.BRIEFING,
+    (State.BRIEFING, "start_trial"): State.RUNNING,
+    (State.RUNNING, "end_trial"): State.QUESTIONNAIRE,
+    (State.RUNNING, "restart"): State.BRIEFING,
+    (State.QUESTIONNAIRE, "submit_ratings"): State.INTERVIEW,
+    (State.INTERVIEW, "finish"): State.DONE,
+}
+
+
+@dataclass
+class SessionModel:
+    """What a session has done and what is next (``session.json``).
+
+    Attributes
+    ----------
+    participant_id : str
+        Bare pseudonymous ID.
+    condition_order : list of str
+        The counterbalanced order of the conditions.
+    state : str
+        Current :class:`State` value.
+    completed : list of str
+        Conditions whose trial and ratings are saved, in order.
+    current : str or None
+        The condition being briefed, run or rated.
+    calibrated : bool
+        True once the calibration was accepted and saved.
+    restarts : dict of str to int
+        How many times each condition was restarted after a crash.
+    simulated : bool
+        True for a simulated participant.
+    """
+
+    participant_id: str
+    condition_order: list[str]
+    state: str = State.REGISTERED.value
+    completed: list[str] = field(default_factory=list)
+    current: str | None = None
+    calibrated: bool = False
+    restarts: dict[str, int] = field(default_factory=dict)
+    simulated: bool = False
+
+    @property
+    def remaining(self) -> list[str]:
+        return [c for c in self.condition_order if c not in self.completed]
+
+    @classmethod
+    def read(cls, path: str | Path) -> SessionModel:
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+            return cls(**data)
+        except FileNotFoundError as exc:
+            raise StorageError(f"no session at {str(path)!r}: nothing to resume") from exc
+        except (json.JSONDecodeError, TypeError) as exc:
+            raise StorageError(f"session file {str(path)!r} is not a session model: {exc}") from exc
+
+
+class Session:
+    """A participant's session: the transition table applied to a persisted model.
+
+    Parameters
+    ----------
+    model : SessionModel
+        The model to drive (read back from disk when resuming).
+    path : Path
+        Where the model is persisted (``sub-<ID>/session.json``).
+    sink : callable, optional
+        Event sink receiving ``state`` events (``from``, ``to``, ``event``).
+    """
+
+    def __init__(self, model: SessionModel, path: str | Path, sink: Callable[..., None] | None = None) -> None:
+        self.model = model
+        self.path = Path(path)
+        self._sink = sink
+
+    @property
+    def state(self) -> State:
+        return State(self.model.state)
+
+    def allowed(self) -> list[str]:
+        """Events allowed in the current state."""
+        return [event for (state, event) in TRANSITIONS if state is self.state]
+
+    def send(self, event: str, **fields: Any) -> State:
+        """Apply ``event``; persist the model; log a ``state`` event.
+
+        Raises
+        ------
+        SessionStateError
+            If ``event`` is not allowed in the current state.
+        """
+        key = (self.state, event)
+        if key not in TRANSITIONS:
+            raise SessionStateError(
+                f"event {event!r} is not allowed in state {self.state.value!r} "
+                f"(allowed: {self.allowed() or 'none'})"
+            )
+        target = TRANSITIONS[key]
+        m = self.model
+        before = m.state
+        if event == "calibrated":
+            m.calibrated = True
+            m.current = m.remaining[0]
+        elif event == "restart":
+            assert m.current is not None
+            m.restarts[m.current] = m.restarts.get(m.current, 0) + 1
+        elif event == "submit_ratings":
+            assert m.current is not None
+            m.completed.append(m.current)
+            if m.remaining:
+                target = State.BRIEFING
+                m.current = m.remaining[0]
+            else:
+                m.current = None
+        m.state = target.value
+        self.save()
+        if self._sink is not None:
+            self._sink("state", **{"from": before, "to": target.value, "event": event, "condition": m.current, **fields})
+        return target
+
+    def save(self) -> None:
+        """Write the model atomically."""
+        atomic_write(self.path, to_json(asdict(self.model)) + "\n")
