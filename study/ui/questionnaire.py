@@ -1,0 +1,294 @@
+"""The participant's questionnaire window (pygame): large text, 1 to 10, mouse, touch or keys.
+
+The rules live in :class:`study.ui.ratings.QuestionnaireState`; this module
+only turns pygame events into its inputs and draws it. Paper forms come in
+through :func:`import_ratings_csv`.
+
+Example
+-------
+>>> ratings = run_questionnaire(protocol["questionnaire"]["items"],
+...                             protocol["questionnaire"]["scale"],
+...                             subtitle="Condition: joystick")   # doctest: +SKIP
+>>> ratings["mental"]                                             # doctest: +SKIP
+4
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Self
+
+from study.ui import draw
+from study.ui.ratings import (
+    QuestionnaireError,
+    QuestionnaireItem,
+    QuestionnaireState,
+    hit,
+    import_ratings_csv,
+    layout,
+)
+
+__all__ = [
+    "QuestionnaireAborted",
+    "QuestionnaireError",
+    "QuestionnaireWindow",
+    "import_ratings_csv",
+    "run_questionnaire",
+]
+
+log = logging.getLogger(__name__)
+
+
+class QuestionnaireAborted(RuntimeError):
+    """The window was closed (or Escape pressed) before the ratings were submitted."""
+
+
+def key_name(event: Any) -> str | None:
+    """The :meth:`QuestionnaireState.press` name of a KEYDOWN event, or None."""
+    import pygame
+
+    if pygame.K_0 <= event.key <= pygame.K_9:
+        return chr(event.key)
+    names = {getattr(pygame, f"K_KP_{d}"): str(d) for d in range(10)}
+    names |= {
+        pygame.K_LEFT: "left",
+        pygame.K_RIGHT: "right",
+        pygame.K_UP: "up",
+        pygame.K_DOWN: "down",
+        pygame.K_TAB: "tab",
+        pygame.K_RETURN: "enter",
+        pygame.K_KP_ENTER: "enter",
+        pygame.K_BACKSPACE: "back",
+    }
+    if event.key in names:
+        return names[event.key]
+    text = getattr(event, "unicode", "")
+    return text if len(text) == 1 and text.isdigit() else None
+
+
+class QuestionnaireWindow:
+    """The questionnaire in a pygame window.
+
+    Parameters
+    ----------
+    items : sequence of mapping or QuestionnaireItem
+        The protocol's ``[questionnaire].items`` (key, label, text, inverted).
+    scale : (int, int)
+        The protocol's ``[questionnaire].scale``, inclusive.
+    one_at_a_time : bool
+        One item per page (default) or all items on one page.
+    title, subtitle : str
+        Shown at the top (e.g. "Questionnaire", "Condition 2 of 3").
+    size : (int, int)
+        Window size in pixels when not fullscreen.
+    fullscreen : bool
+        Fill the participant's screen.
+
+    Notes
+    -----
+    Use :meth:`run` to block until the participant submits, or call
+    :meth:`step` in your own loop. Escape or closing the window aborts.
+    """
+
+    def __init__(
+        self,
+        items: Sequence[Mapping[str, Any] | QuestionnaireItem],
+        scale: Sequence[int] = (1, 10),
+        *,
+        one_at_a_time: bool = True,
+        title: str = "Questionnaire",
+        subtitle: str = "",
+        size: tuple[int, int] = (1024, 768),
+        fullscreen: bool = False,
+    ) -> None:
+        self.state = QuestionnaireState(items, scale, one_at_a_time=one_at_a_time)
+        self.title = title
+        self.subtitle = subtitle
+        self.size = size
+        self.fullscreen = fullscreen
+        self.aborted = False
+        self._surface: Any = None
+        self._created = False
+
+    def open(self) -> Self:
+        """Open (or take over) the window and draw the first page."""
+        self._surface, self._created = draw.open_window(
+            self.size, fullscreen=self.fullscreen, title=self.title
+        )
+        self.draw()
+        return self
+
+    def step(self) -> dict[str, int] | None:
+        """Handle the pending pygame events, redraw, and return the ratings once submitted."""
+        import pygame
+
+        if self._surface is None:
+            self.open()
+        for event in pygame.event.get():
+            if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
+                self.aborted = True
+                break
+            if event.type == pygame.KEYDOWN:
+                name = key_name(event)
+                if name is not None:
+                    self.state.press(name)
+                continue
+            point = draw.pointer_position(event, self._surface.get_size())
+            if point is not None:
+                action = hit(layout(self.state, self._surface.get_size())["targets"], *point)
+                if action is not None:
+                    self.state.click(action)
+        self.draw()
+        return self.state.result
+
+    def run(self, *, fps: float = 30.0, timeout_s: float | None = None) -> dict[str, int]:
+        """Show the questionnaire until the participant submits it.
+
+        Parameters
+        ----------
+        fps : float
+            Redraw rate, Hz.
+        timeout_s : float, optional
+            Give up after this long (wall clock), s.
+
+        Returns
+        -------
+        dict
+            Item key -> rating, in the protocol's order.
+
+        Raises
+        ------
+        QuestionnaireAborted
+            On Escape, a closed window or the timeout; nothing is returned.
+        """
+        import pygame
+
+        self.open()
+        clock = pygame.time.Clock()
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            result = self.step()
+            if result is not None:
+                log.info("questionnaire submitted: %s", result)
+                return result
+            if self.aborted or (deadline is not None and time.monotonic() > deadline):
+                answered = [k for k, v in self.state.ratings.items() if v is not None]
+                raise QuestionnaireAborted(
+                    f"questionnaire closed before it was submitted (answered: {answered!r}); "
+                    "use import_ratings_csv for a paper form"
+                )
+            clock.tick(fps)
+
+    def draw(self) -> None:
+        """Draw the current page and show it."""
+        import pygame
+
+        surface = self._surface
+        surface.fill(draw.BACKGROUND)
+        width, height = surface.get_size()
+        page = layout(self.state, (width, height))
+        base = page["font"]
+        head = f"{self.title}  {self.subtitle}".strip()
+        draw.draw_text(surface, head, (width // 20, height // 40), max(16, height // 30), draw.MUTED)
+        if self.state.done:
+            draw.draw_text(surface, "Thank you!", (width // 2, height // 2), height // 8, anchor="center")
+        elif self.state.one_at_a_time:
+            self._draw_single(surface, page, base)
+        else:
+            self._draw_all(surface, page, base)
+        rect = page["message"]
+        if self.state.message:
+            draw.draw_text(surface, self.state.message, (rect.x, rect.y), base, draw.BAD, width=rect.w)
+        pygame.display.flip()
+
+    def _draw_values(self, surface: Any, page: dict[str, Any], index: int, first: int, size: int) -> None:
+        chosen = self.state.value_of(index)
+        current = index == self.state.current
+        for target in page["targets"][first : first + len(self.state.values)]:
+            value = target.action.value
+            fill = draw.SELECTED if value == chosen else draw.BUTTON
+            border = draw.ACCENT if current and value == chosen else None
+            draw.draw_button(surface, target.rect, str(value), size=size, fill=fill, border=border)
+
+    def _draw_single(self, surface: Any, page: dict[str, Any], base: int) -> None:
+        width, height = surface.get_size()
+        index, text_rect, first = page["rows"][0]
+        item = self.state.items[index]
+        n = len(self.state.items)
+        draw.draw_text(surface, f"Question {index + 1} of {n}", (width - width // 20, height // 40),
+                       max(16, height // 30), draw.MUTED, anchor="topright")
+        y = draw.draw_text(surface, item.label, (text_rect.x, text_rect.y), int(base * 2.0), draw.ACCENT,
+                           width=text_rect.w)
+        draw.draw_text(surface, item.text, (text_rect.x, y + base // 2), int(base * 1.3), width=text_rect.w)
+        self._draw_values(surface, page, index, first, int(base * 1.4))
+        buttons = page["targets"][first : first + len(self.state.values)]
+        below = buttons[0].rect.y + buttons[0].rect.h + base // 3
+        draw.draw_text(surface, item.anchors[0], (buttons[0].rect.x, below), base, draw.MUTED)
+        right = buttons[-1].rect.x + buttons[-1].rect.w
+        draw.draw_text(surface, item.anchors[1], (right, below), base, draw.MUTED, anchor="topright")
+        for target in page["targets"][first + len(self.state.values) :]:
+            label = {"back": "< Back", "next": "Next >", "submit": "Done"}[target.action.kind]
+            fill = draw.GOOD if target.action.kind == "submit" else draw.BUTTON
+            draw.draw_button(surface, target.rect, label, size=int(base * 1.2), fill=fill)
+
+    def _draw_all(self, surface: Any, page: dict[str, Any], base: int) -> None:
+        import pygame
+
+        for index, text_rect, first in page["rows"]:
+            item = self.state.items[index]
+            if index == self.state.current:
+                pygame.draw.rect(surface, draw.ACCENT, (text_rect.x - 14, text_rect.y, 6, text_rect.h * 2))
+            label = draw.font(int(base * 1.2)).render(item.label, True, draw.ACCENT)
+            surface.blit(label, (text_rect.x, text_rect.y))
+            x = text_rect.x + label.get_width() + base
+            draw.draw_text(surface, item.text, (x, text_rect.y + base // 5), base, width=text_rect.w - (x - text_rect.x))
+            self._draw_values(surface, page, index, first, base)
+        submit = page["targets"][-1]
+        draw.draw_button(surface, submit.rect, "Done", size=int(base * 1.4), fill=draw.GOOD)
+
+    def save_screenshot(self, path: str | Path) -> Path:
+        """Write the current page to ``path`` (PNG)."""
+        if self._surface is None:
+            self.open()
+        return draw.save_surface(self._surface, path)
+
+    def close(self) -> None:
+        """Close the window if this questionnaire opened it."""
+        import pygame
+
+        if self._created:
+            pygame.display.quit()
+        self._surface = None
+
+    def __enter__(self) -> Self:
+        return self.open()
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+
+def run_questionnaire(
+    items: Sequence[Mapping[str, Any] | QuestionnaireItem],
+    scale: Sequence[int] = (1, 10),
+    **options: Any,
+) -> dict[str, int]:
+    """Show the questionnaire and return item key -> rating once submitted.
+
+    ``options`` go to :class:`QuestionnaireWindow` (``one_at_a_time``,
+    ``title``, ``subtitle``, ``size``, ``fullscreen``), except ``timeout_s``
+    and ``fps``, which go to :meth:`QuestionnaireWindow.run`.
+
+    Raises
+    ------
+    QuestionnaireAborted
+        When the window is closed or Escape is pressed before submitting.
+    """
+    run_options = {k: options.pop(k) for k in ("timeout_s", "fps") if k in options}
+    with QuestionnaireWindow(items, scale, **options) as window:
+        return window.run(**run_options)

@@ -1,0 +1,436 @@
+"""Questionnaire logic without a display: items, input handling, validation, CSV import.
+
+:class:`QuestionnaireState` is what the pygame window
+(:mod:`study.ui.questionnaire`) drives: it takes key names and clicks as
+plain values, so the rules are tested without pygame. :func:`layout` places
+the hit targets the window draws and clicks. :func:`import_ratings_csv` reads
+a paper form typed into a CSV file.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from study.ui.draw import Rect, layout_row
+
+__all__ = [
+    "Action",
+    "QuestionnaireError",
+    "QuestionnaireItem",
+    "QuestionnaireState",
+    "Target",
+    "import_ratings_csv",
+    "layout",
+    "parse_items",
+]
+
+DEFAULT_ANCHORS = ("Very low", "Very high")
+
+
+class QuestionnaireError(ValueError):
+    """Ratings or questionnaire items that do not fit the protocol."""
+
+
+@dataclass(frozen=True, slots=True)
+class QuestionnaireItem:
+    """One questionnaire item, as the protocol's ``[questionnaire].items`` lists it.
+
+    Attributes
+    ----------
+    key : str
+        Stable identifier stored with the rating ("mental", "intuitiveness").
+    label : str
+        Short title shown in large text ("Mental demand").
+    text : str
+        The question shown to the participant.
+    inverted : bool
+        True when a high rating is bad (inverted for plotting only; the raw
+        value is what is stored).
+    anchors : (str, str)
+        Words under the lowest and the highest value.
+    """
+
+    key: str
+    label: str
+    text: str
+    inverted: bool = False
+    anchors: tuple[str, str] = DEFAULT_ANCHORS
+
+
+def parse_items(
+    items: Iterable[Mapping[str, Any] | QuestionnaireItem], scale: Sequence[int]
+) -> tuple[tuple[QuestionnaireItem, ...], tuple[int, int]]:
+    """Check plain questionnaire data and turn it into items and a scale.
+
+    Parameters
+    ----------
+    items : iterable of mapping or QuestionnaireItem
+        Each with ``key``, ``label``, ``text`` and optionally ``inverted``
+        and ``anchors`` (two strings), as in the protocol's ``[questionnaire]``.
+    scale : (int, int)
+        Lowest and highest rating, inclusive.
+
+    Raises
+    ------
+    QuestionnaireError
+        Naming the bad value and what was expected.
+    """
+    try:
+        low, high = (int(v) for v in scale)
+    except (TypeError, ValueError) as exc:
+        raise QuestionnaireError(f"questionnaire scale {scale!r} is not two integers [low, high]") from exc
+    if low >= high or any(isinstance(v, bool) or int(v) != v for v in scale):
+        raise QuestionnaireError(f"questionnaire scale {scale!r} is not two integers [low, high] with low < high")
+    parsed: list[QuestionnaireItem] = []
+    for n, item in enumerate(items):
+        if isinstance(item, QuestionnaireItem):
+            parsed.append(item)
+            continue
+        try:
+            key, label, text = (item[name] for name in ("key", "label", "text"))
+        except (KeyError, TypeError) as exc:
+            raise QuestionnaireError(
+                f"questionnaire item {n} {item!r} lacks {exc}; expected key, label and text"
+            ) from exc
+        anchors = tuple(item.get("anchors", DEFAULT_ANCHORS))
+        if not all(isinstance(v, str) and v for v in (key, label, text)) or len(anchors) != 2:
+            raise QuestionnaireError(
+                f"questionnaire item {n} {item!r} is not valid; expected non-empty strings"
+                " key, label, text and two anchors"
+            )
+        parsed.append(QuestionnaireItem(key, label, text, bool(item.get("inverted", False)), anchors))
+    keys = [item.key for item in parsed]
+    if not keys or len(set(keys)) != len(keys):
+        raise QuestionnaireError(f"questionnaire item keys {keys!r} are empty or repeated; expected unique keys")
+    return tuple(parsed), (low, high)
+
+
+class Action(NamedTuple):
+    """Something a click or tap can do: ``kind`` in {"rate", "select", "back", "next", "submit"}.
+
+    ``item`` is the item's index (for "rate" and "select"), ``value`` the rating.
+    """
+
+    kind: str
+    item: int = -1
+    value: int = 0
+
+
+class Target(NamedTuple):
+    """A clickable rectangle and the action it triggers."""
+
+    rect: Rect
+    action: Action
+
+
+class QuestionnaireState:
+    """The questionnaire's state and rules; input arrives as plain values.
+
+    Parameters
+    ----------
+    items : sequence of QuestionnaireItem or mapping
+        The items, in the order they are asked.
+    scale : (int, int)
+        Lowest and highest rating, inclusive (the pilot uses 1..10).
+    one_at_a_time : bool
+        Show one item per page (True) or all items on one page (False).
+
+    Notes
+    -----
+    Keys (names as :meth:`press` takes them): a digit rates the current item
+    ("0" is 10 when 0 is not on the scale; "1" then "0" also gives 10);
+    "left" / "right" step the rating down / up; "up" / "down" / "tab" move
+    between items on the all-items page; "enter" goes to the next item, and on
+    the last item submits; "back" returns to the previous item. Submitting
+    with an item unanswered shows a message naming it and goes to it.
+    """
+
+    def __init__(
+        self,
+        items: Sequence[QuestionnaireItem | Mapping[str, Any]],
+        scale: Sequence[int] = (1, 10),
+        *,
+        one_at_a_time: bool = True,
+    ) -> None:
+        self.items, (self.low, self.high) = parse_items(items, scale)
+        self.one_at_a_time = one_at_a_time
+        self.current = 0
+        self.ratings: dict[str, int | None] = {item.key: None for item in self.items}
+        self.message = ""
+        self.result: dict[str, int] | None = None
+        self._typed = ""
+
+    @property
+    def values(self) -> range:
+        """The ratings on the scale, lowest first."""
+        return range(self.low, self.high + 1)
+
+    @property
+    def done(self) -> bool:
+        """True once every item is rated and the participant submitted."""
+        return self.result is not None
+
+    @property
+    def is_last(self) -> bool:
+        """True when the current item is the last one."""
+        return self.current == len(self.items) - 1
+
+    def value_of(self, index: int) -> int | None:
+        """The rating given to item ``index`` so far, or None."""
+        return self.ratings[self.items[index].key]
+
+    def rate(self, value: int, item: int | None = None) -> None:
+        """Give ``value`` to item ``item`` (default: the current one) and make it current."""
+        index = self.current if item is None else item
+        if value not in self.values:
+            self.message = f"{value} is not on the scale {self.low} to {self.high}"
+            return
+        self.current = index
+        self.ratings[self.items[index].key] = int(value)
+        self.message = ""
+
+    def select(self, index: int) -> None:
+        """Make item ``index`` current (clamped to the list)."""
+        self.current = min(max(index, 0), len(self.items) - 1)
+        self._typed = ""
+
+    def next(self) -> None:
+        """Go to the next item; on the last item, submit."""
+        if self.is_last:
+            self.submit()
+        else:
+            self.select(self.current + 1)
+
+    def back(self) -> None:
+        """Go to the previous item."""
+        self.select(self.current - 1)
+
+    def submit(self) -> dict[str, int] | None:
+        """Validate and finish; returns the ratings, or None (with a message) if any is missing."""
+        missing = [i for i, item in enumerate(self.items) if self.ratings[item.key] is None]
+        if missing:
+            labels = ", ".join(self.items[i].label for i in missing)
+            self.message = f"Please answer: {labels}"
+            self.select(missing[0])
+            return None
+        self.result = {key: int(value) for key, value in self.ratings.items() if value is not None}
+        self.message = ""
+        return self.result
+
+    def press(self, key: str) -> None:
+        """Handle one key, by name: a digit, "left", "right", "up", "down", "tab", "enter", "back"."""
+        if self.done:
+            return
+        if len(key) == 1 and key.isdigit():
+            self._digit(key)
+            return
+        self._typed = ""
+        value = self.value_of(self.current)
+        if key in ("left", "right"):
+            step = 1 if key == "right" else -1
+            if value is None:
+                self.rate(self.low if step > 0 else self.high)
+            else:
+                self.rate(min(max(value + step, self.low), self.high))
+        elif key in ("down", "tab"):
+            self.select(self.current + 1)
+        elif key == "up":
+            self.select(self.current - 1)
+        elif key == "enter":
+            self.next()
+        elif key == "back":
+            self.back()
+
+    def click(self, action: Action) -> None:
+        """Apply the action of a clicked or tapped target."""
+        if self.done:
+            return
+        self._typed = ""
+        if action.kind == "rate":
+            self.rate(action.value, action.item)
+        elif action.kind == "select":
+            self.select(action.item)
+        elif action.kind == "back":
+            self.back()
+        elif action.kind == "next":
+            self.next()
+        elif action.kind == "submit":
+            self.submit()
+
+    def _digit(self, digit: str) -> None:
+        two = int(self._typed + digit) if self._typed else None
+        if two is not None and two in self.values:
+            value = two
+        elif int(digit) in self.values:
+            value = int(digit)
+        elif digit == "0" and 10 in self.values:
+            value = 10
+        else:
+            self.message = f"{digit} is not on the scale {self.low} to {self.high}"
+            self._typed = ""
+            return
+        self.rate(value)
+        self._typed = digit
+
+
+def layout(state: QuestionnaireState, size: tuple[int, int]) -> dict[str, Any]:
+    """Where the window draws things and what each click target does.
+
+    Parameters
+    ----------
+    state : QuestionnaireState
+        The questionnaire (its mode, current item and values decide the page).
+    size : (int, int)
+        Window width and height, pixels.
+
+    Returns
+    -------
+    dict
+        ``"targets"``: list of :class:`Target`; ``"rows"``: per visible item
+        ``(item index, text rectangle, first value button index)``;
+        ``"message"``: the rectangle of the message line; ``"font"``: the
+        base font size in pixels.
+    """
+    width, height = size
+    margin = width // 20
+    inner = width - 2 * margin
+    n_values = len(state.values)
+    gap = max(4, inner // (n_values * 12))
+    targets: list[Target] = []
+    rows: list[tuple[int, Rect, int]] = []
+    nav_h = height // 10
+    nav_y = height - margin // 2 - nav_h
+    nav_w = width // 4
+    if state.one_at_a_time:
+        base = height // 18
+        text_rect = Rect(margin, height // 10, inner, int(height * 0.38))
+        buttons_y = int(height * 0.52)
+        first = len(targets)
+        for value, rect in zip(state.values, layout_row(margin, buttons_y, inner, height // 7, n_values, gap), strict=True):
+            targets.append(Target(rect, Action("rate", state.current, value)))
+        rows.append((state.current, text_rect, first))
+        if state.current > 0:
+            targets.append(Target(Rect(margin, nav_y, nav_w, nav_h), Action("back")))
+        kind = "submit" if state.is_last else "next"
+        targets.append(Target(Rect(width - margin - nav_w, nav_y, nav_w, nav_h), Action(kind)))
+        message = Rect(margin, buttons_y + height // 7 + height // 12, inner, height // 12)
+    else:
+        top = height // 10
+        row_h = (nav_y - top - height // 14) // len(state.items)
+        base = max(12, min(height // 26, row_h // 4))
+        for index in range(len(state.items)):
+            y = top + index * row_h
+            text_rect = Rect(margin, y, inner, row_h // 2)
+            targets.append(Target(text_rect, Action("select", index)))
+            first = len(targets)
+            button_h = int(row_h * 0.42)
+            for value, rect in zip(
+                state.values, layout_row(margin, y + row_h // 2, inner, button_h, n_values, gap), strict=True
+            ):
+                targets.append(Target(rect, Action("rate", index, value)))
+            rows.append((index, text_rect, first))
+        targets.append(Target(Rect(width - margin - nav_w, nav_y, nav_w, nav_h), Action("submit")))
+        message = Rect(margin, nav_y - height // 14, inner, height // 16)
+    return {"targets": targets, "rows": rows, "message": message, "font": base}
+
+
+def hit(targets: Sequence[Target], x: float, y: float) -> Action | None:
+    """The action of the last-drawn target under ``(x, y)``, or None."""
+    for target in reversed(targets):
+        if target.rect.contains(x, y):
+            return target.action
+    return None
+
+
+def import_ratings_csv(
+    path: str | Path,
+    items: Sequence[QuestionnaireItem | Mapping[str, Any]],
+    scale: Sequence[int] = (1, 10),
+) -> dict[str, int]:
+    """Read one paper questionnaire typed into a CSV (or TSV) file.
+
+    The file has a header row with at least the columns ``item`` and
+    ``value``, then one row per item (other columns, such as
+    ``participant_id`` or ``condition``, are allowed and ignored)::
+
+        item,value
+        mental,7
+        physical,3
+        ...
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; comma, tab or semicolon separated.
+    items : sequence of QuestionnaireItem or mapping
+        The protocol's questionnaire items (only their keys are used).
+    scale : (int, int)
+        Lowest and highest allowed rating, inclusive.
+
+    Returns
+    -------
+    dict
+        Item key -> rating (int), in the protocol's item order.
+
+    Raises
+    ------
+    QuestionnaireError
+        For a missing column, an unknown or repeated item, a missing,
+        non-integer or out-of-range value, or an item without a rating; the
+        one-line message names the file, the row (line number) and the value.
+    OSError
+        When the file cannot be read.
+    """
+    parsed, (low, high) = parse_items(items, scale)
+    keys = [item.key for item in parsed]
+    expected = f"an integer in {low}..{high}"
+    path = Path(path)
+    text = path.read_text(encoding="utf-8-sig")
+    try:
+        dialect: Any = csv.Sniffer().sniff(text.splitlines()[0] if text else "", delimiters=",\t;")
+    except csv.Error:
+        dialect = csv.excel
+    reader = csv.DictReader(text.splitlines(), dialect=dialect)
+    columns = [c.strip().lower() for c in reader.fieldnames or []]
+    if "item" not in columns or "value" not in columns:
+        raise QuestionnaireError(
+            f"ratings file {str(path)!r} has columns {reader.fieldnames!r}; expected a header with 'item' and 'value'"
+        )
+    reader.fieldnames = columns
+    found: dict[str, int] = {}
+    first_row: dict[str, int] = {}
+    for record in reader:
+        row = reader.line_num
+        key = (record.get("item") or "").strip().lower()
+        raw = (record.get("value") or "").strip()
+        if not key and not raw:
+            continue  # blank line
+        where = f"ratings file {str(path)!r} row {row}"
+        if key not in keys:
+            names = ", ".join(repr(k) for k in keys)
+            raise QuestionnaireError(f"{where}: unknown item {key!r}; expected one of {names}")
+        if key in found:
+            raise QuestionnaireError(
+                f"{where}: item {key!r} appears again (first in row {first_row[key]}); expected each item once"
+            )
+        if not raw:
+            raise QuestionnaireError(f"{where}: value for {key!r} is missing; expected {expected}")
+        try:
+            value = int(raw)
+        except ValueError as exc:
+            raise QuestionnaireError(f"{where}: value {raw!r} for {key!r} is not {expected}") from exc
+        if not low <= value <= high:
+            raise QuestionnaireError(f"{where}: value {value!r} for {key!r} is out of range; expected {expected}")
+        found[key] = value
+        first_row[key] = row
+    missing = [k for k in keys if k not in found]
+    if missing:
+        names = ", ".join(repr(k) for k in missing)
+        raise QuestionnaireError(
+            f"ratings file {str(path)!r} has no rating for {names}; expected one row per item, each {expected}"
+        )
+    return {key: found[key] for key in keys}
