@@ -1,0 +1,262 @@
+"""ROS 2 bags (rosbags, MCAP storage) of a condition, written crash-safely.
+
+Topics (``docs/data-format.md``): ``/stretch/cmd_vel`` (geometry_msgs/msg/Twist),
+``/odom`` (nav_msgs/msg/Odometry), ``/tacnav/intent`` (std_msgs/msg/String)
+and ``/tacnav/tactile`` (std_msgs/msg/Float32MultiArray, 11 x 5, row-major,
+rows around the circumference). Message times are the trial clock in ns
+(the same clock as the event log's ``t_mono``).
+
+Crash safety: rosbags' MCAP writer keeps a chunk in memory until it reaches
+1 MiB and writes the summary and ``metadata.yaml`` only on close. At every task
+boundary :meth:`BagRecorder.boundary` closes the pending chunk, flushes and
+fsyncs, so after a kill -9 every message written before the last boundary is
+in a complete chunk on disk. :func:`recover_bag` reads those chunks back with
+the ``mcap`` library and writes a closed, indexed copy beside the torn bag.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import struct
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from interfaces.types import OdometrySample, Velocity
+from study.errors import StorageError
+
+__all__ = ["TOPICS", "BagMessage", "BagRecorder", "is_complete", "read_bag", "recover_bag"]
+
+log = logging.getLogger(__name__)
+
+#: topic -> ROS 2 message type.
+TOPICS: dict[str, str] = {
+    "/stretch/cmd_vel": "geometry_msgs/msg/Twist",
+    "/odom": "nav_msgs/msg/Odometry",
+    "/tacnav/intent": "std_msgs/msg/String",
+    "/tacnav/tactile": "std_msgs/msg/Float32MultiArray",
+}
+_BAG_VERSION = 9  # rosbag2 metadata version written by ROS 2 Jazzy
+
+
+def _typestore() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def _ns(t: float) -> int:
+    return max(0, int(round(t * 1e9)))
+
+
+class BagRecorder:
+    """Record one condition's bag.
+
+    Parameters
+    ----------
+    path : Path
+        The bag folder to create (``sub-<ID>_cond-<c>_bag``); must not exist.
+    frame_id : str
+        Odometry frame (``child_frame_id`` is ``base_link``).
+
+    Raises
+    ------
+    StorageError
+        If the folder exists (a bag is never overwritten) or cannot be made.
+    """
+
+    def __init__(self, path: str | Path, frame_id: str = "odom") -> None:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        self.path = Path(path)
+        if self.path.exists():
+            raise StorageError(f"bag {str(self.path)!r} already exists: a bag is never overwritten")
+        self._ts = _typestore()
+        self._frame_id = frame_id
+        self._writer = Writer(self.path, version=_BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        try:
+            self._writer.open()
+        except OSError as exc:
+            raise StorageError(f"cannot create bag {str(self.path)!r}: {exc.strerror or exc}") from exc
+        self._conn = {
+            topic: self._writer.add_connection(topic, msgtype, typestore=self._ts) for topic, msgtype in TOPICS.items()
+        }
+        t = self._ts.types
+        self._Twist, self._Vector3 = t["geometry_msgs/msg/Twist"], t["geometry_msgs/msg/Vector3"]
+        self._Odometry, self._Header, self._Time = t["nav_msgs/msg/Odometry"], t["std_msgs/msg/Header"], t["builtin_interfaces/msg/Time"]
+        self._PoseCov, self._Pose = t["geometry_msgs/msg/PoseWithCovariance"], t["geometry_msgs/msg/Pose"]
+        self._Point, self._Quat = t["geometry_msgs/msg/Point"], t["geometry_msgs/msg/Quaternion"]
+        self._TwistCov = t["geometry_msgs/msg/TwistWithCovariance"]
+        self._String = t["std_msgs/msg/String"]
+        self._F32, self._Layout, self._Dim = (
+            t["std_msgs/msg/Float32MultiArray"],
+            t["std_msgs/msg/MultiArrayLayout"],
+            t["std_msgs/msg/MultiArrayDimension"],
+        )
+        self._layout = self._Layout(
+            dim=[self._Dim(label="rows", size=11, stride=55), self._Dim(label="cols", size=5, stride=5)], data_offset=0
+        )
+        self._cov = np.zeros(36, dtype=np.float64)
+        self.closed = False
+
+    def _write(self, topic: str, t: float, msg: Any) -> None:
+        data = self._ts.serialize_cdr(msg, TOPICS[topic])
+        try:
+            self._writer.write(self._conn[topic], _ns(t), data)
+        except OSError as exc:
+            raise StorageError(f"cannot write bag {str(self.path)!r}: {exc.strerror or exc}") from exc
+
+    def _twist(self, linear: float, angular: float) -> Any:
+        return self._Twist(linear=self._Vector3(x=linear, y=0.0, z=0.0), angular=self._Vector3(x=0.0, y=0.0, z=angular))
+
+    def write_command(self, t: float, velocity: Velocity) -> None:
+        """``/stretch/cmd_vel`` at time ``t`` (s): what left the safety gate."""
+        self._write("/stretch/cmd_vel", t, self._twist(float(velocity.linear), float(velocity.angular)))
+
+    def write_odometry(self, t: float, odom: OdometrySample) -> None:
+        """``/odom`` at time ``t`` (s), stamped with the sample's own time."""
+        ns = _ns(odom.t)
+        half = 0.5 * float(odom.yaw)
+        msg = self._Odometry(
+            header=self._Header(stamp=self._Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id=self._frame_id),
+            child_frame_id="base_link",
+            pose=self._PoseCov(
+                pose=self._Pose(
+                    position=self._Point(x=float(odom.x), y=float(odom.y), z=0.0),
+                    orientation=self._Quat(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half)),
+                ),
+                covariance=self._cov,
+            ),
+            twist=self._TwistCov(twist=self._twist(float(odom.linear), float(odom.angular)), covariance=self._cov),
+        )
+        self._write("/odom", t, msg)
+
+    def write_intent(self, t: float, intent: str) -> None:
+        """``/tacnav/intent``: the emitted intent (or voice command) as text."""
+        self._write("/tacnav/intent", t, self._String(data=str(intent)))
+
+    def write_tactile(self, t: float, taxels: NDArray[np.floating]) -> None:
+        """``/tacnav/tactile``: one (11, 5) frame, row-major float32."""
+        data = np.ascontiguousarray(taxels, dtype=np.float32).reshape(-1)
+        if data.size != 55:
+            raise ValueError(f"tactile frame has {data.size} values, expected 55 (11 x 5)")
+        self._write("/tacnav/tactile", t, self._F32(layout=self._layout, data=data))
+
+    def boundary(self) -> None:
+        """A task boundary: put everything written so far into a chunk on disk (fsync)."""
+        storage = getattr(self._writer, "storage", None)
+        if storage is None or self.closed:
+            return
+        try:
+            if storage.chunk.bio.tell():
+                storage.close_chunk()
+            storage.bio.flush()
+            os.fsync(storage.bio.fileno())
+        except OSError as exc:
+            raise StorageError(f"cannot write bag {str(self.path)!r}: {exc.strerror or exc}") from exc
+
+    def close(self) -> None:
+        """Write the summary and ``metadata.yaml``; the bag is then complete."""
+        if self.closed:
+            return
+        try:
+            self._writer.close()
+        except OSError as exc:
+            raise StorageError(f"cannot close bag {str(self.path)!r}: {exc.strerror or exc}") from exc
+        self.closed = True
+
+    def __enter__(self) -> BagRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class BagMessage(NamedTuple):
+    """One message read back: topic, log time (ns), ROS type, raw CDR bytes."""
+
+    topic: str
+    log_time: int
+    msgtype: str
+    data: bytes
+
+
+def _mcap_file(bag_dir: Path) -> Path:
+    files = sorted(bag_dir.glob("*.mcap"))
+    if len(files) != 1:
+        raise StorageError(f"bag {str(bag_dir)!r} holds {len(files)} .mcap files, expected 1")
+    return files[0]
+
+
+def _stream(mcap_path: Path) -> Iterator[BagMessage]:
+    """Every message of an MCAP file in file order, stopping quietly at a torn tail."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    channels: dict[int, tuple[str, str]] = {}
+    schemas: dict[int, str] = {}
+    with mcap_path.open("rb") as f:
+        reader = StreamReader(f, skip_magic=False)
+        try:
+            for record in reader.records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = (record.topic, schemas.get(record.schema_id, ""))
+                elif isinstance(record, Message):
+                    topic, msgtype = channels[record.channel_id]
+                    yield BagMessage(topic, record.log_time, msgtype, bytes(record.data))
+        except (McapError, struct.error, EOFError) as exc:  # a torn record ends the readable part
+            log.info("%s ends in a torn record (%s): stopping there", mcap_path.name, type(exc).__name__)
+
+
+def read_bag(bag_dir: str | Path) -> list[BagMessage]:
+    """All messages of a bag (complete or torn), read with the ``mcap`` library."""
+    return list(_stream(_mcap_file(Path(bag_dir))))
+
+
+def is_complete(bag_dir: str | Path) -> bool:
+    """True when the bag was closed: ``metadata.yaml`` exists and the MCAP ends with its magic."""
+    bag_dir = Path(bag_dir)
+    if not (bag_dir / "metadata.yaml").exists():
+        return False
+    with _mcap_file(bag_dir).open("rb") as f:
+        f.seek(-8, os.SEEK_END)
+        return f.read(8) == b"\x89MCAP0\r\n"
+
+
+def recover_bag(bag_dir: str | Path, out_dir: str | Path | None = None) -> Path:
+    """Write a closed, indexed copy of a torn bag (the torn one is left as it is).
+
+    Parameters
+    ----------
+    bag_dir : Path
+        A bag folder whose writer was killed (no ``metadata.yaml``, torn MCAP).
+    out_dir : Path, optional
+        Where to write the copy; default ``<bag_dir>-recovered`` beside it.
+
+    Returns
+    -------
+    Path
+        The recovered bag folder (``bag_dir`` itself if it was complete).
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    bag_dir = Path(bag_dir)
+    if is_complete(bag_dir):
+        return bag_dir
+    out = Path(out_dir) if out_dir is not None else bag_dir.with_name(bag_dir.name + "-recovered")
+    ts = _typestore()
+    messages = read_bag(bag_dir)
+    with Writer(out, version=_BAG_VERSION, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {topic: writer.add_connection(topic, msgtype, typestore=ts) for topic, msgtype in TOPICS.items()}
+        for m in messages:
+            writer.write(conns[m.topic], m.log_time, m.data)
+    log.info("recovered %d messages of %s into %s", len(messages), bag_dir.name, out.name)
+    return out
