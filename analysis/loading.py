@@ -1,0 +1,462 @@
+"""Read a study folder as written by ``study/`` (see ``docs/data-format.md``).
+
+Everything the analysis knows comes through :func:`load_study`. It checks what
+it reads and raises :class:`StudyDataError` naming the file and the bad value.
+ROS 2 bags are read with ``rosbags`` by :func:`read_bag`, on demand.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import re
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "BagStreams",
+    "ConditionRun",
+    "Study",
+    "StudyDataError",
+    "load_study",
+    "read_bag",
+    "read_events",
+]
+
+log = logging.getLogger(__name__)
+
+PARTICIPANT_COLUMNS = ("participant_id", "order_index", "condition_order", "simulated")
+RATING_COLUMNS = ("participant_id", "condition", "item", "value", "simulated")
+TRAJECTORY_COLUMNS = ("t", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase")
+TOPIC_CMD = "/stretch/cmd_vel"
+TOPIC_ODOM = "/odom"
+TOPIC_INTENT = "/tacnav/intent"
+_PARTICIPANT_ID = re.compile(r"^sub-[A-Za-z0-9]+$")
+
+
+class StudyDataError(ValueError):
+    """A file of the study folder is missing, malformed or inconsistent."""
+
+
+@dataclass(frozen=True)
+class BagStreams:
+    """The streams of one condition's ROS 2 bag that the analysis uses.
+
+    Attributes
+    ----------
+    odom : DataFrame
+        Columns ``t`` (s), ``x``, ``y`` (m), ``yaw`` (rad), ``linear`` (m/s),
+        ``angular`` (rad/s); one row per ``/odom`` message, time-sorted.
+    cmd : DataFrame
+        Columns ``t`` (s), ``linear`` (m/s), ``angular`` (rad/s); one row per
+        ``/stretch/cmd_vel`` message.
+    intents : DataFrame
+        Columns ``t`` (s), ``intent`` (str); one row per ``/tacnav/intent``.
+    """
+
+    odom: pd.DataFrame
+    cmd: pd.DataFrame
+    intents: pd.DataFrame
+
+
+@dataclass(frozen=True)
+class ConditionRun:
+    """One participant's run of one condition (``sub-<ID>/cond-<c>/``).
+
+    Attributes
+    ----------
+    participant_id, condition : str
+        As in ``participants.tsv`` and the protocol.
+    folder : Path
+        The condition folder.
+    events : list of dict
+        The condition's event log, in file order.
+    trajectory : DataFrame or None
+        The tidy trajectory table, or None when the file is missing.
+    bag : Path or None
+        The bag folder, or None when it is missing.
+    """
+
+    participant_id: str
+    condition: str
+    folder: Path
+    events: list[dict[str, Any]]
+    trajectory: pd.DataFrame | None
+    bag: Path | None
+
+    @property
+    def finished(self) -> bool:
+        """True when the last event is ``trial_end`` (the run is complete on disk)."""
+        return bool(self.events) and self.events[-1].get("kind") == "trial_end"
+
+    @property
+    def end_reason(self) -> str | None:
+        """The ``reason`` of the final ``trial_end``, or None if unfinished."""
+        return str(self.events[-1].get("reason")) if self.finished else None
+
+
+@dataclass(frozen=True)
+class Study:
+    """Everything read from one study folder.
+
+    Attributes
+    ----------
+    root : Path
+        The study folder.
+    description : dict
+        ``dataset_description.json``.
+    protocol : dict
+        The parsed ``protocol.toml`` copy.
+    protocol_sha256 : str
+        sha256 of the ``protocol.toml`` bytes, computed here.
+    participants : DataFrame
+        ``participants.tsv`` (``simulated`` as bool).
+    ratings : DataFrame
+        All ratings, long: participant_id, condition, item, value (int, raw), simulated.
+    runs : list of ConditionRun
+        One per condition folder found (unfinished ones included; see ``finished``).
+    aborted : list of Path
+        ``cond-<c>.aborted-<n>`` folders (restarted attempts, not analysed).
+    notes : list of str
+        Things the reader noticed and the report should show.
+    """
+
+    root: Path
+    description: dict[str, Any]
+    protocol: dict[str, Any]
+    protocol_sha256: str
+    participants: pd.DataFrame
+    ratings: pd.DataFrame
+    runs: list[ConditionRun]
+    aborted: list[Path] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def simulated(self) -> bool:
+        """True when any summary in the folder says the data is simulated."""
+        flags = [bool(self.description.get("simulated", False))]
+        flags += [bool(v) for v in self.participants["simulated"]]
+        flags += [bool(v) for v in self.ratings["simulated"]]
+        return any(flags)
+
+    @property
+    def recorded_sha256(self) -> str | None:
+        """The protocol hash recorded in ``dataset_description.json``."""
+        value = self.description.get("protocol_sha256")
+        return None if value is None else str(value)
+
+    @property
+    def protocol_hash_matches(self) -> bool:
+        """True when the recorded protocol hash equals that of ``protocol.toml``."""
+        return self.recorded_sha256 is not None and self.recorded_sha256.lower() == self.protocol_sha256
+
+    @property
+    def conditions(self) -> list[str]:
+        """The protocol's conditions, in protocol order."""
+        return list(self.protocol["study"]["conditions"])
+
+    @property
+    def participant_ids(self) -> list[str]:
+        """Participant ids in ``participants.tsv`` order."""
+        return list(self.participants["participant_id"])
+
+    def run(self, participant_id: str, condition: str) -> ConditionRun | None:
+        """The run of ``participant_id`` in ``condition``, or None."""
+        for r in self.runs:
+            if r.participant_id == participant_id and r.condition == condition:
+                return r
+        return None
+
+
+def load_study(root: Path | str) -> Study:
+    """Read and check a study folder.
+
+    Parameters
+    ----------
+    root : path
+        The study folder (holds ``dataset_description.json``).
+
+    Returns
+    -------
+    Study
+
+    Raises
+    ------
+    StudyDataError
+        A required file is missing or malformed; the message names the file.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise StudyDataError(f"study folder {str(root)!r} does not exist or is not a folder")
+    description = _read_json(root / "dataset_description.json")
+    if not isinstance(description, dict):
+        raise StudyDataError(f"{root / 'dataset_description.json'}: expected a JSON object, got {description!r}")
+    protocol_path = root / "protocol.toml"
+    try:
+        protocol_bytes = protocol_path.read_bytes()
+        protocol = tomllib.loads(protocol_bytes.decode("utf-8"))
+    except FileNotFoundError as exc:
+        raise StudyDataError(f"{protocol_path}: missing (the study must keep a copy of its protocol)") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise StudyDataError(f"{protocol_path}: not valid TOML: {exc}") from exc
+    _check_protocol(protocol, protocol_path)
+    conditions = list(protocol["study"]["conditions"])
+    notes: list[str] = []
+
+    participants = _read_participants(root / "participants.tsv", conditions)
+    runs: list[ConditionRun] = []
+    aborted: list[Path] = []
+    rating_frames: list[pd.DataFrame] = []
+    for pid in participants["participant_id"]:
+        sub = root / pid
+        if not sub.is_dir():
+            notes.append(f"{pid}: listed in participants.tsv but {sub.name}/ is missing")
+            continue
+        aborted += sorted(sub.glob("cond-*.aborted-*"))
+        for condition in conditions:
+            folder = sub / f"cond-{condition}"
+            if not folder.is_dir():
+                notes.append(f"{pid}: no {folder.name}/ (condition not run)")
+                continue
+            run = _read_run(folder, pid, condition)
+            if not run.finished:
+                notes.append(f"{pid} {condition}: unfinished (last event is not trial_end); not analysed")
+            runs.append(run)
+            ratings_path = folder / f"{pid}_cond-{condition}_ratings.tsv"
+            if ratings_path.exists():
+                rating_frames.append(_read_ratings(ratings_path, pid, condition, protocol))
+            elif run.finished:
+                notes.append(f"{pid} {condition}: no ratings file {ratings_path.name}")
+    for path in aborted:
+        notes.append(f"restarted attempt kept at {path.relative_to(root)} (not analysed)")
+    if rating_frames:
+        ratings = pd.concat(rating_frames, ignore_index=True)
+    else:
+        ratings = pd.DataFrame({c: pd.Series(dtype=object) for c in RATING_COLUMNS})
+    study = Study(
+        root=root,
+        description=description,
+        protocol=protocol,
+        protocol_sha256=hashlib.sha256(protocol_bytes).hexdigest(),
+        participants=participants,
+        ratings=ratings,
+        runs=runs,
+        aborted=aborted,
+        notes=notes,
+    )
+    if not study.protocol_hash_matches:
+        notes.insert(
+            0,
+            f"protocol hash mismatch: dataset_description.json records {study.recorded_sha256!r}, "
+            f"protocol.toml hashes to {study.protocol_sha256!r}",
+        )
+    log.info("loaded %s: %d participants, %d runs", root, len(participants), len(runs))
+    return study
+
+
+def read_events(path: Path) -> list[dict[str, Any]]:
+    """Read an append-only JSONL event log.
+
+    A torn last line (the writer was killed mid-line) is dropped with a
+    warning; any other malformed line is an error.
+
+    Raises
+    ------
+    StudyDataError
+        A line is not a JSON object with ``t_mono`` (number) and ``kind``.
+    """
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError as exc:
+        raise StudyDataError(f"{path}: event log missing") from exc
+    events: list[dict[str, Any]] = []
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            event = json.loads(line)
+        except json.JSONDecodeError as exc:
+            if number == len(lines):
+                log.warning("%s: dropping torn last line %r", path, line[:60])
+                break
+            raise StudyDataError(f"{path}:{number}: not JSON: {line[:80]!r}") from exc
+        if not isinstance(event, dict) or "kind" not in event or not _is_number(event.get("t_mono")):
+            raise StudyDataError(f"{path}:{number}: expected an object with 't_mono' and 'kind', got {line[:80]!r}")
+        events.append(event)
+    return events
+
+
+def read_bag(path: Path) -> BagStreams:
+    """Read the ``/odom``, ``/stretch/cmd_vel`` and ``/tacnav/intent`` streams of a bag.
+
+    Time stamps are the bag's receive times, in s.
+
+    Raises
+    ------
+    StudyDataError
+        The folder is not a readable ROS 2 bag, or has no ``/odom``.
+    """
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+    odom: list[tuple[float, ...]] = []
+    cmd: list[tuple[float, float, float]] = []
+    intents: list[tuple[float, str]] = []
+    try:
+        with Reader(path) as reader:
+            wanted = [c for c in reader.connections if c.topic in (TOPIC_CMD, TOPIC_ODOM, TOPIC_INTENT)]
+            for conn, stamp, raw in reader.messages(connections=wanted):
+                t = stamp * 1e-9
+                msg = typestore.deserialize_cdr(raw, conn.msgtype)
+                if conn.topic == TOPIC_ODOM:
+                    q = msg.pose.pose.orientation
+                    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+                    p = msg.pose.pose.position
+                    tw = msg.twist.twist
+                    odom.append((t, p.x, p.y, yaw, tw.linear.x, tw.angular.z))
+                elif conn.topic == TOPIC_CMD:
+                    cmd.append((t, msg.linear.x, msg.angular.z))
+                else:
+                    intents.append((t, str(msg.data)))
+    except Exception as exc:  # rosbags raises several unrelated types for bad bags
+        if isinstance(exc, StudyDataError):
+            raise
+        raise StudyDataError(f"{path}: not a readable ROS 2 bag: {exc}") from exc
+    if not odom:
+        raise StudyDataError(f"{path}: bag has no {TOPIC_ODOM} messages")
+    return BagStreams(
+        odom=pd.DataFrame(odom, columns=["t", "x", "y", "yaw", "linear", "angular"]).sort_values("t", ignore_index=True),
+        cmd=pd.DataFrame(cmd, columns=["t", "linear", "angular"]).sort_values("t", ignore_index=True),
+        intents=pd.DataFrame(intents, columns=["t", "intent"]),
+    )
+
+
+# --- helpers -----------------------------------------------------------------
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise StudyDataError(f"{path}: missing (is this a study folder?)") from exc
+    except json.JSONDecodeError as exc:
+        raise StudyDataError(f"{path}: not valid JSON: {exc}") from exc
+
+
+def _read_tsv(path: Path, columns: Sequence[str]) -> pd.DataFrame:
+    try:
+        frame = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False)
+    except FileNotFoundError as exc:
+        raise StudyDataError(f"{path}: missing") from exc
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise StudyDataError(f"{path}: not a readable TSV: {exc}") from exc
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise StudyDataError(f"{path}: missing columns {missing!r}; has {list(frame.columns)!r}")
+    return frame
+
+
+def _parse_bool(value: str, path: Path) -> bool:
+    text = str(value).strip().lower()
+    if text in ("true", "1", "yes"):
+        return True
+    if text in ("false", "0", "no"):
+        return False
+    raise StudyDataError(f"{path}: simulated {value!r} is not true/false")
+
+
+def _check_protocol(protocol: Mapping[str, Any], path: Path) -> None:
+    try:
+        conditions = protocol["study"]["conditions"]
+        items = protocol["questionnaire"]["items"]
+        low, high = protocol["questionnaire"]["scale"]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise StudyDataError(
+            f"{path}: needs [study].conditions and [questionnaire].scale/items; missing {exc}"
+        ) from exc
+    if not conditions or not all(isinstance(c, str) for c in conditions):
+        raise StudyDataError(f"{path}: [study].conditions {conditions!r} is not a list of names")
+    if not all(isinstance(i, dict) and "key" in i for i in items):
+        raise StudyDataError(f"{path}: [questionnaire].items must be tables with a 'key'")
+    if not (isinstance(low, int) and isinstance(high, int) and low < high):
+        raise StudyDataError(f"{path}: [questionnaire].scale {[low, high]!r} is not [low, high] integers")
+
+
+def _read_participants(path: Path, conditions: Sequence[str]) -> pd.DataFrame:
+    frame = _read_tsv(path, PARTICIPANT_COLUMNS)
+    for pid in frame["participant_id"]:
+        if not _PARTICIPANT_ID.match(pid):
+            raise StudyDataError(f"{path}: participant_id {pid!r} is not 'sub-<alphanumeric>'")
+    duplicated = frame["participant_id"][frame["participant_id"].duplicated()].tolist()
+    if duplicated:
+        raise StudyDataError(f"{path}: participant ids listed twice: {duplicated!r}")
+    for order in frame["condition_order"]:
+        names = [c.strip() for c in order.split(",")]
+        if sorted(names) != sorted(conditions):
+            raise StudyDataError(f"{path}: condition_order {order!r} is not a permutation of {list(conditions)!r}")
+    frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
+    return frame
+
+
+def _read_ratings(path: Path, pid: str, condition: str, protocol: Mapping[str, Any]) -> pd.DataFrame:
+    frame = _read_tsv(path, RATING_COLUMNS)
+    low, high = protocol["questionnaire"]["scale"]
+    keys = {item["key"] for item in protocol["questionnaire"]["items"]}
+    bad_ids = set(frame["participant_id"]) - {pid}
+    if bad_ids:
+        raise StudyDataError(f"{path}: participant_id {sorted(bad_ids)!r}, expected {pid!r}")
+    bad_conditions = set(frame["condition"]) - {condition}
+    if bad_conditions:
+        raise StudyDataError(f"{path}: condition {sorted(bad_conditions)!r}, expected {condition!r}")
+    unknown = set(frame["item"]) - keys
+    if unknown:
+        raise StudyDataError(f"{path}: item {sorted(unknown)!r} is not in the protocol's {sorted(keys)!r}")
+    values = pd.to_numeric(frame["value"], errors="coerce")
+    bad = frame["value"][values.isna() | (values % 1 != 0) | (values < low) | (values > high)].tolist()
+    if bad:
+        raise StudyDataError(f"{path}: value {bad[0]!r} is not an integer in {low}..{high}")
+    if frame["item"].duplicated().any():
+        raise StudyDataError(f"{path}: item {frame['item'][frame['item'].duplicated()].iloc[0]!r} rated twice")
+    frame["value"] = values.astype(int)
+    frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
+    return frame[list(RATING_COLUMNS)]
+
+
+def _read_run(folder: Path, pid: str, condition: str) -> ConditionRun:
+    stem = f"{pid}_cond-{condition}"
+    events = read_events(folder / f"{stem}_events.jsonl")
+    trajectory_path = folder / f"{stem}_trajectory.csv"
+    trajectory: pd.DataFrame | None = None
+    if trajectory_path.exists():
+        try:
+            trajectory = pd.read_csv(trajectory_path)
+        except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+            raise StudyDataError(f"{trajectory_path}: not a readable CSV: {exc}") from exc
+        missing = [c for c in TRAJECTORY_COLUMNS if c not in trajectory.columns]
+        if missing:
+            raise StudyDataError(f"{trajectory_path}: missing columns {missing!r}")
+        numeric = trajectory[["t", "x", "y", "yaw"]].to_numpy(dtype=float)
+        if not np.isfinite(numeric).all():
+            raise StudyDataError(f"{trajectory_path}: t/x/y/yaw contain NaN or inf")
+    bag = folder / f"{stem}_bag"
+    return ConditionRun(
+        participant_id=pid,
+        condition=condition,
+        folder=folder,
+        events=events,
+        trajectory=trajectory,
+        bag=bag if bag.is_dir() else None,
+    )
