@@ -8,11 +8,12 @@ elapsed time. Keys become :class:`ConsoleEvent` values that
 on them: SPACE is the emergency stop, which the session latches in the robot
 link's safety gate.
 
-Default key map (``DEFAULT_KEY_MAP``)::
+Key map (the phase keys come from the protocol's ``[task].phase_keys``;
+these are the pilot's)::
 
     SPACE   emergency stop              ConsoleEvent("estop")
     T       reached the table           ConsoleEvent("phase", "reached_table")
-    B       picked up the bottle        ConsoleEvent("phase", "picked_bottle")
+    P       picked up the bottle        ConsoleEvent("phase", "picked_bottle")
     R       returned to the start       ConsoleEvent("phase", "returned")
     ESC     abort the trial             ConsoleEvent("abort")
     (window closed)                     ConsoleEvent("estop"), then ConsoleEvent("abort")
@@ -34,7 +35,7 @@ from study.live import LiveSnapshot
 from study.ui import draw
 
 __all__ = [
-    "DEFAULT_KEY_MAP",
+    "DEFAULT_PHASE_KEYS",
     "Console",
     "ConsoleEvent",
     "MapTransform",
@@ -42,14 +43,9 @@ __all__ = [
     "room_view",
 ]
 
-#: pygame key name -> (event kind, value). Phase values are the protocol's ``[task].phases``.
-DEFAULT_KEY_MAP: dict[str, tuple[str, str | None]] = {
-    "space": ("estop", None),
-    "t": ("phase", "reached_table"),
-    "b": ("phase", "picked_bottle"),
-    "r": ("phase", "returned"),
-    "escape": ("abort", None),
-}
+#: phase -> pygame key name, as in the pilot protocol's ``[task].phase_keys``.
+DEFAULT_PHASE_KEYS: dict[str, str] = {"reached_table": "t", "picked_bottle": "p", "returned": "r"}
+_FIXED_KEYS: dict[str, tuple[str, str | None]] = {"space": ("estop", None), "escape": ("abort", None)}
 
 _KEY_HELP = {
     "estop": "emergency stop",
@@ -202,8 +198,9 @@ class Console:
         The protocol's ``[room]`` table (see :func:`room_view`).
     max_linear, max_angular : float
         Full scale of the velocity gauges, m/s and rad/s (the condition's limits).
-    key_map : mapping, optional
-        pygame key name -> (kind, value); defaults to :data:`DEFAULT_KEY_MAP`.
+    phase_keys : mapping, optional
+        Phase name -> pygame key name (the protocol's ``[task].phase_keys``);
+        defaults to :data:`DEFAULT_PHASE_KEYS`. SPACE and ESC are reserved.
     on_event : callable, optional
         Called with each :class:`ConsoleEvent` as soon as :meth:`update` sees it.
     taxel_max : float, optional
@@ -226,7 +223,7 @@ class Console:
         *,
         max_linear: float = 0.3,
         max_angular: float = 1.0,
-        key_map: Mapping[str, tuple[str, str | None]] | None = None,
+        phase_keys: Mapping[str, str] | None = None,
         on_event: Callable[[ConsoleEvent], None] | None = None,
         taxel_max: float | None = None,
         footprint: Sequence[float] | None = None,
@@ -238,7 +235,15 @@ class Console:
         self.room = room_view(room, footprint)
         self.max_linear = float(max_linear)
         self.max_angular = float(max_angular)
-        self.key_map = dict(DEFAULT_KEY_MAP if key_map is None else key_map)
+        self.key_map = dict(_FIXED_KEYS)
+        for phase, key in (DEFAULT_PHASE_KEYS if phase_keys is None else phase_keys).items():
+            name = str(key).lower()
+            if name in self.key_map:
+                raise ValueError(
+                    f"phase key {key!r} for {phase!r} is taken ({self.key_map[name][0]}); "
+                    f"expected a key other than {sorted(self.key_map)}"
+                )
+            self.key_map[name] = ("phase", phase)
         self.on_event = on_event
         self.taxel_max = taxel_max
         self.size = size

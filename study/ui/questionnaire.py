@@ -23,19 +23,12 @@ from types import TracebackType
 from typing import Any, Self
 
 from study.ui import draw
-from study.ui.ratings import (
-    QuestionnaireError,
-    QuestionnaireItem,
-    QuestionnaireState,
-    hit,
-    import_ratings_csv,
-    layout,
-)
+from study.ui.ratings import QuestionnaireItem, QuestionnaireState, RatingError, hit, import_ratings_csv, layout
 
 __all__ = [
     "QuestionnaireAborted",
-    "QuestionnaireError",
     "QuestionnaireWindow",
+    "RatingError",
     "import_ratings_csv",
     "run_questionnaire",
 ]
@@ -81,6 +74,10 @@ class QuestionnaireWindow:
         The protocol's ``[questionnaire].scale``, inclusive.
     one_at_a_time : bool
         One item per page (default) or all items on one page.
+    instructions : str
+        One line shown under the title (the protocol's ``[questionnaire].instructions``).
+    anchors : (str, str)
+        Words under the lowest and the highest value (``[questionnaire].anchors``).
     title, subtitle : str
         Shown at the top (e.g. "Questionnaire", "Condition 2 of 3").
     size : (int, int)
@@ -100,12 +97,16 @@ class QuestionnaireWindow:
         scale: Sequence[int] = (1, 10),
         *,
         one_at_a_time: bool = True,
+        instructions: str = "",
+        anchors: Sequence[str] = ("Very low", "Very high"),
         title: str = "Questionnaire",
         subtitle: str = "",
         size: tuple[int, int] = (1024, 768),
         fullscreen: bool = False,
     ) -> None:
         self.state = QuestionnaireState(items, scale, one_at_a_time=one_at_a_time)
+        self.instructions = instructions
+        self.anchors = (str(anchors[0]), str(anchors[1]))
         self.title = title
         self.subtitle = subtitle
         self.size = size
@@ -113,6 +114,13 @@ class QuestionnaireWindow:
         self.aborted = False
         self._surface: Any = None
         self._created = False
+
+    @classmethod
+    def from_spec(cls, spec: Any, **options: Any) -> QuestionnaireWindow:
+        """The window for a ``study.protocol.QuestionnaireSpec`` (items, scale, wording)."""
+        options.setdefault("instructions", spec.instructions)
+        options.setdefault("anchors", spec.anchors)
+        return cls(spec.items, spec.scale, **options)
 
     def open(self) -> Self:
         """Open (or take over) the window and draw the first page."""
@@ -193,7 +201,9 @@ class QuestionnaireWindow:
         page = layout(self.state, (width, height))
         base = page["font"]
         head = f"{self.title}  {self.subtitle}".strip()
-        draw.draw_text(surface, head, (width // 20, height // 40), max(16, height // 30), draw.MUTED)
+        y = draw.draw_text(surface, head, (width // 20, height // 40), max(16, height // 30), draw.MUTED)
+        if self.instructions and not self.state.done:
+            draw.draw_text(surface, self.instructions, (width // 20, y), max(16, height // 30), draw.TEXT)
         if self.state.done:
             draw.draw_text(surface, "Thank you!", (width // 2, height // 2), height // 8, anchor="center")
         elif self.state.one_at_a_time:
@@ -227,9 +237,9 @@ class QuestionnaireWindow:
         self._draw_values(surface, page, index, first, int(base * 1.4))
         buttons = page["targets"][first : first + len(self.state.values)]
         below = buttons[0].rect.y + buttons[0].rect.h + base // 3
-        draw.draw_text(surface, item.anchors[0], (buttons[0].rect.x, below), base, draw.MUTED)
+        draw.draw_text(surface, self.anchors[0], (buttons[0].rect.x, below), base, draw.MUTED)
         right = buttons[-1].rect.x + buttons[-1].rect.w
-        draw.draw_text(surface, item.anchors[1], (right, below), base, draw.MUTED, anchor="topright")
+        draw.draw_text(surface, self.anchors[1], (right, below), base, draw.MUTED, anchor="topright")
         for target in page["targets"][first + len(self.state.values) :]:
             label = {"back": "< Back", "next": "Next >", "submit": "Done"}[target.action.kind]
             fill = draw.GOOD if target.action.kind == "submit" else draw.BUTTON
@@ -247,6 +257,10 @@ class QuestionnaireWindow:
             x = text_rect.x + label.get_width() + base
             draw.draw_text(surface, item.text, (x, text_rect.y + base // 5), base, width=text_rect.w - (x - text_rect.x))
             self._draw_values(surface, page, index, first, base)
+        width = surface.get_width()
+        scale_note = f"{self.state.low} = {self.anchors[0]}    {self.state.high} = {self.anchors[1]}"
+        draw.draw_text(surface, scale_note, (width - width // 20, surface.get_height() // 40),
+                       max(16, surface.get_height() // 30), draw.MUTED, anchor="topright")
         submit = page["targets"][-1]
         draw.draw_button(surface, submit.rect, "Done", size=int(base * 1.4), fill=draw.GOOD)
 

@@ -11,102 +11,66 @@ from __future__ import annotations
 
 import csv
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from study.errors import ProtocolError, RatingError
+from study.protocol import QuestionnaireItem
 from study.ui.draw import Rect, layout_row
 
 __all__ = [
     "Action",
-    "QuestionnaireError",
     "QuestionnaireItem",
     "QuestionnaireState",
+    "RatingError",
     "Target",
+    "hit",
     "import_ratings_csv",
     "layout",
     "parse_items",
 ]
 
-DEFAULT_ANCHORS = ("Very low", "Very high")
-
-
-class QuestionnaireError(ValueError):
-    """Ratings or questionnaire items that do not fit the protocol."""
-
-
-@dataclass(frozen=True, slots=True)
-class QuestionnaireItem:
-    """One questionnaire item, as the protocol's ``[questionnaire].items`` lists it.
-
-    Attributes
-    ----------
-    key : str
-        Stable identifier stored with the rating ("mental", "intuitiveness").
-    label : str
-        Short title shown in large text ("Mental demand").
-    text : str
-        The question shown to the participant.
-    inverted : bool
-        True when a high rating is bad (inverted for plotting only; the raw
-        value is what is stored).
-    anchors : (str, str)
-        Words under the lowest and the highest value.
-    """
-
-    key: str
-    label: str
-    text: str
-    inverted: bool = False
-    anchors: tuple[str, str] = DEFAULT_ANCHORS
-
 
 def parse_items(
-    items: Iterable[Mapping[str, Any] | QuestionnaireItem], scale: Sequence[int]
+    items: Iterable[Mapping[str, Any] | Any], scale: Sequence[int]
 ) -> tuple[tuple[QuestionnaireItem, ...], tuple[int, int]]:
     """Check plain questionnaire data and turn it into items and a scale.
 
     Parameters
     ----------
-    items : iterable of mapping or QuestionnaireItem
-        Each with ``key``, ``label``, ``text`` and optionally ``inverted``
-        and ``anchors`` (two strings), as in the protocol's ``[questionnaire]``.
+    items : iterable of mapping or item
+        Each a mapping with ``key``, ``label``, ``text`` and optionally
+        ``inverted`` (the protocol's ``[questionnaire].items``), or an object
+        with those attributes (``study.protocol.QuestionnaireItem``).
     scale : (int, int)
         Lowest and highest rating, inclusive.
 
     Raises
     ------
-    QuestionnaireError
+    ProtocolError
         Naming the bad value and what was expected.
     """
-    try:
-        low, high = (int(v) for v in scale)
-    except (TypeError, ValueError) as exc:
-        raise QuestionnaireError(f"questionnaire scale {scale!r} is not two integers [low, high]") from exc
-    if low >= high or any(isinstance(v, bool) or int(v) != v for v in scale):
-        raise QuestionnaireError(f"questionnaire scale {scale!r} is not two integers [low, high] with low < high")
+    if (
+        len(scale) != 2
+        or any(isinstance(v, bool) or not isinstance(v, int) for v in scale)
+        or scale[0] >= scale[1]
+    ):
+        raise ProtocolError(f"questionnaire scale {scale!r}: expected two integers [low, high] with low < high")
     parsed: list[QuestionnaireItem] = []
     for n, item in enumerate(items):
-        if isinstance(item, QuestionnaireItem):
-            parsed.append(item)
-            continue
-        try:
-            key, label, text = (item[name] for name in ("key", "label", "text"))
-        except (KeyError, TypeError) as exc:
-            raise QuestionnaireError(
-                f"questionnaire item {n} {item!r} lacks {exc}; expected key, label and text"
-            ) from exc
-        anchors = tuple(item.get("anchors", DEFAULT_ANCHORS))
-        if not all(isinstance(v, str) and v for v in (key, label, text)) or len(anchors) != 2:
-            raise QuestionnaireError(
-                f"questionnaire item {n} {item!r} is not valid; expected non-empty strings"
-                " key, label, text and two anchors"
-            )
-        parsed.append(QuestionnaireItem(key, label, text, bool(item.get("inverted", False)), anchors))
+        if isinstance(item, Mapping):
+            fields = [item.get(name) for name in ("key", "label", "text")]
+            inverted = item.get("inverted", False)
+        else:
+            fields = [getattr(item, name, None) for name in ("key", "label", "text")]
+            inverted = getattr(item, "inverted", False)
+        if not all(isinstance(v, str) and v for v in fields):
+            raise ProtocolError(f"questionnaire item {n} {item!r}: expected non-empty strings key, label and text")
+        parsed.append(QuestionnaireItem(*fields, inverted=bool(inverted)))
     keys = [item.key for item in parsed]
     if not keys or len(set(keys)) != len(keys):
-        raise QuestionnaireError(f"questionnaire item keys {keys!r} are empty or repeated; expected unique keys")
-    return tuple(parsed), (low, high)
+        raise ProtocolError(f"questionnaire item keys {keys!r}: expected one or more unique keys")
+    return tuple(parsed), (int(scale[0]), int(scale[1]))
 
 
 class Action(NamedTuple):
@@ -307,7 +271,7 @@ def layout(state: QuestionnaireState, size: tuple[int, int]) -> dict[str, Any]:
     nav_w = width // 4
     if state.one_at_a_time:
         base = height // 18
-        text_rect = Rect(margin, height // 10, inner, int(height * 0.38))
+        text_rect = Rect(margin, int(height * 0.13), inner, int(height * 0.36))
         buttons_y = int(height * 0.52)
         first = len(targets)
         for value, rect in zip(state.values, layout_row(margin, buttons_y, inner, height // 7, n_values, gap), strict=True):
@@ -319,7 +283,7 @@ def layout(state: QuestionnaireState, size: tuple[int, int]) -> dict[str, Any]:
         targets.append(Target(Rect(width - margin - nav_w, nav_y, nav_w, nav_h), Action(kind)))
         message = Rect(margin, buttons_y + height // 7 + height // 12, inner, height // 12)
     else:
-        top = height // 10
+        top = int(height * 0.12)
         row_h = (nav_y - top - height // 14) // len(state.items)
         base = max(12, min(height // 26, row_h // 4))
         for index in range(len(state.items)):
@@ -378,7 +342,7 @@ def import_ratings_csv(
 
     Raises
     ------
-    QuestionnaireError
+    RatingError
         For a missing column, an unknown or repeated item, a missing,
         non-integer or out-of-range value, or an item without a rating; the
         one-line message names the file, the row (line number) and the value.
@@ -397,7 +361,7 @@ def import_ratings_csv(
     reader = csv.DictReader(text.splitlines(), dialect=dialect)
     columns = [c.strip().lower() for c in reader.fieldnames or []]
     if "item" not in columns or "value" not in columns:
-        raise QuestionnaireError(
+        raise RatingError(
             f"ratings file {str(path)!r} has columns {reader.fieldnames!r}; expected a header with 'item' and 'value'"
         )
     reader.fieldnames = columns
@@ -412,25 +376,25 @@ def import_ratings_csv(
         where = f"ratings file {str(path)!r} row {row}"
         if key not in keys:
             names = ", ".join(repr(k) for k in keys)
-            raise QuestionnaireError(f"{where}: unknown item {key!r}; expected one of {names}")
+            raise RatingError(f"{where}: unknown item {key!r}; expected one of {names}")
         if key in found:
-            raise QuestionnaireError(
+            raise RatingError(
                 f"{where}: item {key!r} appears again (first in row {first_row[key]}); expected each item once"
             )
         if not raw:
-            raise QuestionnaireError(f"{where}: value for {key!r} is missing; expected {expected}")
+            raise RatingError(f"{where}: value for {key!r} is missing; expected {expected}")
         try:
             value = int(raw)
         except ValueError as exc:
-            raise QuestionnaireError(f"{where}: value {raw!r} for {key!r} is not {expected}") from exc
+            raise RatingError(f"{where}: value {raw!r} for {key!r} is not {expected}") from exc
         if not low <= value <= high:
-            raise QuestionnaireError(f"{where}: value {value!r} for {key!r} is out of range; expected {expected}")
+            raise RatingError(f"{where}: value {value!r} for {key!r} is out of range; expected {expected}")
         found[key] = value
         first_row[key] = row
     missing = [k for k in keys if k not in found]
     if missing:
         names = ", ".join(repr(k) for k in missing)
-        raise QuestionnaireError(
+        raise RatingError(
             f"ratings file {str(path)!r} has no rating for {names}; expected one row per item, each {expected}"
         )
     return {key: found[key] for key in keys}
