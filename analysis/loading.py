@@ -448,9 +448,9 @@ def _read_run(folder: Path, pid: str, condition: str) -> ConditionRun:
         missing = [c for c in TRAJECTORY_COLUMNS if c not in trajectory.columns]
         if missing:
             raise StudyDataError(f"{trajectory_path}: missing columns {missing!r}")
-        numeric = trajectory[["t", "x", "y", "yaw"]].to_numpy(dtype=float)
-        if not np.isfinite(numeric).all():
-            raise StudyDataError(f"{trajectory_path}: t/x/y/yaw contain NaN or inf")
+        t = pd.to_numeric(trajectory["t"], errors="coerce").to_numpy(dtype=float)
+        if not np.isfinite(t).all():
+            raise StudyDataError(f"{trajectory_path}: column 't' has a missing or non-numeric value")
     bag = folder / f"{stem}_bag"
     return ConditionRun(
         participant_id=pid,

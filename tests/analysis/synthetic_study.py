@@ -22,6 +22,7 @@ ITEMS = ("mental", "physical", "temporal", "performance", "frustration", "intuit
 T0 = 1000.0  # s, trial clock at trial start
 DT = 0.2  # s, odometry / command period of the fixture
 PICKUP_S = 8.0
+START_YAW = 3.14159265  # [room] start of protocols/pilot.toml
 
 # Raw ratings (1..10) per participant, item and condition (voice, joystick, tactile).
 # "mental" is the hand-computed example of test_ratings/test_statistics.
@@ -109,6 +110,8 @@ def simulate(spec: RunSpec):
     out += back
     out.append((t, pts[0][0], pts[0][1], back[-1][3], 0.0))
     phases["returned"] = t
+    # the robot stands at the room's start pose, facing the table, when the trial starts
+    out[0] = (*out[0][:3], START_YAW, out[0][4])
     return out, phases
 
 
