@@ -183,11 +183,13 @@ class CylindricalKernelSVC(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: ArrayLike) -> NDArray:  # noqa: N803
         """Predicted class per sample, shape (n,)."""
-        return self.svc_.predict(self._test_gram(X))
+        gram = self._test_gram(X)
+        return self.svc_.predict(gram)
 
     def decision_function(self, X: ArrayLike) -> NDArray[np.float64]:  # noqa: N803
         """SVC decision values: (n, n_classes) one-vs-rest shaped, or (n,) for two classes."""
-        return self.svc_.decision_function(self._test_gram(X))
+        gram = self._test_gram(X)
+        return self.svc_.decision_function(gram)
 
 
 class CylindricalKernelSearchCV(ClassifierMixin, BaseEstimator):

@@ -38,6 +38,7 @@ from interfaces.types import INTENT_LABELS, Intent, TactileFrame
 __all__ = [
     "DEFAULT_SKIN",
     "GripModel",
+    "Hold",
     "SimulatedSkin",
     "SkinParams",
     "grip_dataset",
@@ -79,6 +80,14 @@ class SkinParams:
         Per-participant, per-patch force factor, log-normal sigma.
     trial_force_log_std : float
         Per-trial force factor of the whole hand, log-normal sigma.
+    trial_patch_jitter_rows, trial_patch_jitter_cols : float
+        Per-trial placement of each patch (the hand is not a rigid stamp),
+        standard deviation in rows / columns.
+    trial_patch_force_log_std : float
+        Per-trial force of each hold patch, log-normal sigma.
+    trial_intent_force_log_std : float
+        Per-trial force of each patch an intent adds (how hard this push,
+        pull or twist is), log-normal sigma.
     palm_pressure, finger_pressure, thumb_pressure : float
         The constant hold (palm, fingers, thumb) present in every touching
         state; intents add to it.
@@ -111,6 +120,10 @@ class SkinParams:
     participant_jitter_cols: float = 0.3
     participant_force_log_std: float = 0.25
     trial_force_log_std: float = 0.15
+    trial_patch_jitter_rows: float = 0.4
+    trial_patch_jitter_cols: float = 0.3
+    trial_patch_force_log_std: float = 0.2
+    trial_intent_force_log_std: float = 0.4
     palm_pressure: float = 0.5
     finger_pressure: float = 0.35
     thumb_pressure: float = 0.25
@@ -240,6 +253,29 @@ def _canonical_hand(params: SkinParams) -> dict[Intent, tuple[_Patch, ...]]:
     }
 
 
+_N_HOLD = 3  # the first patches of every intent are the constant hold (palm, fingers, thumb)
+
+
+@dataclass(frozen=True)
+class Hold:
+    """One placement of the hand on the handle (a trial, or a re-grip).
+
+    Attributes
+    ----------
+    rotation : float
+        Rotation of the whole grip, rows (continuous).
+    force : float
+        Force factor of the whole hand.
+    jitter : ndarray of shape (n_patches, 3)
+        Standard-normal draws per patch: row offset, column offset, log-force,
+        scaled by the ``trial_*`` parameters.
+    """
+
+    rotation: float
+    force: float
+    jitter: NDArray[np.float64] = field(repr=False)
+
+
 @dataclass(frozen=True)
 class GripModel:
     """One participant's grip on the handle.
@@ -271,7 +307,7 @@ class GripModel:
         p = params
         grip_row = float(rng.uniform(0.0, p.rows))
         hand = _canonical_hand(p)
-        n_hold = 3
+        n_hold = _N_HOLD
 
         def own(patch: _Patch) -> _Patch:
             return _Patch(
@@ -288,29 +324,48 @@ class GripModel:
 
     # -- maps -------------------------------------------------------------
 
-    def pressure_map(self, intent: Intent | None, rotation: float = 0.0, force: float = 1.0) -> NDArray[np.float64]:
+    def draw_hold(self, rng: np.random.Generator) -> Hold:
+        """A new hand placement (a trial, or a re-grip after a release)."""
+        p = self.params
+        n_slots = max(len(v) for v in self.patches.values())
+        return Hold(
+            rotation=float(rng.normal(0.0, p.grip_rotation_std_rows)),
+            force=float(np.exp(rng.normal(0.0, p.trial_force_log_std))),
+            jitter=rng.standard_normal((n_slots, 3)),
+        )
+
+    def pressure_map(self, intent: Intent | None, hold: Hold | None = None) -> NDArray[np.float64]:
         """Noise-free contact pressure (rows, cols) of a held intent; zeros for ``None`` (released).
 
-        ``rotation`` (rows) turns the whole grip; ``force`` scales it.
+        ``hold`` (default: the nominal hold, no rotation or jitter) places the hand.
         """
         p = self.params
         if intent is None:
             return np.zeros((p.rows, p.cols))
-        return force * _render(self.patches[Intent(intent)], p.rows, p.cols, self.grip_row + rotation)
+        patches = self.patches[Intent(intent)]
+        if hold is None:
+            return _render(patches, p.rows, p.cols, self.grip_row)
+        placed = []
+        for k, patch in enumerate(patches):
+            jr, jc, jf = hold.jitter[k]
+            log_sd = p.trial_patch_force_log_std if k < _N_HOLD else p.trial_intent_force_log_std
+            placed.append(_Patch(
+                patch.row + jr * p.trial_patch_jitter_rows,
+                patch.col + jc * p.trial_patch_jitter_cols,
+                patch.force * float(np.exp(jf * log_sd)),
+                patch.sigma_row,
+                patch.sigma_col,
+            ))
+        return hold.force * _render(placed, p.rows, p.cols, self.grip_row + hold.rotation)
 
-    def sense(self, pressure: NDArray[np.float64], rng: np.random.Generator) -> NDArray[np.float64]:
-        """What the sensor reads for a contact pressure (..., rows, cols): crosstalk, tremor, noise, floor at 0."""
+    def sense(self, pressure: ArrayLike, rng: np.random.Generator) -> NDArray[np.float64]:
+        """What the sensor reads for a contact pressure (..., rows, cols): tremor, crosstalk, noise, floor at 0."""
         p = self.params
         x = np.asarray(pressure, dtype=np.float64)
         x = x * (1.0 + rng.normal(0.0, p.tremor_std, size=x.shape[:-2] + (1, 1)))
         ghost = p.crosstalk * (x.mean(axis=-1, keepdims=True) + x.mean(axis=-2, keepdims=True))
         x = x + ghost + rng.normal(0.0, p.noise_std, size=x.shape)
         return np.maximum(x, 0.0)
-
-    def draw_trial(self, rng: np.random.Generator) -> tuple[float, float]:
-        """A trial's (rotation in rows, force factor): the participant re-grips."""
-        p = self.params
-        return float(rng.normal(0.0, p.grip_rotation_std_rows)), float(np.exp(rng.normal(0.0, p.trial_force_log_std)))
 
     # -- frames, windows, streams -------------------------------------------
 
@@ -321,28 +376,28 @@ class GripModel:
         rng: np.random.Generator,
         *,
         previous: Intent | None = Intent.NEUTRAL,
-        rotation: float = 0.0,
-        force: float = 1.0,
+        hold: Hold | None = None,
     ) -> NDArray[np.float64]:
         """One sensed frame (rows, cols), ``since_onset_s`` after changing from ``previous`` to ``intent``.
 
         The contact blends from ``previous`` to ``intent`` with a smooth step
         of ``rise_time_s``; ``None`` is a released hand (only sensor noise).
+        Pass the same ``hold`` (:meth:`draw_hold`) for frames of one grip.
         """
         ramp = float(_smoothstep(since_onset_s / self.params.rise_time_s))
-        a = self.pressure_map(previous, rotation, force)
-        b = self.pressure_map(intent, rotation, force)
+        a = self.pressure_map(previous, hold)
+        b = self.pressure_map(intent, hold)
         return self.sense(a + ramp * (b - a), rng)
 
     def window(self, intent: Intent, rng: np.random.Generator) -> NDArray[np.float64]:
         """One calibration window (window_frames, rows, cols) of ``intent``, from a neutral hold."""
         p = self.params
-        rotation, force = self.draw_trial(rng)
+        hold = self.draw_hold(rng)
         onset = rng.uniform(-p.onset_jitter_s, p.onset_jitter_s)
         t = np.arange(p.window_frames) / p.rate_hz
         ramp = _smoothstep((t - onset) / p.rise_time_s)[:, None, None]
-        a = self.pressure_map(Intent.NEUTRAL, rotation, force)
-        b = self.pressure_map(intent, rotation, force)
+        a = self.pressure_map(Intent.NEUTRAL, hold)
+        b = self.pressure_map(intent, hold)
         return self.sense(a[None] + ramp * (b - a)[None], rng)
 
     def dataset(
@@ -373,8 +428,8 @@ class GripModel:
         Parameters
         ----------
         schedule : iterable of (start_s, intent or None)
-            Segments in time order, start relative to ``t0``; ``None`` is a
-            released hand. The hand is released before the first segment.
+            Segments, start relative to ``t0``; ``None`` is a released hand.
+            The hand is released before the first segment.
         duration_s : float
             Length of the stream, s.
         seed : int or Generator, optional
@@ -384,32 +439,32 @@ class GripModel:
         Yields
         ------
         TactileFrame
-            ``t = t0 + n / rate_hz``, ``seq = n``. Each segment re-grips
-            (new trial rotation and force) when it starts from a released hand
-            and otherwise keeps the grip; the pressure blends over ``rise_time_s``.
+            ``t = t0 + n / rate_hz``, ``seq = n``. A segment that starts from
+            a released hand re-grips (:meth:`draw_hold`); otherwise the hold is
+            kept. Pressure blends over ``rise_time_s`` at every change.
         """
         rng = _rng(seed)
-        segments = sorted(schedule, key=lambda s: s[0])
-        n_frames = int(math.floor(duration_s * self.params.rate_hz + 1e-9))
-        prev_map = np.zeros((self.params.rows, self.params.cols))
-        cur_map = prev_map
+        p = self.params
+        segments = sorted(schedule, key=lambda seg: seg[0])
+        n_frames = int(math.floor(duration_s * p.rate_hz + 1e-9))
+        prev_map = cur_map = np.zeros((p.rows, p.cols))
         onset = -math.inf
-        rotation, force = self.draw_trial(rng)
-        k = 0
+        hold = self.draw_hold(rng)
         current: Intent | None = None
+        k = 0
         for n in range(n_frames):
-            t = n / self.params.rate_hz
+            t = n / p.rate_hz
             while k < len(segments) and segments[k][0] <= t:
                 start, intent = segments[k]
-                ramp = float(_smoothstep((t - onset) / self.params.rise_time_s))
+                ramp = float(_smoothstep((t - onset) / p.rise_time_s))
                 prev_map = prev_map + ramp * (cur_map - prev_map)  # where the hand is now
                 if current is None and intent is not None:
-                    rotation, force = self.draw_trial(rng)
+                    hold = self.draw_hold(rng)
                 current = None if intent is None else Intent(intent)
-                cur_map = self.pressure_map(current, rotation, force)
+                cur_map = self.pressure_map(current, hold)
                 onset = start
                 k += 1
-            ramp = float(_smoothstep((t - onset) / self.params.rise_time_s))
+            ramp = float(_smoothstep((t - onset) / p.rise_time_s))
             yield TactileFrame(t0 + t, self.sense(prev_map + ramp * (cur_map - prev_map), rng), n)
 
 

@@ -1,0 +1,124 @@
+"""The simulated skin: shapes, seeding, physics that the evaluation relies on."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from interfaces.tactile.skin import (
+    DEFAULT_SKIN,
+    GripModel,
+    SimulatedSkin,
+    SkinParams,
+    grip_dataset,
+    paper_base_patterns,
+    paper_dataset,
+    total_pressure,
+)
+from interfaces.types import Intent
+
+
+def test_paper_dataset_shape_and_labels() -> None:
+    X, y = paper_dataset(0)
+    assert X.shape == (200, 45, 11, 5)
+    assert np.bincount(y).tolist() == [40] * 5
+
+
+def test_paper_dataset_is_shifted_base_patterns() -> None:
+    quiet = dataclasses.replace(DEFAULT_SKIN, paper_noise_std=0.0, paper_trial_noise_std=0.0, n_per_intent=10)
+    X, y = paper_dataset(1, quiet)
+    base = paper_base_patterns(quiet)
+    shifts = []
+    for window, label in zip(X, y, strict=True):
+        found = [s for s in range(-3, 4) if np.allclose(window[0], np.roll(base[label], s, axis=0))]
+        assert found, "every noise-free window is a rolled base pattern"
+        shifts.append(found[0])
+    assert len(set(shifts)) > 3  # shifts really vary
+
+
+def test_seeded() -> None:
+    np.testing.assert_array_equal(paper_dataset(5)[0], paper_dataset(5)[0])
+    assert not np.array_equal(paper_dataset(5)[0], paper_dataset(6)[0])
+    np.testing.assert_array_equal(grip_dataset(2)[0], grip_dataset(2)[0])
+
+
+def test_grip_dataset_shape_and_floor() -> None:
+    X, y = grip_dataset(3)
+    assert X.shape == (200, 45, 11, 5)
+    assert y.tolist() == sorted(y.tolist())
+    assert X.min() >= 0.0
+    assert np.isfinite(X).all()
+
+
+def test_participants_differ() -> None:
+    a = GripModel.for_participant(1).pressure_map(Intent.STOP)
+    b = GripModel.for_participant(2).pressure_map(Intent.STOP)
+    assert not np.allclose(a, b)
+
+
+def test_params_are_frozen_and_reportable() -> None:
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        DEFAULT_SKIN.noise_std = 1.0  # type: ignore[misc]
+    assert dataclasses.asdict(SkinParams())["rows"] == 11
+
+
+def test_palm_contact_in_every_touching_state() -> None:
+    model = GripModel.for_participant(4)
+    palm = model.patches[Intent.NEUTRAL][0]
+    for intent in Intent:
+        assert model.patches[intent][0] == palm
+
+
+def test_rotation_turns_the_map() -> None:
+    model = GripModel.for_participant(0)
+    rng = np.random.default_rng(0)
+    hold = model.draw_hold(rng)
+    hold_turned = dataclasses.replace(hold, rotation=hold.rotation + 2.0)
+    np.testing.assert_allclose(
+        model.pressure_map(Intent.TURN_LEFT, hold_turned),
+        np.roll(model.pressure_map(Intent.TURN_LEFT, hold), 2, axis=0),
+        atol=1e-12,
+    )
+
+
+def test_stream_follows_the_schedule() -> None:
+    model = GripModel.for_participant(7)
+    schedule = [(0.5, Intent.NEUTRAL), (1.5, Intent.STOP), (3.0, None)]
+    frames = list(model.stream(schedule, 4.0, seed=1, t0=10.0))
+    assert len(frames) == 180
+    assert frames[0].t == 10.0 and frames[1].seq == 1
+    assert frames[1].taxels.shape == (11, 5)
+    totals = np.array([total_pressure(f.taxels) for f in frames])
+    released = np.r_[totals[:20], totals[150:]]
+    held = totals[50:130]
+    assert released.max() < 0.3 * held.min()
+
+
+def test_frame_blends_with_rise_time() -> None:
+    quiet = dataclasses.replace(DEFAULT_SKIN, noise_std=0.0, tremor_std=0.0, crosstalk=0.0)
+    model = GripModel.for_participant(3, quiet)
+    rng = np.random.default_rng(0)
+    start = model.frame(Intent.STOP, 0.0, rng, previous=None)
+    done = model.frame(Intent.STOP, quiet.rise_time_s, rng, previous=None)
+    np.testing.assert_allclose(start, 0.0)
+    np.testing.assert_allclose(done, model.pressure_map(Intent.STOP))
+
+
+def test_total_pressure() -> None:
+    assert total_pressure(np.ones((11, 5))) == 55.0
+    assert total_pressure(np.ones((3, 11, 5))).tolist() == [55.0] * 3
+    with pytest.raises(ValueError, match=r"shape \(\.\.\., rows, cols\), got shape \(5,\)"):
+        total_pressure(np.ones(5))
+
+
+def test_simulated_skin_source() -> None:
+    skin = SimulatedSkin(GripModel.for_participant(1), [(0.0, Intent.NEUTRAL)], 1.0, seed=0)
+    frames = []
+    for frame in skin:
+        frames.append(frame)
+        if len(frames) == 10:
+            skin.close()
+    assert len(frames) == 10
+    assert list(skin) == []
