@@ -201,11 +201,7 @@ class CalibrationScreen:
         return self
 
     def _ensure(self) -> Any:
-        import pygame
-
-        if self._surface is None or pygame.display.get_surface() is not self._surface:
-            self.open()
-        return self._surface
+        return self.open()._surface  # cheap when the window is already ours
 
     def show_prompt(
         self,

@@ -13,7 +13,7 @@ these are the pilot's)::
 
     SPACE   emergency stop              ConsoleEvent("estop")
     T       reached the table           ConsoleEvent("phase", "reached_table")
-    P       picked up the bottle        ConsoleEvent("phase", "picked_bottle")
+    B       picked up the bottle        ConsoleEvent("phase", "picked_bottle")
     R       returned to the start       ConsoleEvent("phase", "returned")
     ESC     abort the trial             ConsoleEvent("abort")
     (window closed)                     ConsoleEvent("estop"), then ConsoleEvent("abort")
@@ -22,6 +22,7 @@ these are the pilot's)::
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,7 +45,7 @@ __all__ = [
 ]
 
 #: phase -> pygame key name, as in the pilot protocol's ``[task].phase_keys``.
-DEFAULT_PHASE_KEYS: dict[str, str] = {"reached_table": "t", "picked_bottle": "p", "returned": "r"}
+DEFAULT_PHASE_KEYS: dict[str, str] = {"reached_table": "t", "picked_bottle": "b", "returned": "r"}
 _FIXED_KEYS: dict[str, tuple[str, str | None]] = {"space": ("estop", None), "escape": ("abort", None)}
 
 _KEY_HELP = {
@@ -117,7 +118,8 @@ def room_view(room: Mapping[str, Any] | Any, footprint: Sequence[float] | None =
         ``start_radius``, ``table_stop``, ``table_radius``), or an object
         with attributes of those names (such as ``interfaces.stretch.room.Room``).
     footprint : (float, float), optional
-        Robot length and width, m (the protocol's ``[robot].footprint``).
+        Robot length and width, m (the protocol's ``[robot].footprint``);
+        by default the room object's ``footprint``, else 0.34 x 0.33 m.
 
     Raises
     ------
@@ -133,6 +135,8 @@ def room_view(room: Mapping[str, Any] | Any, footprint: Sequence[float] | None =
             raise ValueError(f"room {room!r} has no {name!r}; expected the protocol's [room] fields")
         return value
 
+    if footprint is None and not isinstance(room, Mapping):
+        footprint = getattr(room, "footprint", None)
     try:
         obstacles = tuple(tuple(float(v) for v in box) for box in get("obstacles"))
         if any(len(box) != 4 for box in obstacles):
@@ -251,6 +255,7 @@ class Console:
         self.title = title
         self.phases = tuple(phases)
         self.last_event: tuple[ConsoleEvent, float] | None = None
+        self.recent: deque[tuple[ConsoleEvent, float]] = deque(maxlen=8)
         self._peak = 1e-9
         self._lut = _colormap()
         self._surface: Any = None
@@ -276,8 +281,7 @@ class Console:
         """
         import pygame
 
-        if self._surface is None or pygame.display.get_surface() is not self._surface:
-            self.open()
+        self.open()  # cheap when the window is already ours; takes it back after another screen
         events: list[ConsoleEvent] = []
         for event in pygame.event.get():
             if event.type == pygame.QUIT:
@@ -289,6 +293,7 @@ class Console:
                     events.append(ConsoleEvent(kind, value, name))
         for console_event in events:
             self.last_event = (console_event, snapshot.elapsed_s)
+            self.recent.append(self.last_event)
             if self.on_event is not None:
                 self.on_event(console_event)
         self.draw(snapshot)
@@ -508,7 +513,12 @@ class Console:
             nose = to_px(pose[0] + 0.3 * math.cos(pose[2]), pose[1] + 0.3 * math.sin(pose[2]))
             pygame.draw.line(surface, draw.BAD, to_px(pose[0], pose[1]), nose, width=3)
             text = f"pose: x {pose[0]:.2f} m  y {pose[1]:.2f} m  yaw {math.degrees(pose[2]):.0f} deg"
-        draw.draw_text(surface, text, (rect.x + unit, area.y + area.h + unit // 2), int(unit * 0.9))
+        y = draw.draw_text(surface, text, (rect.x + unit, area.y + area.h + unit // 2), int(unit * 0.9))
+        y = draw.draw_text(surface, "Experimenter keys (newest last)", (rect.x + unit, y + unit), unit)
+        for event, at in self.recent:
+            colour = draw.BAD if event.kind == "estop" else draw.TEXT
+            y = draw.draw_text(surface, f"{at:7.1f} s  {event.key.upper():7s} {event.value or event.kind}",
+                               (rect.x + unit, y + 2), int(unit * 0.9), colour)
 
     def _draw_footer(self, surface: Any, y: int, unit: int) -> None:
         width = surface.get_width()

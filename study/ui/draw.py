@@ -194,7 +194,8 @@ def open_window(
             surface = pygame.display.set_mode((0, 0), pygame.FULLSCREEN)
         else:
             surface = pygame.display.set_mode(size)
-    pygame.display.set_caption(title)
+    if pygame.display.get_caption()[:1] != (title,):
+        pygame.display.set_caption(title)
     return surface, created
 
 

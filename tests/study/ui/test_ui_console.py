@@ -1,0 +1,161 @@
+"""The experimenter console on the headless display, driven by real key events."""
+
+from __future__ import annotations
+
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from interfaces.stretch.room import Room
+from interfaces.types import Intent, OdometrySample, Pose2D, Velocity
+from study.live import LiveSnapshot
+from study.ui import draw
+from study.ui.console import Console, ConsoleEvent, MapTransform, footprint_corners, room_view
+from study.ui.questionnaire import QuestionnaireWindow
+
+from conftest import DOCS_IMG, png_pixels, pygame  # type: ignore[import-not-found]
+
+SIZE = (1280, 800)
+
+
+def _snapshot(**overrides) -> LiveSnapshot:
+    taxels = np.zeros((11, 5))
+    taxels[2:5, 1:4] = 0.6
+    taxels[3, 2] = 1.0
+    # The pilot route: start -> through the passage -> the table, 0.1 m apart.
+    route = np.array([[6.2, 1.0], [4.4, 2.25], [2.6, 2.25], [1.4, 1.2]])
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(route, axis=0).T))])
+    s = np.arange(0.0, along[-1], 0.1)
+    xs, ys = np.interp(s, along, route[:, 0]), np.interp(s, along, route[:, 1])
+    yaws = np.arctan2(np.gradient(ys), np.gradient(xs))
+    trail = tuple(Pose2D(float(x), float(y), float(yaw)) for x, y, yaw in zip(xs, ys, yaws, strict=True))
+    fields = dict(
+        elapsed_s=83.4, phase="start", condition="tactile", participant_id="P01", taxels=taxels,
+        raw_intent=Intent.TURN_LEFT, emitted_intent=Intent.SPEED_UP,
+        buffer=(Intent.SPEED_UP,) * 4 + (Intent.TURN_LEFT,) * 2 + (Intent.NEUTRAL,),
+        commanded=Velocity(0.12, 0.05),
+        measured=OdometrySample(83.4, *trail[-1], 0.11, 0.04), trail=trail, simulated=True,
+    )
+    fields.update(overrides)
+    return LiveSnapshot(**fields)
+
+
+@pytest.fixture
+def console(display, protocol) -> Console:
+    return Console(protocol["room"], footprint=protocol["robot"]["footprint"],
+                   phase_keys=protocol["task"]["phase_keys"], phases=protocol["task"]["phases"],
+                   max_linear=0.15, max_angular=0.15, size=SIZE).open()
+
+
+def test_keys_become_events_in_order_and_reach_the_callback(display, protocol, events) -> None:
+    seen: list[ConsoleEvent] = []
+    console = Console(protocol["room"], phase_keys=protocol["task"]["phase_keys"], on_event=seen.append, size=SIZE)
+    keys = protocol["task"]["phase_keys"]
+    bottle = keys["picked_bottle"]
+    assert (keys["reached_table"], keys["returned"]) == ("t", "r")
+    events.keys(pygame.K_t, pygame.K_x, pygame.K_SPACE, pygame.key.key_code(bottle), pygame.K_r, pygame.K_ESCAPE)
+    got = console.update(_snapshot())
+    assert got == [
+        ConsoleEvent("phase", "reached_table", "t"),
+        ConsoleEvent("estop", None, "space"),
+        ConsoleEvent("phase", "picked_bottle", bottle),
+        ConsoleEvent("phase", "returned", "r"),
+        ConsoleEvent("abort", None, "escape"),
+    ]
+    assert seen == got
+    assert console.update(_snapshot()) == []  # only the events since the last call
+
+
+def test_closing_the_window_stops_then_aborts(console, events) -> None:
+    events.close_window()
+    assert console.update(_snapshot()) == [ConsoleEvent("estop", None, "window"), ConsoleEvent("abort", None, "window")]
+
+
+def test_phase_keys_may_not_take_space_or_escape(display, protocol) -> None:
+    with pytest.raises(ValueError, match=r"phase key 'space' for 'returned' is taken \(estop\)"):
+        Console(protocol["room"], phase_keys={"returned": "space"})
+
+
+def test_screenshot_shows_skin_intents_velocity_and_trail(console, events, tmp_path, assert_png_content) -> None:
+    events.key(pygame.K_t)
+    assert console.update(_snapshot(elapsed_s=61.2)) == [ConsoleEvent("phase", "reached_table", "t")]
+    console.update(_snapshot(phase="reached_table"))  # the session has applied the phase by the next tick
+    path = console.save_screenshot(tmp_path / "console.png")
+    pixels = assert_png_content(path, SIZE)
+    hot = tuple(int(v) for v in console._lut[255])
+
+    def count(colour) -> int:
+        return int(np.all(pixels == colour, axis=2).sum())
+
+    assert count(hot) > 1000  # the 1.0 taxel, a whole cell at the top of the colour scale
+    assert count(draw.INTENT_COLOURS["turn_left"]) > 2000  # raw intent box and two buffer cells
+    assert count(draw.INTENT_COLOURS["speed_up"]) > 4000  # emitted intent box and four buffer cells
+    assert count(draw.ACCENT) > 300  # trail, commanded bars, phase text
+    DOCS_IMG.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(path, DOCS_IMG / "console.png")
+
+    console.update(_snapshot(taxels=np.zeros((11, 5)), raw_intent=None, emitted_intent=None, buffer=()))
+    quiet = png_pixels(console.save_screenshot(tmp_path / "quiet.png"))
+    assert int(np.all(quiet == hot, axis=2).sum()) < 100  # only the colour bar's top
+    assert int(np.all(quiet == draw.INTENT_COLOURS["speed_up"], axis=2).sum()) == 0
+
+
+def test_estop_banner(console, tmp_path, assert_png_content) -> None:
+    console.update(_snapshot(estop=True, commanded=Velocity.ZERO))
+    pixels = assert_png_content(console.save_screenshot(tmp_path / "estop.png"), SIZE)
+    banner = np.all(pixels[:50] == draw.BAD, axis=2).mean()
+    assert banner > 0.8
+
+
+def test_a_joystick_trial_before_the_first_odometry_draws(console, tmp_path, assert_png_content) -> None:
+    snapshot = LiveSnapshot(elapsed_s=0.0, phase="start", condition="joystick", participant_id="P02")
+    assert console.update(snapshot) == []
+    assert_png_content(console.save_screenshot(tmp_path / "empty.png"), SIZE)
+
+
+def test_console_takes_the_window_back_after_the_questionnaire(console, protocol, tmp_path) -> None:
+    console.update(_snapshot())
+    spec = protocol["questionnaire"]
+    QuestionnaireWindow(spec["items"], spec["scale"], size=(1024, 768)).open()
+    assert pygame.display.get_surface().get_size() == (1024, 768)
+    console.update(_snapshot())
+    assert pygame.display.get_surface().get_size() == SIZE
+
+
+def test_room_view_from_the_protocol_table_and_from_a_room(protocol) -> None:
+    from_table = room_view(protocol["room"], protocol["robot"]["footprint"])
+    assert from_table.size == (7.0, 4.0)
+    assert from_table.obstacles[0] == (3.3, 0.0, 3.7, 1.8)
+    assert from_table.start == pytest.approx((6.2, 1.0, math.pi))
+    room = Room.from_mapping(protocol)
+    assert room_view(room) == from_table
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"table_radius": None}, r"has no 'table_radius'; expected the protocol's \[room\] fields"),
+        ({"obstacles": [[1, 2, 3]]}, r"is malformed \(an obstacle is not 4 numbers\)"),
+        ({"size": "big"}, r"is malformed"),
+    ],
+)
+def test_room_view_errors(protocol, change, match) -> None:
+    table = dict(protocol["room"])
+    table.update(change)
+    with pytest.raises(ValueError, match=match):
+        room_view(table)
+
+
+def test_map_transform_flips_y_and_fits() -> None:
+    to_px = MapTransform.fit((7.0, 4.0), draw.Rect(100, 50, 720, 420), margin=10)
+    assert to_px.scale == pytest.approx(100.0)  # (720 - 20) / 7 < (420 - 20) / 4
+    assert to_px(0.0, 0.0) == (110, 460)  # bottom left of the room
+    assert to_px(7.0, 4.0) == (810, 60)  # top right
+
+
+def test_footprint_corners_rotate_with_the_heading() -> None:
+    corners = footprint_corners((1.0, 2.0, math.pi / 2), (0.4, 0.2))
+    # Facing +y: the front corners are 0.2 m ahead (y + 0.2), half-width 0.1 m to each side.
+    np.testing.assert_allclose(corners, [[0.9, 2.2], [1.1, 2.2], [1.1, 1.8], [0.9, 1.8]], atol=1e-12)
