@@ -8,8 +8,8 @@ study and the DDS stand-in move alike. What it models:
 - the base's limits: speeds clipped to ``max_linear`` / ``max_angular``, the
   speed approaching the target no faster than ``max_linear_accel`` /
   ``max_angular_accel``;
-- odometry: exact arc integration of the (trapezoid-averaged) speed over a
-  fixed step, with optional multiplicative speed noise from a seeded generator
+- odometry: arc integration over a fixed step of the mean speed in the step
+  (exact for constant arcs and straight ramps), with optional multiplicative speed noise from a seeded generator
   (wheel slip), so runs are deterministic under a seed.
 """
 
@@ -56,6 +56,16 @@ def integrate_arc(pose: Pose2D, linear: float, angular: float, dt: float) -> Pos
         y - r * (math.cos(yaw + dyaw) - math.cos(yaw)),
         wrap_angle(yaw + dyaw),
     )
+
+
+def _ramp(v0: float, target: float, accel: float, dt: float) -> tuple[float, float]:
+    """Speed at the end of a step and mean speed over it, approaching ``target``
+    at ``accel`` (units/s^2) from ``v0`` and holding it once reached."""
+    dv = target - v0
+    tau = min(abs(dv) / accel, dt)  # time spent accelerating
+    v1 = v0 + math.copysign(accel * tau, dv)
+    mean = (v0 * tau + 0.5 * math.copysign(accel, dv) * tau * tau + v1 * (dt - tau)) / dt
+    return (target if tau < dt else v1), mean
 
 
 @dataclass(frozen=True, slots=True)
@@ -182,18 +192,13 @@ class DiffDriveBase:
         """Integrate one fixed step and return the new pose."""
         p = self.params
         target = self.target(self.t)
-        dv = p.max_linear_accel * p.step_s
-        dw = p.max_angular_accel * p.step_s
         old = self.velocity
-        new = Velocity(
-            old.linear + min(max(target.linear - old.linear, -dv), dv),
-            old.angular + min(max(target.angular - old.angular, -dw), dw),
-        )
-        linear, angular = (old.linear + new.linear) / 2, (old.angular + new.angular) / 2
+        linear_end, linear = _ramp(old.linear, target.linear, p.max_linear_accel, p.step_s)
+        angular_end, angular = _ramp(old.angular, target.angular, p.max_angular_accel, p.step_s)
         if p.velocity_noise > 0 and (linear or angular):
             slip = self._rng.normal(1.0, p.velocity_noise, size=2)
             linear, angular = linear * slip[0], angular * slip[1]
-        self.velocity = new
+        self.velocity = Velocity(linear_end, angular_end)
         self.pose = integrate_arc(self.pose, linear, angular, p.step_s)
         self._steps += 1
         return self.pose

@@ -50,8 +50,10 @@ Waypoint = str
 def _pair(table: Mapping[str, Any], key: str, n: int, where: str) -> tuple[float, ...]:
     value = table.get(key)
     try:
+        if isinstance(value, str):
+            raise TypeError(value)
         values = tuple(float(v) for v in value)  # type: ignore[union-attr]
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         raise ValueError(f"[{where}] {key} = {value!r}: expected a list of {n} numbers") from exc
     if len(values) != n or not all(math.isfinite(v) for v in values):
         raise ValueError(f"[{where}] {key} = {value!r}: expected a list of {n} finite numbers")
