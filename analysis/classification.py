@@ -1,0 +1,120 @@
+"""Each participant's calibration accuracy and the aggregated confusion matrix.
+
+Two sources, said in the result: the calibration reports the study wrote
+(``calib/sub-<ID>_calib-report.json``: the cross-validated accuracy and
+confusion matrix computed at calibration time), or a fresh offline evaluation
+of the recorded calibration windows with ``analysis.evaluation`` (the
+baselines issue's code), which is what yields the real-world row of Table I.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from analysis.loading import Study, StudyDataError
+from interfaces.types import INTENT_LABELS
+
+__all__ = ["ClassificationSummary", "from_reports", "summarize_classification"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ClassificationSummary:
+    """Per-participant accuracy and the summed confusion matrix.
+
+    Attributes
+    ----------
+    per_participant : DataFrame
+        participant_id, accuracy (0..1), n_windows, source (file or method).
+    confusion : ndarray of shape (5, 5)
+        Sum over participants; rows true intent, columns predicted, labels 0..4.
+    labels : list of str
+        Intent names in label order.
+    method : str
+        The classifier (``"ck-svm"`` unless the protocol says otherwise).
+    source : str
+        ``"calibration reports"`` or ``"offline evaluation (analysis.evaluation)"``.
+    """
+
+    per_participant: pd.DataFrame
+    confusion: NDArray[np.int64]
+    labels: list[str]
+    method: str
+    source: str
+
+    @property
+    def mean_accuracy(self) -> float:
+        """Mean of the per-participant accuracies."""
+        return float(self.per_participant["accuracy"].mean())
+
+    @property
+    def std_accuracy(self) -> float:
+        """Sample standard deviation of the per-participant accuracies (NaN for one)."""
+        return float(self.per_participant["accuracy"].std(ddof=1))
+
+    def confusion_frame(self) -> pd.DataFrame:
+        """The confusion matrix as a labelled table (index true, columns predicted)."""
+        return pd.DataFrame(self.confusion, index=self.labels, columns=self.labels).rename_axis(
+            index="true", columns="predicted"
+        )
+
+
+def _report_path(study: Study, pid: str) -> Path:
+    return study.root / pid / "calib" / f"{pid}_calib-report.json"
+
+
+def from_reports(study: Study) -> ClassificationSummary | None:
+    """Summary from the calibration reports; None when no participant has one.
+
+    Raises
+    ------
+    StudyDataError
+        A report is not JSON or its confusion matrix is not 5 x 5 counts.
+    """
+    rows = []
+    total = np.zeros((len(INTENT_LABELS), len(INTENT_LABELS)), dtype=np.int64)
+    for pid in study.participant_ids:
+        path = _report_path(study, pid)
+        if not path.exists():
+            continue
+        try:
+            report = json.loads(path.read_text(encoding="utf-8"))
+            confusion = np.asarray(report["confusion"], dtype=float)
+            accuracy = float(report["cv_accuracy"])
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise StudyDataError(f"{path}: expected JSON with 'cv_accuracy' and 'confusion': {exc}") from exc
+        if confusion.shape != total.shape or np.any(confusion < 0) or np.any(confusion % 1):
+            raise StudyDataError(f"{path}: confusion of shape {confusion.shape} is not a 5 x 5 matrix of counts")
+        if not 0.0 <= accuracy <= 1.0:
+            raise StudyDataError(f"{path}: cv_accuracy {accuracy!r} is not in 0..1")
+        total += confusion.astype(np.int64)
+        rows.append({"participant_id": pid, "accuracy": accuracy, "n_windows": int(confusion.sum()),
+                     "source": path.name})
+    if not rows:
+        return None
+    method = str(study.protocol.get("calibration", {}).get("method", "ck-svm"))
+    return ClassificationSummary(pd.DataFrame(rows), total, [i.value for i in INTENT_LABELS], method,
+                                 "calibration reports")
+
+
+def summarize_classification(study: Study, *, evaluate: bool = False) -> ClassificationSummary | None:
+    """The classification summary of a study.
+
+    Parameters
+    ----------
+    evaluate : bool
+        Re-evaluate the recorded calibration windows offline with
+        ``analysis.evaluation`` (slow: trains one classifier per participant);
+        otherwise read the calibration reports.
+    """
+    if evaluate:
+        raise NotImplementedError("offline evaluation needs analysis.evaluation (not available yet)")
+    return from_reports(study)

@@ -1,0 +1,287 @@
+"""Render an :class:`analysis.report.Analysis` as one self-contained HTML page.
+
+Figures are embedded as base64 PNG; no external files, fonts or scripts. The
+first screen says whether the data is simulated or real, how many
+participants there are and the protocol file's sha256 (and whether it matches
+the one the study recorded).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+import platform
+from collections.abc import Iterable, Sequence
+from importlib import metadata
+from typing import TYPE_CHECKING
+
+import pandas as pd
+
+from analysis.plots import CONDITION_LABELS
+from analysis.ratings import rating_items
+from analysis.task_metrics import METRICS
+
+if TYPE_CHECKING:
+    from analysis.report import Analysis, FigureFile
+
+__all__ = ["render_report"]
+
+_CSS = """
+body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0;color:#222;line-height:1.4}
+main{max-width:1100px;margin:0 auto;padding:0 1.2em 3em}
+.banner{padding:1em 1.2em;border-bottom:4px solid}
+.banner.simulated{background:#fff3e0;border-color:#ef6c00}
+.banner.real{background:#e8f5e9;border-color:#2e7d32}
+.badge{display:inline-block;font-weight:700;font-size:1.3em;padding:.15em .6em;border-radius:.3em;color:#fff}
+.simulated .badge{background:#ef6c00}.real .badge{background:#2e7d32}
+.banner h1{margin:.3em 0 .4em;font-size:1.5em}
+.facts{display:grid;grid-template-columns:max-content 1fr;gap:.2em 1em;margin:0}
+.facts dt{font-weight:600}.facts dd{margin:0}
+code{font-size:.9em;word-break:break-all}
+.ok{color:#2e7d32;font-weight:600}.bad{color:#c62828;font-weight:700}
+.caveat{border-left:4px solid #c62828;background:#fdecea;padding:.5em .8em;margin:.8em 0}
+.notes{border-left:4px solid #ef6c00;background:#fff8e1;padding:.4em .8em}
+table{border-collapse:collapse;margin:.5em 0 1em;font-size:.85em}
+th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}
+th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
+figure{margin:1em 0}figure img{max-width:100%;border:1px solid #ddd}
+figcaption{font-size:.9em;color:#555}
+details{margin:.5em 0 1em}summary{cursor:pointer;font-weight:600}
+h2{border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:1.6em}
+"""
+
+
+def _e(value: object) -> str:
+    return html.escape(str(value))
+
+
+def _cond(condition: str) -> str:
+    return CONDITION_LABELS.get(condition, condition)
+
+
+def _num(value: object, digits: int = 2) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "\N{EN DASH}"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def _p(value: float) -> str:
+    if value is None or math.isnan(value):
+        return "\N{EN DASH}"
+    return f"{value:.4f}" if value >= 0.0001 else f"{value:.2e}"
+
+
+def _table(frame: pd.DataFrame) -> str:
+    return frame.to_html(index=False, escape=True, na_rep="\N{EN DASH}", border=0)
+
+
+def _figure(fig: FigureFile) -> str:
+    data = base64.b64encode(fig.png).decode("ascii")
+    files = ", ".join(p.name for p in fig.paths)
+    return (f'<figure><img alt="{_e(fig.title)}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{_e(fig.title)} (figures/{_e(files)})</figcaption></figure>")
+
+
+def _mean_std_table(summary: pd.DataFrame, row_key: str, row_label: Sequence[str], conditions: Sequence[str]) -> pd.DataFrame:
+    rows = []
+    for key, label in zip(dict.fromkeys(summary[row_key]), row_label, strict=True):
+        row = {"": label}
+        for c in conditions:
+            s = summary[(summary[row_key] == key) & (summary["condition"] == c)].iloc[0]
+            row[_cond(c)] = f"{_num(s['mean'])} \N{PLUS-MINUS SIGN} {_num(s['std'])} (n={s['n']})"
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _friedman_table(results: Iterable[object], labels: dict[str, str]) -> pd.DataFrame:
+    return pd.DataFrame([{
+        "metric": labels.get(r.metric, r.metric), "n": r.n,
+        "Friedman \N{GREEK SMALL LETTER CHI}\N{SUPERSCRIPT TWO}": _num(r.statistic, 3), "df": r.df,
+        "p (\N{GREEK SMALL LETTER CHI}\N{SUPERSCRIPT TWO})": _p(r.p_asymptotic),
+        "p (exact)": _p(r.p_exact) + ("" if r.p_method in ("exact", "none") else " (Monte Carlo)"),
+        "Kendall's W": _num(r.kendall_w, 3),
+    } for r in results])  # type: ignore[attr-defined]
+
+
+def _wilcoxon_table(results: Iterable[object], labels: dict[str, str]) -> pd.DataFrame:
+    return pd.DataFrame([{
+        "metric": labels.get(r.metric, r.metric), "pair (a vs b)": f"{_cond(r.a)} vs {_cond(r.b)}",
+        "n (non-zero)": f"{r.n} ({r.n_nonzero})", "W": _num(r.statistic, 1),
+        "p (exact)": _p(r.p_exact), "p (Holm)": _p(r.p_holm),
+        "rank-biserial r": _num(r.rank_biserial, 3), "median a \N{MINUS SIGN} b": _num(r.median_difference),
+    } for r in results])  # type: ignore[attr-defined]
+
+
+def _caveat(result: Analysis) -> str:
+    n = result.n_complete
+    k = len(result.conditions)
+    pairs = k * (k - 1) // 2
+    floor = result.min_holm_p
+    if floor > 0.05:
+        verdict = (f"<strong>no pairwise Wilcoxon test can reach p &lt; 0.05 after Holm's correction over "
+                   f"{pairs} pairs</strong>: the smallest p any pair can have is 2 / 2<sup>{n}</sup> = "
+                   f"{_p(2 / 2**n)}, which Holm multiplies by {pairs}, giving {_p(floor)}. A pairwise difference "
+                   f"that is not significant here says nothing about whether the conditions differ; "
+                   f"at least 7 participants (with no tied pairs) are needed for any pair to reach 0.05.")
+    else:
+        verdict = (f"the smallest Holm-adjusted p any pair can reach is {pairs} \N{MULTIPLICATION SIGN} "
+                   f"2 / 2<sup>{n}</sup> = {_p(floor)}, so significance at 0.05 is possible.")
+    return (f'<p class="caveat">With <strong>n = {n}</strong> participants (complete within-subject data), '
+            f"{verdict} Tied pairs (zero differences) are dropped and lower the reachable p further.</p>")
+
+
+def _first_screen(result: Analysis) -> str:
+    study = result.study
+    d = study.description
+    kind = "simulated" if study.simulated else "real"
+    badge = "SIMULATED DATA" if study.simulated else "REAL DATA"
+    n = len(study.participant_ids)
+    finished = sum(r.finished for r in study.runs)
+    expected = n * len(result.conditions)
+    if study.protocol_hash_matches:
+        hash_line = (f"<code>{_e(study.protocol_sha256)}</code> <span class=\"ok\">\N{CHECK MARK} matches "
+                     f"dataset_description.json</span>")
+    else:
+        hash_line = (f"<code>{_e(study.protocol_sha256)}</code> (protocol.toml) <span class=\"bad\">\N{BALLOT X} "
+                     f"MISMATCH: dataset_description.json records <code>{_e(study.recorded_sha256)}</code>"
+                     f"</span>")
+    mixed = ""
+    flags = {bool(d.get("simulated", False))} | set(study.participants["simulated"]) | set(study.ratings["simulated"])
+    if len(flags) > 1:
+        mixed = ' <span class="bad">(mixed: some files say simulated, others real)</span>'
+    facts = [
+        ("Data", f"{badge.title()}{mixed}"),
+        ("Participants", f"<strong>{n}</strong> in participants.tsv; {result.n_complete} rated all "
+                         f"{len(result.conditions)} conditions; {finished} of {expected} runs complete"),
+        ("Conditions", ", ".join(_e(_cond(c)) for c in result.conditions)),
+        ("Protocol sha256", hash_line),
+        ("Protocol file", _e(d.get("protocol_file", "?"))),
+        ("Study", f"{_e(d.get('name', study.root.name))}, created {_e(d.get('created_wall', '?'))}, "
+                  f"tacnav {_e(d.get('tacnav_version', '?'))}"),
+        ("Report", f"generated {_e(result.generated)} from <code>{_e(study.root)}</code>"),
+    ]
+    rows = "".join(f"<dt>{k}</dt><dd>{v}</dd>" for k, v in facts)
+    notes = ""
+    if study.notes:
+        notes = '<div class="notes"><strong>Notes on the data:</strong><ul>' + "".join(
+            f"<li>{_e(n)}</li>" for n in study.notes) + "</ul></div>"
+    return (f'<header class="banner {kind}"><span class="badge">{badge}</span>'
+            f"<h1>Tac-Nav study report</h1><dl class=\"facts\">{rows}</dl></header><main>{notes}"
+            f"{_caveat(result)}")
+
+
+def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
+    study = result.study
+    items = rating_items(study.protocol)
+    labels = {i.key: i.display for i in items} | {"raw_tlx": "Raw TLX (raw scale, lower = less load)"}
+    low, high = study.protocol["questionnaire"]["scale"]
+    summary = _mean_std_table(result.tables["ratings_summary"], "item", [i.display for i in items], result.conditions)
+    per = result.tables["ratings_per_participant"].pivot_table(
+        index=["participant_id", "condition"], columns="item", values="value", aggfunc="first")
+    per = per.reindex(columns=[i.key for i in items]).reset_index()
+    tlx = result.tables["raw_tlx_per_participant"].set_index(["participant_id", "condition"])["raw_tlx"]
+    per["raw TLX"] = [_num(tlx.get((p, c), float("nan"))) for p, c in zip(per["participant_id"], per["condition"], strict=True)]
+    per["condition"] = per["condition"].map(_cond)
+    per = per.rename(columns={i.key: i.display for i in items})
+    inverted = ", ".join(i.label for i in items if i.inverted)
+    return (
+        "<h2>Questionnaire ratings</h2>"
+        + (_figure(figures["ratings"]) if "ratings" in figures else "")
+        + f"<p>Scores are oriented so that higher is better: items marked \N{DAGGER} ({_e(inverted)}) are "
+          f"inverted as {low + high} \N{MINUS SIGN} x on the {low}..{high} scale (which items, from the protocol's "
+          "<code>[questionnaire]</code>). Mean \N{PLUS-MINUS SIGN} sample standard deviation (n \N{MINUS SIGN} 1).</p>"
+        + _table(summary)
+        + "<h3>Within-subject tests</h3><p>Friedman test per metric (tie-corrected \N{GREEK SMALL LETTER CHI}"
+          "\N{SUPERSCRIPT TWO}; exact p from all within-participant relabellings), Kendall's W.</p>"
+        + _table(_friedman_table(result.friedman["ratings"], labels))
+        + _caveat(result)
+        + "<p>Pairwise Wilcoxon signed-rank tests (exact p from all sign flips; zero differences dropped), "
+          "Holm-corrected within each metric; matched-pairs rank-biserial correlation (positive: a scores higher).</p>"
+        + _table(_wilcoxon_table(result.wilcoxon["ratings"], labels))
+        + "<h3>Per participant (raw ratings as given; raw TLX = mean of the five TLX items, uninverted)</h3>"
+        + _table(per)
+        + "<p>Tables: tables/ratings_per_participant.csv, ratings_summary.csv, raw_tlx_per_participant.csv, "
+          "ratings_friedman.csv, ratings_wilcoxon.csv.</p>"
+    )
+
+
+def _task_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
+    summary = result.tables["task_metrics_summary"]
+    labels = {k: f"{m.label} ({m.unit})" for k, m in METRICS.items()}
+    table = _mean_std_table(summary, "metric", list(labels.values()), result.conditions)
+    runs = result.tables["task_metrics_per_run"].copy()
+    runs["condition"] = runs["condition"].map(_cond)
+    for col in runs.columns:
+        if runs[col].dtype.kind == "f":
+            runs[col] = runs[col].map(lambda v: _num(v, 3))
+    return (
+        "<h2>Task metrics</h2>"
+        "<p>From each run's bag (<code>/odom</code>, <code>/stretch/cmd_vel</code>) and event log; collisions and "
+        "near misses from the room model (footprint clearance at every odometry pose). Definitions: docs/analysis.md. "
+        "Mean \N{PLUS-MINUS SIGN} standard deviation over the runs that finished.</p>"
+        + _table(table)
+        + (_figure(figures["task_metrics"]) if "task_metrics" in figures else "")
+        + "<h3>Within-subject tests</h3>"
+        + _table(_friedman_table(result.friedman["task"], labels))
+        + _caveat(result)
+        + _table(_wilcoxon_table(result.wilcoxon["task"], labels))
+        + "<h3>Trajectories</h3>"
+        + (_figure(figures["trajectories"]) if "trajectories" in figures else "")
+        + "<details open><summary>Per run (tables/task_metrics_per_run.csv)</summary>" + _table(runs) + "</details>"
+    )
+
+
+def _classification_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
+    c = result.classification
+    if c is None:
+        return "<h2>Intent classification</h2><p>No calibration reports in this study.</p>"
+    per = c.per_participant.copy()
+    per["accuracy"] = per["accuracy"].map(lambda v: f"{v:.4f}")
+    return (
+        "<h2>Intent classification</h2>"
+        f"<p>{_e(c.method)} accuracy per participant (source: {_e(c.source)}): mean "
+        f"<strong>{c.mean_accuracy:.4f} \N{PLUS-MINUS SIGN} {_num(c.std_accuracy, 4)}</strong> over "
+        f"{len(per)} participants (the real-world row of the paper's Table I when the data is real).</p>"
+        + _table(per)
+        + (_figure(figures["confusion"]) if "confusion" in figures else "")
+        + "<p>Tables: tables/classification_per_participant.csv, classification_confusion.csv.</p>"
+    )
+
+
+def _provenance(result: Analysis) -> str:
+    versions = []
+    for pkg in ("tacnav", "numpy", "scipy", "pandas", "pingouin", "matplotlib", "rosbags"):
+        try:
+            versions.append(f"{pkg} {metadata.version(pkg)}")
+        except metadata.PackageNotFoundError:
+            continue
+    files = ", ".join(f"tables/{name}.csv" for name in result.tables)
+    return (
+        "<h2>Provenance</h2>"
+        f"<p>Read only from <code>{_e(result.study.root)}</code>: dataset_description.json, protocol.toml, "
+        "participants.tsv, each condition's events JSONL, bag and trajectory CSV and ratings TSV, and the "
+        "calibration reports.</p>"
+        f"<p>Tables written: {_e(files)}.</p>"
+        f"<p>Python {_e(platform.python_version())}; {_e(', '.join(versions))}.</p>"
+    )
+
+
+def render_report(result: Analysis, figures: Sequence[FigureFile]) -> str:
+    """The whole report as an HTML string."""
+    by_name = {f.name: f for f in figures}
+    body = (
+        _first_screen(result)
+        + _ratings_section(result, by_name)
+        + _task_section(result, by_name)
+        + _classification_section(result, by_name)
+        + _provenance(result)
+        + "</main>"
+    )
+    kind = "simulated" if result.study.simulated else "real"
+    return (f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<meta name=\"viewport\" content=\"width=device-width,initial-scale=1\">"
+            f"<title>Tac-Nav report ({kind}, n={len(result.study.participant_ids)})</title>"
+            f"<style>{_CSS}</style></head><body>{body}</body></html>\n")

@@ -1,0 +1,253 @@
+"""Build the study report: tables (CSV), figures (PNG and SVG) and one self-contained HTML.
+
+:func:`analyze` computes every table from a loaded study; :func:`build_report`
+writes them, draws the figures and renders the HTML (:mod:`analysis.html`).
+Every number in the report is in a CSV with the per-participant values it
+comes from.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from analysis import plots
+from analysis.classification import ClassificationSummary, summarize_classification
+from analysis.loading import Study, load_study
+from analysis.ratings import oriented_ratings, raw_tlx, summarize_ratings
+from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
+from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
+
+__all__ = ["Analysis", "FigureFile", "analyze", "build_report", "default_out_dir"]
+
+log = logging.getLogger(__name__)
+
+# Task metrics that get a box plot and a test (the rest are in the tables).
+PLOTTED_METRICS = (
+    "time_total_s", "path_length_m", "time_stopped_s", "n_commands", "n_stops", "n_near_misses",
+)
+
+
+@dataclass
+class Analysis:
+    """Everything the report shows, computed from one study.
+
+    Attributes
+    ----------
+    study : Study
+    conditions : list of str
+        The conditions in the paper's order (voice, joystick, tactile).
+    tables : dict of str to DataFrame
+        Name (the CSV's stem) -> table.
+    friedman, wilcoxon : dict of str to list
+        Test results per family: ``"ratings"`` and ``"task"``.
+    traces : dict
+        (participant, condition) -> room-frame odometry and commands.
+    classification : ClassificationSummary or None
+    n_complete : int
+        Participants with ratings in every condition (the n of the rating tests).
+    """
+
+    study: Study
+    conditions: list[str]
+    tables: dict[str, pd.DataFrame]
+    friedman: dict[str, list[FriedmanResult]]
+    wilcoxon: dict[str, list[WilcoxonResult]]
+    traces: dict[tuple[str, str], Trace]
+    classification: ClassificationSummary | None
+    n_complete: int
+    room: object = None
+    generated: str = field(default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
+
+    @property
+    def min_holm_p(self) -> float:
+        """Smallest Holm-adjusted Wilcoxon p reachable with ``n_complete`` participants."""
+        return min_holm_p(self.n_complete, n_pairs=len(self.conditions) * (len(self.conditions) - 1) // 2)
+
+
+@dataclass(frozen=True)
+class FigureFile:
+    """A saved figure: its PNG bytes (for embedding) and the files written."""
+
+    name: str
+    title: str
+    png: bytes
+    paths: tuple[Path, ...]
+
+
+def default_out_dir(data_dir: Path | str) -> Path:
+    """``DATA_DIR/derivatives/report``, BIDS-style."""
+    return Path(data_dir) / "derivatives" / "report"
+
+
+def _results_frame(results: list[FriedmanResult] | list[WilcoxonResult]) -> pd.DataFrame:
+    from dataclasses import asdict
+
+    return pd.DataFrame([asdict(r) for r in results])
+
+
+def analyze(study: Study, *, evaluate: bool = False) -> Analysis:
+    """Compute every table and test of the report."""
+    from interfaces.stretch.room import Room
+
+    conditions = plots.ordered_conditions(study.conditions)
+    room = Room.from_mapping(study.protocol)
+    tables: dict[str, pd.DataFrame] = {}
+
+    # ratings
+    scored = oriented_ratings(study.ratings, study.protocol)
+    tables["ratings_per_participant"] = scored[
+        ["participant_id", "condition", "item", "label", "value", "inverted", "score", "simulated"]
+    ]
+    tables["ratings_summary"] = summarize_ratings(study.ratings, study.protocol, conditions)
+    tlx = raw_tlx(study.ratings, conditions)
+    tables["raw_tlx_per_participant"] = tlx
+    tests_long = pd.concat(
+        [
+            scored[["participant_id", "condition", "item", "score"]].rename(columns={"item": "metric", "score": "value"}),
+            tlx.assign(metric="raw_tlx").rename(columns={"raw_tlx": "value"})[["participant_id", "condition", "metric", "value"]],
+        ],
+        ignore_index=True,
+    )
+    f_ratings, w_ratings = within_subject_tests(tests_long, value="value", metric="metric", conditions=conditions)
+    tables["ratings_friedman"] = _results_frame(f_ratings)
+    tables["ratings_wilcoxon"] = _results_frame(w_ratings)
+    per_cond = scored.groupby("participant_id")["condition"].nunique()
+    n_complete = int((per_cond == len(conditions)).sum())
+
+    # task metrics
+    traces = load_traces(study, room)
+    metrics = task_metrics(study, room, traces)
+    tables["task_metrics_per_run"] = metrics
+    summary_rows = []
+    for key, info in METRICS.items():
+        for condition in conditions:
+            v = metrics.loc[metrics["condition"] == condition, key].astype(float).dropna()
+            summary_rows.append({
+                "metric": key, "label": info.label, "unit": info.unit, "condition": condition, "n": int(v.size),
+                "mean": v.mean() if v.size else float("nan"),
+                "std": v.std(ddof=1) if v.size > 1 else float("nan"),
+                "median": v.median() if v.size else float("nan"),
+                "min": v.min() if v.size else float("nan"), "max": v.max() if v.size else float("nan"),
+            })
+    tables["task_metrics_summary"] = pd.DataFrame(summary_rows)
+    task_long = metrics.melt(id_vars=["participant_id", "condition"], value_vars=list(PLOTTED_METRICS),
+                             var_name="metric", value_name="value")
+    task_long["value"] = task_long["value"].astype(float)
+    f_task, w_task = within_subject_tests(task_long, value="value", metric="metric", conditions=conditions)
+    tables["task_friedman"] = _results_frame(f_task)
+    tables["task_wilcoxon"] = _results_frame(w_task)
+
+    # classification
+    classification = summarize_classification(study, evaluate=evaluate)
+    if classification is not None:
+        tables["classification_per_participant"] = classification.per_participant
+        tables["classification_confusion"] = classification.confusion_frame().reset_index()
+
+    tables["participants"] = study.participants
+    return Analysis(
+        study=study,
+        conditions=conditions,
+        tables=tables,
+        friedman={"ratings": f_ratings, "task": f_task},
+        wilcoxon={"ratings": w_ratings, "task": w_task},
+        traces=traces,
+        classification=classification,
+        n_complete=n_complete,
+        room=room,
+    )
+
+
+# --- figures ------------------------------------------------------------------
+
+
+def _save(fig: Figure, name: str, title: str, out: Path) -> FigureFile:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=150, bbox_inches="tight")
+    png = buf.getvalue()
+    paths = (out / f"{name}.png", out / f"{name}.svg")
+    paths[0].write_bytes(png)
+    fig.savefig(paths[1], format="svg", bbox_inches="tight")
+    return FigureFile(name, title, png, paths)
+
+
+def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
+    """Draw and save the report's figures (PNG and SVG) into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    study, conditions = result.study, result.conditions
+    figures = []
+
+    fig = Figure(figsize=(8.0, 4.2), layout="constrained")
+    plots.ratings_bar_chart(fig.subplots(), result.tables["ratings_summary"], conditions=conditions,
+                            scale=tuple(study.protocol["questionnaire"]["scale"]))
+    figures.append(_save(fig, "ratings", "Questionnaire ratings (mean and standard deviation; \u2020 inverted)", out))
+
+    fig = Figure(figsize=(10.0, 5.6), layout="constrained")
+    axes = fig.subplots(2, 3).ravel()
+    metrics = result.tables["task_metrics_per_run"]
+    for ax, key in zip(axes, PLOTTED_METRICS, strict=True):
+        info = METRICS[key]
+        plots.task_metric_plot(ax, metrics, key, conditions=conditions, label=info.label, unit=info.unit)
+    figures.append(_save(fig, "task_metrics", "Task metrics per condition (one point per participant)", out))
+
+    fig = Figure(figsize=(4.4 * len(conditions) + 0.8, 3.2), layout="constrained")
+    axes = fig.subplots(1, len(conditions), squeeze=False)[0]
+    colors = plots.participant_colors(study.participant_ids)
+    for ax, condition in zip(axes, conditions, strict=True):
+        traces = {pid: tr.odom for (pid, c), tr in result.traces.items() if c == condition}
+        plots.trajectory_panel(ax, result.room, traces, title=plots.CONDITION_LABELS.get(condition, condition),
+                               colors=colors, legend=False)
+    handles = [Line2D([], [], color=colors[pid], label=pid.removeprefix("sub-")) for pid in study.participant_ids]
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8, title="participant", title_fontsize=8)
+    figures.append(_save(fig, "trajectories", "Trajectories over the room map (one line per participant)", out))
+
+    if result.classification is not None:
+        fig = Figure(figsize=(4.8, 4.2), layout="constrained")
+        c = result.classification
+        plots.confusion_matrix_plot(fig.subplots(), c.confusion, c.labels,
+                                    title=f"{c.method}, summed over {len(c.per_participant)} participants")
+        figures.append(_save(fig, "confusion", "Aggregated confusion matrix", out))
+    return figures
+
+
+def build_report(data_dir: Path | str, out_dir: Path | str | None = None, *, evaluate: bool = False) -> Path:
+    """Analyse the study in ``data_dir`` and write the report.
+
+    Parameters
+    ----------
+    data_dir : path
+        The study folder.
+    out_dir : path, optional
+        Where to write (default :func:`default_out_dir`). Files of an earlier
+        report there are replaced; nothing else is touched.
+    evaluate : bool
+        Re-evaluate the calibration windows offline (see
+        :func:`analysis.classification.summarize_classification`).
+
+    Returns
+    -------
+    Path
+        The HTML report (``out_dir/report.html``); beside it ``figures/`` and ``tables/``.
+    """
+    from analysis.html import render_report
+
+    study = load_study(data_dir)
+    out = Path(out_dir) if out_dir is not None else default_out_dir(data_dir)
+    (out / "tables").mkdir(parents=True, exist_ok=True)
+    result = analyze(study, evaluate=evaluate)
+    for name, table in result.tables.items():
+        table.to_csv(out / "tables" / f"{name}.csv", index=False)
+    figures = make_figures(result, out / "figures")
+    html_path = out / "report.html"
+    tmp = html_path.with_suffix(".html.tmp")
+    tmp.write_text(render_report(result, figures), encoding="utf-8")
+    tmp.replace(html_path)
+    log.info("report written to %s", html_path)
+    return html_path
