@@ -76,6 +76,10 @@ def build_rbf_svm(random_state: int | None = None) -> Pipeline:
 BUILDERS: dict[str, str] = {
     "ck-svm": "interfaces.tactile.factory:build_ck_svm",
     "rbf-svm": "interfaces.tactile.factory:build_rbf_svm",
+    "mlp": "interfaces.tactile.baselines:make_mlp",
+    "mdcm": "interfaces.tactile.baselines:make_mdcm",
+    "cnn": "interfaces.tactile.cnn:make_cnn",
+    "cnn-circular": "interfaces.tactile.cnn:make_cnn_circular",  # ours, not the paper's
 }
 
 
