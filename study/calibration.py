@@ -1,0 +1,375 @@
+"""Calibration: prompt intent by intent, capture the windows, train the CK-SVM, accept or redo.
+
+The flow (``[calibration]`` of the protocol gives every number)::
+
+    for each intent, in the protocol's prompt order:
+        "ready" countdown (countdown_s)
+        samples_per_intent x ( "recording" window_s, then "rest" rest_between_samples_s )
+    train make_intent_classifier(method) on the windows (its own hyperparameter search)
+    cross-validate the whole training (cv_folds stratified folds, search inside each fold)
+    show accuracy + per-class confusion -> accept, redo one intent's samples, or abort
+
+Time is driven by the frames' own stamps, so the same code captures from the
+real sensor in real time and from the simulated skin faster than real time.
+Each recorded window is resampled by time to ``window_samples`` (45) frames
+with the decoder's :func:`~interfaces.tactile.decoder.resample_window`.
+
+Saved (``docs/data-format.md``): the windows (npz), the model (the tactile
+layer's persistence) and the report (JSON), each written atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import logging
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from interfaces.types import INTENT_LABELS, Intent, TactileFrame, TactileSource
+from study.errors import CalibrationError, StorageError
+from study.protocol import CalibrationSpec
+from study.storage import atomic_write, make_dirs
+
+__all__ = [
+    "CalibrationResult",
+    "CalibrationUI",
+    "HeadlessCalibrationUI",
+    "RecordSlot",
+    "capture_windows",
+    "prompt_timeline",
+    "run_calibration",
+    "train_and_report",
+]
+
+log = logging.getLogger(__name__)
+
+
+class RecordSlot(NamedTuple):
+    """One recording in the prompt timeline, times relative to the first frame, s."""
+
+    start: float
+    end: float
+    intent: Intent
+    sample: int  # 1-based within its intent
+
+
+def prompt_timeline(spec: CalibrationSpec, intents: Sequence[Intent] | None = None) -> list[RecordSlot]:
+    """The recording slots, in order: per intent a countdown, then record/rest pairs.
+
+    The simulated participant reads the same timeline to know what to do when.
+    """
+    out: list[RecordSlot] = []
+    t = 0.0
+    for intent in intents if intents is not None else spec.intents:
+        t += spec.countdown_s
+        for k in range(spec.samples_per_intent):
+            out.append(RecordSlot(t, t + spec.window_s, intent, k + 1))
+            t += spec.window_s + (spec.rest_between_samples_s if k < spec.samples_per_intent - 1 else 0.0)
+    return out
+
+
+def timeline_duration(spec: CalibrationSpec, intents: Sequence[Intent] | None = None) -> float:
+    """Length of the prompt timeline, s (plus one frame of margin is the caller's)."""
+    slots = prompt_timeline(spec, intents)
+    return slots[-1].end if slots else 0.0
+
+
+class CalibrationUI(Protocol):
+    """What calibration needs from a screen (``study.ui.calibration_screen.CalibrationScreen``)."""
+
+    def show_prompt(
+        self, intent: str, *, stage: str, seconds_left: float, sample: int, total: int,
+        intent_index: int | None = None, n_intents: int | None = None,
+    ) -> list[str]: ...
+
+    def ask_accept(self, cv_accuracy: float, confusion: Any, *, labels: Sequence[str] | None = None) -> Any: ...
+
+
+class _Decision(NamedTuple):
+    action: str
+    intent: str | None = None
+
+
+@dataclass
+class HeadlessCalibrationUI:
+    """No window: prompts go to the log; the decision comes from ``decide``.
+
+    Parameters
+    ----------
+    decide : callable, optional
+        ``decide(cv_accuracy, confusion, labels, attempt) -> (action, intent)``;
+        default: accept.
+    """
+
+    decide: Callable[[float, NDArray[np.int64], Sequence[str], int], tuple[str, str | None]] | None = None
+    attempt: int = 0
+    prompts: list[tuple[str, str, int]] = field(default_factory=list)
+
+    def show_prompt(self, intent: str, *, stage: str, seconds_left: float, sample: int, total: int,
+                    intent_index: int | None = None, n_intents: int | None = None) -> list[str]:
+        key = (str(getattr(intent, "value", intent)), stage, sample)
+        if not self.prompts or self.prompts[-1] != key:
+            self.prompts.append(key)
+            log.debug("calibration prompt: %s %s %d/%d", *key, total)
+        return []
+
+    def ask_accept(self, cv_accuracy: float, confusion: Any, *, labels: Sequence[str] | None = None) -> _Decision:
+        self.attempt += 1
+        names = list(labels) if labels is not None else [i.value for i in INTENT_LABELS]
+        if self.decide is None:
+            return _Decision("accept")
+        action, intent = self.decide(cv_accuracy, np.asarray(confusion), names, self.attempt)
+        return _Decision(action, intent)
+
+
+def capture_windows(
+    frames: Iterator[TactileFrame] | TactileSource,
+    spec: CalibrationSpec,
+    ui: CalibrationUI,
+    intents: Sequence[Intent] | None = None,
+    *,
+    redraw_s: float = 0.1,
+) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float64]]:
+    """Capture one window per recording slot from a frame stream.
+
+    Parameters
+    ----------
+    frames : iterator of TactileFrame
+        The sensor (or simulated skin); its stamps drive the prompts.
+    spec : CalibrationSpec
+    ui : CalibrationUI
+        Called at every stage change and every ``redraw_s`` of frame time.
+    intents : sequence of Intent, optional
+        Only these (a redo); default all, in the protocol's order.
+
+    Returns
+    -------
+    X : ndarray of shape (n, window_samples, 11, 5), float32
+    y : ndarray of shape (n,), int64 labels 0..4
+    t_start : ndarray of shape (n,), float64
+        Stamp of each window's start, s (the sensor's clock).
+
+    Raises
+    ------
+    CalibrationError
+        If the stream ends early or the experimenter aborts.
+    """
+    from interfaces.tactile.decoder import resample_window
+
+    slots = prompt_timeline(spec, intents)
+    order = list(intents if intents is not None else spec.intents)
+    n = spec.window_samples
+    X = np.empty((len(slots), n, 11, 5), dtype=np.float32)
+    y = np.empty(len(slots), dtype=np.int64)
+    t_start = np.empty(len(slots), dtype=np.float64)
+    it = iter(frames)
+    t0: float | None = None
+    i = 0
+    times: list[float] = []
+    buf: list[NDArray[np.float64]] = []
+    last_draw = -np.inf
+    prev: TactileFrame | None = None
+    for frame in it:
+        if t0 is None:
+            t0 = frame.t
+        rel = frame.t - t0
+        slot = slots[i]
+        recording = slot.start <= rel
+        stage = "recording" if recording else ("ready" if slot.sample == 1 else "rest")
+        left = (slot.end if recording else slot.start) - rel
+        if frame.t - last_draw >= redraw_s or (recording and not times):
+            last_draw = frame.t
+            actions = ui.show_prompt(
+                slot.intent.value, stage=stage, seconds_left=left, sample=slot.sample,
+                total=spec.samples_per_intent, intent_index=order.index(slot.intent) + 1, n_intents=len(order),
+            )
+            if "abort" in actions:
+                raise CalibrationError("calibration aborted by the experimenter")
+        if recording:
+            if not times and prev is not None:
+                times.append(prev.t - t0)
+                buf.append(np.asarray(prev.taxels, dtype=np.float64))
+            times.append(rel)
+            buf.append(np.asarray(frame.taxels, dtype=np.float64))
+            if rel >= slot.end:
+                window = resample_window(np.asarray(times), np.stack(buf), slot.end, spec.window_s, n)
+                X[i], y[i], t_start[i] = window, slot.intent.label, t0 + slot.start
+                times, buf = [], []
+                i += 1
+                if i == len(slots):
+                    return X, y, t_start
+        prev = frame
+    raise CalibrationError(f"the tactile stream ended after {i} of {len(slots)} calibration windows")
+
+
+def _confusion(y: NDArray[np.int64], pred: NDArray[np.int64]) -> NDArray[np.int64]:
+    k = len(INTENT_LABELS)
+    m = np.zeros((k, k), dtype=np.int64)
+    np.add.at(m, (y, pred), 1)
+    return m
+
+
+def _hyperparameters(model: Any) -> dict[str, Any]:
+    last = model[-1] if hasattr(model, "__getitem__") else model
+    params = getattr(last, "best_params_", None)
+    return {k: float(v) if isinstance(v, int | float) else v for k, v in (params or {}).items()}
+
+
+def train_and_report(
+    X: NDArray[np.floating], y: NDArray[np.int64], spec: CalibrationSpec, *, random_state: int | None = 0
+) -> tuple[Any, dict[str, Any]]:
+    """Fit the protocol's classifier on all windows and cross-validate the whole procedure.
+
+    The cross-validation refits the factory's estimator (its hyperparameter
+    search included) inside each of ``spec.cv_folds`` stratified folds, so the
+    accuracy is an honest estimate for unseen windows.
+
+    Returns
+    -------
+    model : estimator
+        Fitted on all windows.
+    report : dict
+        ``cv_accuracy``, ``confusion`` (5 x 5, rows true, cols predicted),
+        ``per_class_recall``, ``hyperparameters``, ``grip_threshold``,
+        ``method``, ``cv_folds``, ``n_windows``, ``fit_s``.
+    """
+    from sklearn.model_selection import StratifiedKFold, cross_val_predict
+
+    from interfaces.tactile import make_intent_classifier
+    from interfaces.tactile.controller import grip_threshold_from_calibration
+
+    t = time.perf_counter()
+    model = make_intent_classifier(spec.method, random_state=random_state).fit(X, y)
+    fit_s = time.perf_counter() - t
+    folds = StratifiedKFold(spec.cv_folds, shuffle=True, random_state=random_state)
+    pred = cross_val_predict(make_intent_classifier(spec.method, random_state=random_state), X, y, cv=folds)
+    confusion = _confusion(y, np.asarray(pred, dtype=np.int64))
+    totals = confusion.sum(axis=1)
+    report = {
+        "cv_accuracy": float(np.trace(confusion) / confusion.sum()),
+        "confusion": confusion.tolist(),
+        "labels": [i.value for i in INTENT_LABELS],
+        "per_class_recall": [float(confusion[k, k] / totals[k]) if totals[k] else None for k in range(len(totals))],
+        "hyperparameters": _hyperparameters(model),
+        "grip_threshold": float(grip_threshold_from_calibration(X)),
+        "method": spec.method,
+        "cv_folds": spec.cv_folds,
+        "n_windows": int(len(y)),
+        "fit_s": fit_s,
+    }
+    return model, report
+
+
+@dataclass
+class CalibrationResult:
+    """A saved, accepted calibration."""
+
+    X: NDArray[np.float32]
+    y: NDArray[np.int64]
+    t_start: NDArray[np.float64]
+    model: Any
+    report: dict[str, Any]
+    paths: dict[str, Path]
+
+
+def save_model(model: Any, path: Path) -> None:
+    """Save with the tactile layer's persistence, atomically (temporary name, then rename)."""
+    from interfaces.tactile import save_classifier  # type: ignore[attr-defined]
+
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        save_classifier(model, tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise StorageError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
+
+
+def load_model(path: Path) -> Any:
+    """Load a calibration model saved by :func:`save_model`."""
+    from interfaces.tactile import load_classifier  # type: ignore[attr-defined]
+
+    return load_classifier(path)
+
+
+def run_calibration(
+    open_source: Callable[[Sequence[Intent] | None], Iterator[TactileFrame] | TactileSource],
+    spec: CalibrationSpec,
+    ui: CalibrationUI,
+    paths: dict[str, Path],
+    *,
+    simulated: bool,
+    events: Callable[..., None] | None = None,
+    dead_taxels: Callable[[], list[Any]] | None = None,
+    random_state: int | None = 0,
+    max_attempts: int = 6,
+) -> CalibrationResult:
+    """Capture, train, show, and redo intents until the experimenter accepts; then save.
+
+    Parameters
+    ----------
+    open_source : callable
+        ``open_source(intents)`` returns a frame stream for a capture of those
+        intents (None = all); called again for a redo.
+    spec : CalibrationSpec
+    ui : CalibrationUI
+    paths : dict
+        ``windows``, ``model``, ``report`` file paths (``StudyLayout.calib_file``).
+    simulated : bool
+        Recorded in the report.
+    events : EventSink, optional
+        Receives ``calibration`` events (captured, trained, redo, accepted).
+    dead_taxels : callable, optional
+        Returns the sensor's dead taxels for the report.
+
+    Raises
+    ------
+    CalibrationError
+        If the experimenter aborts, or no decision after ``max_attempts``.
+    """
+    sink = events or (lambda kind, **f: None)
+    X, y, t_start = capture_windows(open_source(None), spec, ui)
+    sink("calibration", step="captured", n_windows=int(len(y)))
+    redos: list[str] = []
+    for attempt in range(1, max_attempts + 1):
+        model, report = train_and_report(X, y, spec, random_state=random_state)
+        sink("calibration", step="trained", attempt=attempt, cv_accuracy=report["cv_accuracy"])
+        log.info("calibration attempt %d: CV accuracy %.3f", attempt, report["cv_accuracy"])
+        decision = ui.ask_accept(report["cv_accuracy"], np.asarray(report["confusion"]), labels=report["labels"])
+        action, which = decision[0], decision[1]
+        if action == "accept":
+            break
+        if action == "redo" and which is not None:
+            intent = Intent(which)
+            redos.append(intent.value)
+            sink("calibration", step="redo", intent=intent.value)
+            Xr, yr, tr = capture_windows(open_source([intent]), spec, ui, [intent])
+            rows = np.flatnonzero(y == intent.label)
+            X[rows], y[rows], t_start[rows] = Xr, yr, tr
+            continue
+        raise CalibrationError(f"calibration {action!r} by the experimenter")
+    else:
+        raise CalibrationError(f"calibration not accepted after {max_attempts} attempts")
+    report.update(
+        simulated=simulated,
+        dead_taxels=[list(map(int, d)) for d in (dead_taxels() if dead_taxels else [])],
+        redone_intents=redos,
+        window_s=spec.window_s,
+        sample_rate_hz=spec.sample_rate_hz,
+    )
+    make_dirs(paths["windows"].parent)
+    buf = io.BytesIO()
+    np.savez(buf, X=X, y=y, t_start=t_start)
+    atomic_write(paths["windows"], buf.getvalue())
+    save_model(model, paths["model"])
+    atomic_write(paths["report"], json.dumps(report, indent=2) + "\n")
+    sink("calibration", step="accepted", cv_accuracy=report["cv_accuracy"], redone=redos)
+    return CalibrationResult(X, y, t_start, model, report, dict(paths))

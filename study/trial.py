@@ -1,0 +1,429 @@
+"""The trial loop: one condition's navigation task at a fixed control rate (20 Hz).
+
+Each tick, in this order: the experimenter's console keys (or the simulated
+participant) act; new tactile frames reach the controller and the bag; the
+controller is polled and its velocity sent through the robot link's safety
+gate; odometry is read; phases are marked (keys, or the simulated room); the
+command, odometry, intent and every event are recorded. The trial ends when
+the robot is back at the start after the bottle (``returned``), at the
+protocol's timeout, on an abort key, or on a fault it cannot continue after.
+
+A tactile sensor that is unplugged (``SensorError`` from the frame feed) stops
+the robot at once (zero through the gate while it is away), is logged as a
+``fault`` event, and is retried every second; the trial continues after it
+comes back. A lost robot link is logged the same way and retried each tick.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from interfaces.clock import Clock, ManualClock
+from interfaces.errors import DeviceError, RobotLinkError, SensorError
+from interfaces.types import Controller, Intent, OdometrySample, Pose2D, RobotLink, TactileFrame, Velocity
+from study.bag import BagRecorder
+from study.live import LiveSnapshot
+from study.storage import EventLog, TsvAppender
+
+__all__ = ["TRAJECTORY_COLUMNS", "FrameFeed", "TrialActor", "TrialOutcome", "TrialRecorder", "TrialSetup", "run_trial"]
+
+log = logging.getLogger(__name__)
+
+TRAJECTORY_COLUMNS = ("t", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase")
+_FLUSH_EVERY_S = 5.0  # bag chunk + fsync at least this often, trial time
+_RECONNECT_EVERY_S = 1.0
+_TRAIL = 600
+
+
+class FrameFeed(Protocol):
+    """Tactile frames for the trial loop, without blocking it.
+
+    ``frames(now)`` returns the frames that arrived up to ``now`` (oldest
+    first) and raises :class:`~interfaces.errors.SensorError` when the sensor
+    is gone; ``reconnect()`` tries to get it back (True on success).
+    """
+
+    def frames(self, now: float) -> list[TactileFrame]: ...
+
+    def reconnect(self) -> bool: ...
+
+    def close(self) -> None: ...
+
+
+class TrialActor(Protocol):
+    """Whoever acts on the controller each tick when no person does: the simulated participant.
+
+    ``act(now, pose, phase)`` gets the robot's room pose (or None) and the last
+    phase, does what a participant would (grip, move the stick, speak) and
+    returns phases it marks itself (``picked_bottle`` after the pickup).
+    """
+
+    def act(self, now: float, pose: Pose2D | None, phase: str) -> list[str]: ...
+
+
+class ConsoleLike(Protocol):
+    def update(self, snapshot: LiveSnapshot) -> Sequence[Any]: ...
+
+
+@dataclass
+class TrialSetup:
+    """Everything one trial needs.
+
+    Attributes
+    ----------
+    participant_id, condition : str
+    controller : Controller
+        Polled every tick; started and stopped by :func:`run_trial`.
+    link : RobotLink
+        Velocities go out through its safety gate (``link.gate`` when it has one).
+    clock : Clock
+        The trial clock. A :class:`ManualClock` is advanced by the loop
+        (``link.step(dt)`` when the link has it), otherwise real time is used.
+    phases : sequence of str
+        The protocol's ``[task].phases``.
+    timeout_s : float
+        Trial timeout, s.
+    rate_hz : float
+        Control rate, Hz.
+    room : object, optional
+        ``interfaces.stretch.room.Room``: maps odometry to the room and marks
+        ``reached_table`` / ``returned`` itself when ``auto_phases``.
+    odom_origin : Pose2D, optional
+        The odometry pose while the robot stood at the room's start; default:
+        the first odometry sample of the trial (the robot starts at the start).
+    auto_phases : bool
+        Let the room mark phases (simulated robot); otherwise keys only.
+    feed : FrameFeed, optional
+        Tactile frames (tactile condition).
+    actor : TrialActor, optional
+        The simulated participant.
+    console : ConsoleLike, optional
+        The experimenter console (``update(snapshot) -> events``).
+    pace : float or None
+        With a ManualClock: None runs as fast as possible, ``k`` sleeps so the
+        trial runs ``k`` times faster than real time.
+    simulated : bool
+        Marks the data as simulated.
+    feed_frame : callable, optional
+        How a frame reaches the controller (default: ``controller.feed``,
+        ``controller.push`` or ``controller.on_frame``, whichever exists).
+    """
+
+    participant_id: str
+    condition: str
+    controller: Controller
+    link: RobotLink
+    clock: Clock
+    phases: Sequence[str] = ("start", "reached_table", "picked_bottle", "returned")
+    timeout_s: float = 300.0
+    rate_hz: float = 20.0
+    room: Any = None
+    odom_origin: Pose2D | None = None
+    auto_phases: bool = False
+    feed: FrameFeed | None = None
+    actor: TrialActor | None = None
+    console: ConsoleLike | None = None
+    pace: float | None = None
+    simulated: bool = False
+    feed_frame: Callable[[TactileFrame], Any] | None = None
+
+
+@dataclass
+class TrialOutcome:
+    """How a trial ended and a few counts (the full record is on disk)."""
+
+    reason: str
+    duration_s: float
+    phases: dict[str, float] = field(default_factory=dict)
+    n_commands: int = 0
+    collisions: int = 0
+    near_misses: int = 0
+    faults: int = 0
+    path_m: float = 0.0
+
+
+class TrialRecorder:
+    """The files of one condition: event log, bag, trajectory CSV.
+
+    It is also the event sink handed to the controller and the link, so their
+    events land in the log and the ``intent`` ones also in the bag.
+    """
+
+    def __init__(self, events: EventLog, bag: BagRecorder, trajectory: TsvAppender) -> None:
+        self.events, self.bag, self.trajectory = events, bag, trajectory
+        self.intent: Intent | None = None  # last emitted
+        self.raw: Intent | None = None
+        self.buffer: tuple[Intent, ...] = ()
+        self.counts: dict[str, int] = {}
+
+    def __call__(self, kind: str, /, **fields: Any) -> None:
+        self.events(kind, **fields)
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        if kind == "intent":
+            emitted = fields.get("intent")
+            raw = fields.get("raw")
+            self.raw = Intent(raw) if raw is not None else self.raw
+            if emitted is not None:
+                self.intent = Intent(emitted)
+                self.bag.write_intent(self.events.clock.now(), self.intent.value)
+            buffer = fields.get("buffer")
+            if buffer is not None:
+                self.buffer = tuple(Intent(b) for b in buffer)
+        elif kind == "voice_heard" and fields.get("command"):
+            self.bag.write_intent(self.events.clock.now(), str(fields["command"]))
+            self.intent = Intent(fields["command"]) if fields["command"] in Intent._value2member_map_ else None
+
+    def boundary(self) -> None:
+        """A task boundary: everything so far to disk (events, bag chunk, trajectory)."""
+        self.events.sync()
+        self.bag.boundary()
+        self.trajectory.sync()
+
+    def close(self) -> None:
+        self.bag.close()
+        self.trajectory.close()
+        self.events.close()
+
+
+def _frame_sink(controller: Any) -> Callable[[TactileFrame], Any]:
+    for name in ("feed", "push", "on_frame"):
+        method = getattr(controller, name, None)
+        if callable(method):
+            return method
+    raise TypeError(f"controller {controller!r} takes no tactile frames (no feed/push/on_frame method)")
+
+
+def _gate_output(link: Any, sent: Velocity) -> Velocity:
+    gate = getattr(link, "gate", None)
+    out = getattr(gate, "output", None)
+    return out if isinstance(out, Velocity) else sent
+
+
+def _decoder_state(controller: Any, rec: TrialRecorder) -> None:
+    """Pick up raw/emitted/buffer from a controller that exposes its last decoder step."""
+    step = getattr(controller, "last_step", None)
+    if step is not None:
+        rec.raw = getattr(step, "raw", rec.raw)
+        rec.buffer = tuple(getattr(step, "buffer", rec.buffer))
+
+
+def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
+    """Run one trial to its end; every record goes through ``rec``.
+
+    Returns
+    -------
+    TrialOutcome
+        ``reason`` in {"returned", "timeout", "aborted", "fault"}.
+    """
+    s = setup
+    clock = s.clock
+    dt = 1.0 / s.rate_hz
+    manual = isinstance(clock, ManualClock)
+    feed_frame = s.feed_frame or (_frame_sink(s.controller) if s.feed is not None else None)
+    t0 = clock.now()
+    rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated)
+    rec("phase", name=s.phases[0], source="trial")
+    phase_times = {s.phases[0]: 0.0}
+    phase = s.phases[0]
+    trail: deque[Pose2D] = deque(maxlen=_TRAIL)
+    last_cmd: Velocity | None = None
+    last_odom_t: float | None = None
+    odom: OdometrySample | None = None
+    pose: Pose2D | None = None
+    origin = s.odom_origin
+    prev_pose: Pose2D | None = None
+    taxels = np.zeros((11, 5))
+    sensor_down_since: float | None = None
+    next_reconnect = 0.0
+    link_down = False
+    next_flush = t0 + _FLUSH_EVERY_S
+    estop = False
+    reason: str | None = None
+    outcome = TrialOutcome(reason="", duration_s=0.0)
+    wall_start = time.monotonic()
+    s.controller.start()
+
+    def mark(name: str, source: str) -> None:
+        nonlocal phase
+        if name in phase_times or name not in s.phases:
+            return
+        phase = name
+        phase_times[name] = clock.now() - t0
+        rec("phase", name=name, source=source)
+        rec.bag.boundary()
+        rec.trajectory.sync()
+
+    try:
+        while reason is None:
+            now = clock.now()
+            elapsed = now - t0
+            # 1. who acts: the simulated participant, the experimenter's keys
+            if s.actor is not None:
+                for name in s.actor.act(now, pose, phase):
+                    mark(name, "participant")
+            # 2. tactile frames
+            if s.feed is not None and feed_frame is not None:
+                if sensor_down_since is None:
+                    try:
+                        for frame in s.feed.frames(now):
+                            feed_frame(frame)
+                            rec.bag.write_tactile(frame.t, frame.taxels)
+                            taxels = frame.taxels
+                    except SensorError as exc:
+                        sensor_down_since = now
+                        next_reconnect = now + _RECONNECT_EVERY_S
+                        outcome.faults += 1
+                        rec("fault", reason="sensor_disconnected", detail=str(exc))
+                        log.warning("tactile sensor lost: %s (robot stopped; retrying)", exc)
+                elif now >= next_reconnect:
+                    next_reconnect = now + _RECONNECT_EVERY_S
+                    if s.feed.reconnect():
+                        rec("fault", reason="sensor_reconnected", detail=f"after {now - sensor_down_since:.1f} s")
+                        sensor_down_since = None
+            # 3. poll and send through the gate
+            wanted = s.controller.poll(now)
+            if sensor_down_since is not None:
+                wanted = Velocity.ZERO
+            try:
+                s.link.send(wanted)
+                odom = s.link.latest_odometry()
+                if link_down:
+                    link_down = False
+                    rec("fault", reason="link_restored", detail="")
+            except RobotLinkError as exc:
+                if not link_down:
+                    link_down = True
+                    outcome.faults += 1
+                    rec("fault", reason="link_lost", detail=str(exc))
+                    log.warning("robot link lost: %s", exc)
+            sent = _gate_output(s.link, wanted)
+            _decoder_state(s.controller, rec)
+            # 4. record command and odometry
+            rec.bag.write_command(now, sent)
+            if last_cmd is None or (sent.linear, sent.angular) != (last_cmd.linear, last_cmd.angular):
+                rec("command", linear=sent.linear, angular=sent.angular, source=s.condition)
+                outcome.n_commands += 1
+                last_cmd = sent
+            if odom is not None and odom.t != last_odom_t:
+                last_odom_t = odom.t
+                rec.bag.write_odometry(now, odom)
+                if origin is None:
+                    origin = odom.pose
+                pose = s.room.locate(odom.pose, origin) if s.room is not None else odom.pose
+                if prev_pose is not None:
+                    outcome.path_m += math.hypot(pose.x - prev_pose.x, pose.y - prev_pose.y)
+                prev_pose = pose
+                trail.append(pose)
+            rec.trajectory.append(
+                {
+                    "t": now,
+                    "x": None if pose is None else pose.x,
+                    "y": None if pose is None else pose.y,
+                    "yaw": None if pose is None else pose.yaw,
+                    "linear": None if odom is None else odom.linear,
+                    "angular": None if odom is None else odom.angular,
+                    "cmd_linear": sent.linear,
+                    "cmd_angular": sent.angular,
+                    "intent": None if rec.intent is None else rec.intent.value,
+                    "phase": phase,
+                }
+            )
+            # 5. phases from the room (simulated robot)
+            if s.auto_phases and s.room is not None and pose is not None:
+                if "reached_table" not in phase_times and s.room.at_table(pose):
+                    mark("reached_table", "room")
+                elif "picked_bottle" in phase_times and s.room.in_start(pose):
+                    mark("returned", "room")
+            if "returned" in phase_times:
+                reason = "returned"
+            # 6. the console: draw, and act on the experimenter's keys
+            if s.console is not None:
+                snapshot = LiveSnapshot(
+                    elapsed_s=elapsed,
+                    phase=phase,
+                    condition=s.condition,
+                    participant_id=s.participant_id,
+                    taxels=taxels,
+                    raw_intent=rec.raw,
+                    emitted_intent=rec.intent,
+                    buffer=rec.buffer,
+                    commanded=sent,
+                    measured=odom,
+                    trail=tuple(trail),
+                    estop=estop,
+                    simulated=s.simulated,
+                )
+                for event in s.console.update(snapshot):
+                    kind, value = event[0], event[1]
+                    if kind == "estop":
+                        estop = True
+                        _estop(s.link, rec)
+                    elif kind == "phase" and value:
+                        mark(value, "key")
+                        if value == "returned":
+                            reason = "returned"
+                    elif kind == "abort":
+                        reason = "aborted"
+            if reason is None and elapsed >= s.timeout_s:
+                reason = "timeout"
+            if now >= next_flush:
+                next_flush = now + _FLUSH_EVERY_S
+                rec.boundary()
+            # 7. next tick
+            if reason is None:
+                _advance(s, clock, dt, manual, wall_start, elapsed)
+    except DeviceError as exc:
+        outcome.faults += 1
+        rec("fault", reason=type(exc).__name__, detail=str(exc))
+        reason = "fault"
+    finally:
+        try:
+            s.controller.stop()
+        finally:
+            try:
+                s.link.send(Velocity.ZERO)
+            except DeviceError:
+                pass
+    outcome.reason = reason or "aborted"
+    outcome.duration_s = clock.now() - t0
+    outcome.phases = phase_times
+    outcome.collisions = rec.counts.get("collision", 0)
+    outcome.near_misses = rec.counts.get("near_miss", 0)
+    rec("trial_end", reason=outcome.reason, duration_s=outcome.duration_s)
+    rec.boundary()
+    return outcome
+
+
+def _estop(link: Any, rec: TrialRecorder) -> None:
+    stop = getattr(link, "estop", None) or getattr(getattr(link, "gate", None), "estop", None)
+    if callable(stop):
+        stop("console")
+    else:  # a link without a latch: zero now, and the loop keeps sending the gate's zero
+        link.send(Velocity.ZERO)
+        rec("safety", reason="estop", detail="console (link has no latch)")
+
+
+def _advance(s: TrialSetup, clock: Clock, dt: float, manual: bool, wall_start: float, elapsed: float) -> None:
+    if manual:
+        step = getattr(s.link, "step", None)
+        if callable(step):
+            step(dt)
+        else:
+            clock.advance(dt)  # type: ignore[attr-defined]
+        if s.pace:
+            lag = (elapsed + dt) / s.pace - (time.monotonic() - wall_start)
+            if lag > 0:
+                time.sleep(lag)  # pacing a faster-than-real-time replay, not waiting on an event
+    else:
+        target = wall_start + elapsed + dt
+        remaining = target - time.monotonic()
+        if remaining > 0:
+            time.sleep(remaining)  # the control rate's period
