@@ -12,9 +12,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pygame
 import pytest
-
-pygame = pytest.importorskip("pygame")
 
 ROOT = Path(__file__).resolve().parents[3]
 DOCS_IMG = ROOT / "docs" / "img"
@@ -69,10 +68,22 @@ def events() -> Events:
     return Events()
 
 
-def png_pixels(path: Path) -> np.ndarray:
-    """The PNG at ``path`` as an (height, width, 3) uint8 array."""
+def _png_pixels(path: Path) -> np.ndarray:
     image = pygame.image.load(str(path))
     return np.transpose(pygame.surfarray.array3d(image), (1, 0, 2))
+
+
+@pytest.fixture
+def png_pixels():
+    """Load a PNG as an (height, width, 3) uint8 array."""
+    return _png_pixels
+
+
+@pytest.fixture
+def docs_img() -> Path:
+    """``docs/img``, where some tests leave a screenshot for the README."""
+    DOCS_IMG.mkdir(parents=True, exist_ok=True)
+    return DOCS_IMG
 
 
 @pytest.fixture
@@ -81,7 +92,7 @@ def assert_png_content():
 
     def check(path: Path, size: tuple[int, int], min_colours: int = 20, min_drawn: float = 0.05) -> np.ndarray:
         assert path.is_file() and path.stat().st_size > 2000, path
-        pixels = png_pixels(path)
+        pixels = _png_pixels(path)
         assert pixels.shape == (size[1], size[0], 3)
         packed = pixels[::2, ::2].astype(np.uint32) @ np.array([1 << 16, 1 << 8, 1], dtype=np.uint32)
         colours = np.unique(packed)  # on every other pixel: np.unique of whole frames is slow

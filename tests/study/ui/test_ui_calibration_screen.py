@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pygame
 import pytest
 
 from study.ui import draw
@@ -14,7 +15,6 @@ from study.ui.calibration_screen import (
     prompt_layout,
 )
 
-from conftest import png_pixels, pygame  # type: ignore[import-not-found]
 
 SIZE = (1024, 768)
 LABELS = ["turn_left", "turn_right", "speed_up", "stop", "neutral"]
@@ -118,7 +118,7 @@ def test_ask_accept_rejects_bad_values(display) -> None:
         screen.ask_accept(0.9, CONFUSION[:, :4])
 
 
-def test_accept_prompt_screenshot_is_legible(display, tmp_path) -> None:
+def test_accept_prompt_screenshot_is_legible(display, tmp_path, png_pixels) -> None:
     screen = CalibrationScreen(size=SIZE)
     state = AcceptPromptState(LABELS)
     screen.draw_accept(state, 0.885, CONFUSION)

@@ -6,6 +6,7 @@ import math
 import shutil
 
 import numpy as np
+import pygame
 import pytest
 
 from interfaces.types import Intent, OdometrySample, Pose2D, Velocity
@@ -14,7 +15,6 @@ from study.ui import draw
 from study.ui.console import Console, ConsoleEvent
 from study.ui.questionnaire import QuestionnaireWindow
 
-from conftest import DOCS_IMG, png_pixels, pygame  # type: ignore[import-not-found]
 
 SIZE = (1280, 800)
 
@@ -77,7 +77,7 @@ def test_phase_keys_may_not_take_space_or_escape(display, protocol) -> None:
         Console(protocol["room"], phase_keys={"returned": "space"})
 
 
-def test_screenshot_shows_skin_intents_velocity_and_trail(console, events, tmp_path, assert_png_content) -> None:
+def test_screenshot_shows_skin_intents_velocity_and_trail(console, events, tmp_path, assert_png_content, png_pixels, docs_img) -> None:
     events.key(pygame.K_t)
     assert console.update(_snapshot(elapsed_s=61.2)) == [ConsoleEvent("phase", "reached_table", "t")]
     console.update(_snapshot(phase="reached_table"))  # the session has applied the phase by the next tick
@@ -92,8 +92,7 @@ def test_screenshot_shows_skin_intents_velocity_and_trail(console, events, tmp_p
     assert count(draw.INTENT_COLOURS["turn_left"]) > 2000  # raw intent box and two buffer cells
     assert count(draw.INTENT_COLOURS["speed_up"]) > 4000  # emitted intent box and four buffer cells
     assert count(draw.ACCENT) > 300  # trail, commanded bars, phase text
-    DOCS_IMG.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(path, DOCS_IMG / "console.png")
+    shutil.copyfile(path, docs_img / "console.png")
 
     console.update(_snapshot(taxels=np.zeros((11, 5)), raw_intent=None, emitted_intent=None, buffer=()))
     quiet = png_pixels(console.save_screenshot(tmp_path / "quiet.png"))

@@ -5,12 +5,12 @@ from __future__ import annotations
 import shutil
 
 import numpy as np
+import pygame
 import pytest
 
 from study.ui.questionnaire import QuestionnaireAborted, QuestionnaireWindow, run_questionnaire
 from study.ui.ratings import layout
 
-from conftest import DOCS_IMG, png_pixels, pygame  # type: ignore[import-not-found]
 
 SIZE = (1024, 768)
 
@@ -50,7 +50,7 @@ def test_keys_answer_every_item_one_at_a_time(display, events, spec, tmp_path, a
 
 
 def test_mouse_clicks_and_touch_answer_all_items_on_one_page(display, events, spec, tmp_path,
-                                                             assert_png_content) -> None:
+                                                             assert_png_content, docs_img) -> None:
     window = QuestionnaireWindow(spec["items"], spec["scale"], one_at_a_time=False,
                                  instructions=spec["instructions"], size=SIZE)
     window.open()
@@ -74,11 +74,10 @@ def test_mouse_clicks_and_touch_answer_all_items_on_one_page(display, events, sp
     shown.draw()
     path = shown.save_screenshot(tmp_path / "q-all.png")
     assert_png_content(path, SIZE)
-    DOCS_IMG.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(path, DOCS_IMG / "questionnaire-all.png")
+    shutil.copyfile(path, docs_img / "questionnaire-all.png")
 
 
-def test_submitting_with_gaps_shows_a_message_and_jumps(display, events, spec, tmp_path) -> None:
+def test_submitting_with_gaps_shows_a_message_and_jumps(display, events, spec, tmp_path, png_pixels) -> None:
     window = QuestionnaireWindow(spec["items"], spec["scale"], size=SIZE)
     window.open()
     targets = layout(window.state, SIZE)["targets"]
@@ -94,7 +93,7 @@ def test_submitting_with_gaps_shows_a_message_and_jumps(display, events, spec, t
     assert red.sum() > 200
 
 
-def test_single_item_page_screenshot_for_the_docs(display, events, spec, tmp_path, assert_png_content) -> None:
+def test_single_item_page_screenshot_for_the_docs(display, events, spec, tmp_path, assert_png_content, docs_img) -> None:
     window = QuestionnaireWindow(spec["items"], spec["scale"], instructions=spec["instructions"],
                                  subtitle="Condition: tactile (1 of 3)", size=SIZE)
     window.open()
@@ -107,8 +106,7 @@ def test_single_item_page_screenshot_for_the_docs(display, events, spec, tmp_pat
     five = [t for t in targets if t.action.value == 5][0].rect
     assert tuple(pixels[four.y + 5, four.x + four.w // 2]) == (30, 120, 220)  # chosen value: draw.SELECTED
     assert tuple(pixels[five.y + 5, five.x + five.w // 2]) == (58, 64, 80)  # others: draw.BUTTON
-    DOCS_IMG.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(path, DOCS_IMG / "questionnaire.png")
+    shutil.copyfile(path, docs_img / "questionnaire.png")
 
 
 def test_run_returns_the_ratings(display, events, spec) -> None:
