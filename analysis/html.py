@@ -20,6 +20,7 @@ import pandas as pd
 
 from analysis.plots import CONDITION_LABELS
 from analysis.ratings import rating_items
+from analysis.statistics import min_holm_p
 from analysis.task_metrics import METRICS
 
 if TYPE_CHECKING:
@@ -30,7 +31,7 @@ __all__ = ["render_report"]
 _CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0;color:#222;line-height:1.4}
 main{max-width:1100px;margin:0 auto;padding:0 1.2em 3em}
-.banner{padding:1em 1.2em;border-bottom:4px solid}
+.banner{padding:1em 1.2em;border-bottom:4px solid}.banner>div{max-width:1100px;margin:0 auto}
 .banner.simulated{background:#fff3e0;border-color:#ef6c00}
 .banner.real{background:#e8f5e9;border-color:#2e7d32}
 .badge{display:inline-block;font-weight:700;font-size:1.3em;padding:.15em .6em;border-radius:.3em;color:#fff}
@@ -45,9 +46,10 @@ code{font-size:.9em;word-break:break-all}
 table{border-collapse:collapse;margin:.5em 0 1em;font-size:.85em}
 th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
-figure{margin:1em 0}figure img{max-width:100%;border:1px solid #ddd}
+figure{margin:1em 0}figure img{max-width:100%;max-height:80vh;border:1px solid #ddd}
 figcaption{font-size:.9em;color:#555}
 details{margin:.5em 0 1em}summary{cursor:pointer;font-weight:600}
+.wide{overflow-x:auto}.wide table{font-size:.78em}
 h2{border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:1.6em}
 """
 
@@ -64,7 +66,8 @@ def _num(value: object, digits: int = 2) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "\N{EN DASH}"
     if isinstance(value, float):
-        return f"{value:.{digits}f}"
+        text = f"{value:.{digits}f}"
+        return text[1:] if text.startswith("-") and not text.strip("-0.") else text  # no "-0.00"
     return str(value)
 
 
@@ -115,6 +118,14 @@ def _wilcoxon_table(results: Iterable[object], labels: dict[str, str]) -> pd.Dat
     } for r in results])  # type: ignore[attr-defined]
 
 
+def _n_needed(pairs: int, alpha: float = 0.05) -> int:
+    """Fewest participants for which some Holm-adjusted Wilcoxon p can be below ``alpha``."""
+    n = 1
+    while min_holm_p(n, pairs) >= alpha:
+        n += 1
+    return n
+
+
 def _caveat(result: Analysis) -> str:
     n = result.n_complete
     k = len(result.conditions)
@@ -125,12 +136,13 @@ def _caveat(result: Analysis) -> str:
                    f"{pairs} pairs</strong>: the smallest p any pair can have is 2 / 2<sup>{n}</sup> = "
                    f"{_p(2 / 2**n)}, which Holm multiplies by {pairs}, giving {_p(floor)}. A pairwise difference "
                    f"that is not significant here says nothing about whether the conditions differ; "
-                   f"at least 7 participants (with no tied pairs) are needed for any pair to reach 0.05.")
+                   f"at least {_n_needed(pairs)} participants (with no tied pairs) are needed for any pair "
+                   f"to reach 0.05.")
     else:
         verdict = (f"the smallest Holm-adjusted p any pair can reach is {pairs} \N{MULTIPLICATION SIGN} "
                    f"2 / 2<sup>{n}</sup> = {_p(floor)}, so significance at 0.05 is possible.")
     return (f'<p class="caveat">With <strong>n = {n}</strong> participants (complete within-subject data), '
-            f"{verdict} Tied pairs (zero differences) are dropped and lower the reachable p further.</p>")
+            f"{verdict} Tied pairs (zero differences) are dropped, which raises the smallest reachable p further.</p>")
 
 
 def _first_screen(result: Analysis) -> str:
@@ -153,7 +165,8 @@ def _first_screen(result: Analysis) -> str:
     if len(flags) > 1:
         mixed = ' <span class="bad">(mixed: some files say simulated, others real)</span>'
     facts = [
-        ("Data", f"{badge.title()}{mixed}"),
+        ("Data", ("simulated: produced by the simulated participant and robot, not by people" if study.simulated
+                  else "real: recorded from participants") + mixed),
         ("Participants", f"<strong>{n}</strong> in participants.tsv; {result.n_complete} rated all "
                          f"{len(result.conditions)} conditions; {finished} of {expected} runs complete"),
         ("Conditions", ", ".join(_e(_cond(c)) for c in result.conditions)),
@@ -168,8 +181,8 @@ def _first_screen(result: Analysis) -> str:
     if study.notes:
         notes = '<div class="notes"><strong>Notes on the data:</strong><ul>' + "".join(
             f"<li>{_e(n)}</li>" for n in study.notes) + "</ul></div>"
-    return (f'<header class="banner {kind}"><span class="badge">{badge}</span>'
-            f"<h1>Tac-Nav study report</h1><dl class=\"facts\">{rows}</dl></header><main>{notes}"
+    return (f'<header class="banner {kind}"><div><span class="badge">{badge}</span>'
+            f"<h1>Tac-Nav study report</h1><dl class=\"facts\">{rows}</dl></div></header><main>{notes}"
             f"{_caveat(result)}")
 
 
@@ -179,13 +192,25 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     labels = {i.key: i.display for i in items} | {"raw_tlx": "Raw TLX (raw scale, lower = less load)"}
     low, high = study.protocol["questionnaire"]["scale"]
     summary = _mean_std_table(result.tables["ratings_summary"], "item", [i.display for i in items], result.conditions)
-    per = result.tables["ratings_per_participant"].pivot_table(
-        index=["participant_id", "condition"], columns="item", values="value", aggfunc="first")
-    per = per.reindex(columns=[i.key for i in items]).reset_index()
+    scored = result.tables["ratings_per_participant"].set_index(["participant_id", "condition", "item"])
     tlx = result.tables["raw_tlx_per_participant"].set_index(["participant_id", "condition"])["raw_tlx"]
-    per["raw TLX"] = [_num(tlx.get((p, c), float("nan"))) for p, c in zip(per["participant_id"], per["condition"], strict=True)]
-    per["condition"] = per["condition"].map(_cond)
-    per = per.rename(columns={i.key: i.display for i in items})
+    rows = []
+    for pid in study.participant_ids:
+        for c in result.conditions:
+            if (pid, c) not in tlx.index:
+                continue
+            row = {"participant": pid, "condition": _cond(c)}
+            for i in items:
+                key = (pid, c, i.key)
+                if key not in scored.index:
+                    row[i.display] = "\N{EN DASH}"
+                elif i.inverted:
+                    row[i.display] = f"{scored.loc[key, 'value']} \N{RIGHTWARDS ARROW} {scored.loc[key, 'score']:.0f}"
+                else:
+                    row[i.display] = f"{scored.loc[key, 'value']}"
+            row["raw TLX"] = _num(tlx[(pid, c)])
+            rows.append(row)
+    per = pd.DataFrame(rows)
     inverted = ", ".join(i.label for i in items if i.inverted)
     return (
         "<h2>Questionnaire ratings</h2>"
@@ -201,7 +226,8 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
         + "<p>Pairwise Wilcoxon signed-rank tests (exact p from all sign flips; zero differences dropped), "
           "Holm-corrected within each metric; matched-pairs rank-biserial correlation (positive: a scores higher).</p>"
         + _table(_wilcoxon_table(result.wilcoxon["ratings"], labels))
-        + "<h3>Per participant (raw ratings as given; raw TLX = mean of the five TLX items, uninverted)</h3>"
+        + "<h3>Per participant</h3><p>Raw rating as given; for \N{DAGGER} items raw \N{RIGHTWARDS ARROW} "
+          "inverted score. Raw TLX = mean of the five TLX items' raw ratings (no inversion).</p>"
         + _table(per)
         + "<p>Tables: tables/ratings_per_participant.csv, ratings_summary.csv, raw_tlx_per_participant.csv, "
           "ratings_friedman.csv, ratings_wilcoxon.csv.</p>"
@@ -214,9 +240,14 @@ def _task_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     table = _mean_std_table(summary, "metric", list(labels.values()), result.conditions)
     runs = result.tables["task_metrics_per_run"].copy()
     runs["condition"] = runs["condition"].map(_cond)
+    runs["source"] = ["bag" if str(v).endswith(("_bag", "_bag-recovered")) else "csv" for v in runs["source"]]
     for col in runs.columns:
         if runs[col].dtype.kind == "f":
-            runs[col] = runs[col].map(lambda v: _num(v, 3))
+            runs[col] = runs[col].map(lambda v: _num(v, 3 if col == "min_clearance_m" else 2))
+    short = {k: f"{m.label} ({m.unit})" for k, m in METRICS.items()} | {
+        "participant_id": "participant", "end_reason": "end", "n_collision_events": "collisions logged",
+        "n_near_miss_events": "near misses logged"}
+    runs = runs.rename(columns=short)
     return (
         "<h2>Task metrics</h2>"
         "<p>From each run's bag (<code>/odom</code>, <code>/stretch/cmd_vel</code>) and event log; collisions and "
@@ -230,7 +261,8 @@ def _task_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
         + _table(_wilcoxon_table(result.wilcoxon["task"], labels))
         + "<h3>Trajectories</h3>"
         + (_figure(figures["trajectories"]) if "trajectories" in figures else "")
-        + "<details open><summary>Per run (tables/task_metrics_per_run.csv)</summary>" + _table(runs) + "</details>"
+        + "<details open><summary>Per run (tables/task_metrics_per_run.csv; source: bag, or the trajectory "
+          "CSV when the bag was unreadable)</summary><div class=\"wide\">" + _table(runs) + "</div></details>"
     )
 
 

@@ -226,7 +226,9 @@ def write_calibration(folder: Path, pid: str, index: int, simulated: bool) -> No
     for label in range(5):
         X[y == label, :, 2 * label : 2 * label + 3, :] += 1.0
     np.savez(folder / f"{pid}_calib-windows.npz", X=X, y=y, t_start=np.arange(200, dtype=np.float64) * 2.0)
-    confusion = np.array(CONFUSION) + np.diag([index % 2, 0, 0, 0, -(index % 2)])
+    confusion = np.array(CONFUSION)
+    confusion[0, 0] -= index  # participant k misreads k more turn_left windows as turn_right
+    confusion[0, 1] += index
     report = {
         "cv_accuracy": float(np.trace(confusion) / confusion.sum()),
         "confusion": confusion.tolist(),
