@@ -7,6 +7,7 @@ from interfaces.tactile.cksvm import CylindricalKernelSearchCV, CylindricalKerne
 from interfaces.tactile.factory import make_intent_classifier
 from interfaces.tactile.features import FEATURE_NAMES, extract_features
 from interfaces.tactile.kernel import cylindrical_distances, cylindrical_kernel, shift_penalty
+from interfaces.tactile.persistence import load_classifier, save_classifier
 from interfaces.tactile.skin import (
     DEFAULT_SKIN,
     GripModel,
@@ -14,6 +15,7 @@ from interfaces.tactile.skin import (
     SkinParams,
     grip_dataset,
     paper_dataset,
+    participant_grip,
     total_pressure,
 )
 
@@ -29,8 +31,11 @@ __all__ = [
     "cylindrical_kernel",
     "extract_features",
     "grip_dataset",
+    "load_classifier",
     "make_intent_classifier",
     "paper_dataset",
+    "participant_grip",
+    "save_classifier",
     "shift_penalty",
     "total_pressure",
 ]

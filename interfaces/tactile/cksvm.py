@@ -25,13 +25,14 @@ from sklearn.svm import SVC
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from interfaces.tactile.kernel import min_over_shifts, shift_penalty, shifted_sq_distances
+from interfaces.tactile.kernel import cylindrical_distances, min_over_shifts, shift_penalty, shifted_sq_distances
 
 __all__ = ["CylindricalKernelSVC", "CylindricalKernelSearchCV"]
 
 log = logging.getLogger(__name__)
 
 _PSD_MODES = ("none", "clip")
+_TENSOR_BYTES = 512 * 2**20
 
 
 def _clip_psd(gram: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -248,13 +249,16 @@ class CylindricalKernelSearchCV(ClassifierMixin, BaseEstimator):
         check_classification_targets(y_arr)
         if x.ndim != 4:
             raise ValueError(f"X must have shape (n, C, k, m), got shape {x.shape!r}")
-        sq = shifted_sq_distances(x, x)
+        k, n = x.shape[2], x.shape[0]
+        # The per-shift tensor (8 k n^2 bytes) is reused for every delta; for a
+        # very large pooled set, recompute per delta instead.
+        sq = shifted_sq_distances(x, x) if 8 * k * n * n <= _TENSOR_BYTES else None
         scale = _scale_gamma(x)
         folds = list(StratifiedKFold(self.cv, shuffle=True, random_state=self.random_state).split(x, y_arr))
         params: list[dict[str, float]] = []
         scores: list[list[float]] = []
         for delta in self.deltas:
-            dist = min_over_shifts(sq, delta)
+            dist = min_over_shifts(sq, delta) if sq is not None else cylindrical_distances(x, x, delta)
             dist = 0.5 * (dist + dist.T)
             np.fill_diagonal(dist, 0.0)
             for factor in self.gamma_factors:

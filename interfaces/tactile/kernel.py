@@ -14,6 +14,8 @@ with one matrix product for all shifts (no loop over pairs).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -66,6 +68,37 @@ def _check_pair(A: ArrayLike, B: ArrayLike) -> tuple[NDArray[np.float64], NDArra
     return a, b
 
 
+def _sq_blocks(a: NDArray[np.float64], b: NDArray[np.float64]) -> Iterator[tuple[int, int, NDArray[np.float64]]]:
+    """Yield (start, stop, D) with D[s, i, j] = ||a[start + i] - tau_s(b[j])||^2, shape (k, stop - start, p).
+
+    The smaller side is the one rolled: ||a - tau_s(b)|| = ||tau_{-s}(a) - b||,
+    so classifying a few windows against many support vectors rolls only the windows.
+    """
+    n, k = a.shape[0], a.shape[2]
+    p = b.shape[0]
+    a_flat = a.reshape(n, -1)
+    b_flat = b.reshape(p, -1)
+    a_sq = np.einsum("ij,ij->i", a_flat, a_flat)
+    b_sq = np.einsum("ij,ij->i", b_flat, b_flat)
+    block = max(1, _BLOCK_BYTES // (8 * k * max(p, 1)))
+    if n < p:
+        back = (-np.arange(k)) % k  # tau_{-s}(a) for shift s of b
+        for start in range(0, n, block):
+            stop = min(n, start + block)
+            rolled_a = np.stack([np.roll(a[start:stop], s, axis=2) for s in back]).reshape(-1, a_flat.shape[1])
+            inner = (rolled_a @ b_flat.T).reshape(k, stop - start, p)
+            sq = a_sq[None, start:stop, None] + b_sq[None, None, :] - 2.0 * inner
+            yield start, stop, np.maximum(sq, 0.0, out=sq)
+        return
+    # b rolled by every shift: tau_s moves row (i - s) to row i, i.e. np.roll by +s.
+    rolled = np.stack([np.roll(b, s, axis=2) for s in range(k)]).reshape(k * p, -1)  # (k * p, C * k * m)
+    for start in range(0, n, block):
+        stop = min(n, start + block)
+        inner = (a_flat[start:stop] @ rolled.T).reshape(stop - start, k, p).transpose(1, 0, 2)
+        sq = a_sq[None, start:stop, None] + b_sq[None, None, :] - 2.0 * inner
+        yield start, stop, np.maximum(sq, 0.0, out=sq)
+
+
 def shifted_sq_distances(A: ArrayLike, B: ArrayLike) -> NDArray[np.float64]:  # noqa: N803
     """Squared Frobenius distances at every shift, ``D[s, i, j] = ||A_i - tau_s(B_j)||_F^2``.
 
@@ -79,24 +112,12 @@ def shifted_sq_distances(A: ArrayLike, B: ArrayLike) -> NDArray[np.float64]:  # 
     ndarray of shape (k, n, p), float64, clipped at 0
         Independent of ``delta`` and ``gamma``: a hyperparameter search
         computes it once and reuses it for every (delta, gamma, C).
+        Memory is ``8 k n p`` bytes (2.3 MB for 160 x 160 on 11 rows).
     """
     a, b = _check_pair(A, B)
-    n, k = a.shape[0], a.shape[2]
-    p = b.shape[0]
-    # B rolled by every shift: tau_s moves row (i - s) to row i, i.e. np.roll by +s.
-    rolled = np.stack([np.roll(b, s, axis=2) for s in range(k)])  # (k, p, C, k, m)
-    rolled = rolled.reshape(k * p, -1)
-    a_flat = a.reshape(n, -1)
-    a_sq = np.einsum("ij,ij->i", a_flat, a_flat)
-    b_sq = np.einsum("ij,ij->i", rolled[:p], rolled[:p])
-    out = np.empty((k, n, p))
-    block = max(1, _BLOCK_BYTES // (8 * k * max(p, 1)))
-    for start in range(0, n, block):
-        stop = min(n, start + block)
-        inner = a_flat[start:stop] @ rolled.T  # (block, k * p)
-        inner = inner.reshape(stop - start, k, p).transpose(1, 0, 2)
-        out[:, start:stop] = a_sq[None, start:stop, None] + b_sq[None, None, :] - 2.0 * inner
-    np.maximum(out, 0.0, out=out)
+    out = np.empty((a.shape[2], a.shape[0], b.shape[0]))
+    for start, stop, sq in _sq_blocks(a, b):
+        out[:, start:stop] = sq
     return out
 
 
@@ -120,15 +141,20 @@ def cylindrical_distances(A: ArrayLike, B: ArrayLike, delta: float) -> NDArray[n
     Returns
     -------
     ndarray of shape (n, p), float64
-        ``d[i, j] = min_s ||A_i - tau_s(B_j)||_F^2 + Lambda(s)``.
+        ``d[i, j] = min_s ||A_i - tau_s(B_j)||_F^2 + Lambda(s)``. Computed in
+        blocks of rows of A, so memory stays near ``8 n p`` bytes.
 
     Raises
     ------
     ValueError
         On wrong ndim, mismatched map shapes, NaN/inf or a bad ``delta``.
     """
-    shift_penalty(1, delta)  # validate delta before the work
-    return min_over_shifts(shifted_sq_distances(A, B), delta)
+    a, b = _check_pair(A, B)
+    penalty = shift_penalty(a.shape[2], delta)[:, None, None]
+    out = np.empty((a.shape[0], b.shape[0]))
+    for start, stop, sq in _sq_blocks(a, b):
+        out[start:stop] = np.min(sq + penalty, axis=0)
+    return out
 
 
 def cylindrical_kernel(A: ArrayLike, B: ArrayLike, gamma: float, delta: float) -> NDArray[np.float64]:  # noqa: N803

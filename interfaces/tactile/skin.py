@@ -42,7 +42,9 @@ __all__ = [
     "SimulatedSkin",
     "SkinParams",
     "grip_dataset",
+    "paper_base_patterns",
     "paper_dataset",
+    "participant_grip",
     "total_pressure",
 ]
 
@@ -499,13 +501,18 @@ class SimulatedSkin:
         self._closed = True
 
 
+def participant_grip(participant: int, params: SkinParams = DEFAULT_SKIN) -> GripModel:
+    """The grip model of simulated participant number ``participant`` (stable across versions)."""
+    return GripModel.for_participant(np.random.default_rng([participant, 0x6772]), params)
+
+
 def grip_dataset(
     participant: int, seed: int | None = None, params: SkinParams = DEFAULT_SKIN
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Calibration set (200, 45, 11, 5), labels (200,) of simulated participant ``participant``.
 
-    The participant's grip comes from ``participant``; the trials from ``seed``
-    (default: the participant number too).
+    The participant's grip is :func:`participant_grip`; the trials come from
+    ``seed`` (default: the participant number too).
     """
-    model = GripModel.for_participant(np.random.default_rng([participant, 0x6772]), params)
+    model = participant_grip(participant, params)
     return model.dataset(np.random.default_rng([participant if seed is None else seed, 0x7472]))

@@ -89,8 +89,11 @@ def test_blocks_give_the_same_answer(monkeypatch: pytest.MonkeyPatch) -> None:
 
     A = np.random.default_rng(6).normal(size=(30, 4, 11, 5))
     whole = kernel.shifted_sq_distances(A, A)
+    d_whole = kernel.cylindrical_distances(A, A, 1.0)
     monkeypatch.setattr(kernel, "_BLOCK_BYTES", 8 * 11 * 30 * 7)  # 7 rows per block
     np.testing.assert_allclose(kernel.shifted_sq_distances(A, A), whole, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(kernel.cylindrical_distances(A, A, 1.0), d_whole, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(kernel.min_over_shifts(whole, 1.0), d_whole, rtol=1e-12, atol=1e-9)
 
 
 @pytest.mark.parametrize(
