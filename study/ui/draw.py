@@ -7,7 +7,6 @@ All sizes are pixels; colours are ``(r, g, b)`` tuples.
 
 from __future__ import annotations
 
-from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -65,14 +64,21 @@ class Rect(NamedTuple):
         return self.x <= px < self.x + self.w and self.y <= py < self.y + self.h
 
 
-@cache
+_FONTS: dict[int, Any] = {}
+
+
 def font(size: int) -> pygame.font.Font:
-    """pygame's bundled sans-serif font at ``size`` pixels (cached)."""
+    """pygame's bundled sans-serif font at ``size`` pixels (cached until ``pygame.quit()``)."""
     import pygame
 
     if not pygame.font.get_init():
         pygame.font.init()
-    return pygame.font.Font(None, int(size))
+    if not _FONTS:
+        pygame.register_quit(_FONTS.clear)  # fonts die with pygame.quit(): forget them then
+    size = int(size)
+    if size not in _FONTS:
+        _FONTS[size] = pygame.font.Font(None, size)
+    return _FONTS[size]
 
 
 def wrap_text(text: str, width: int, size: int) -> list[str]:

@@ -144,3 +144,11 @@ def test_one_tap_counts_once(display, events, spec) -> None:
     window.step()
     assert window.state.ratings["mental"] == 3
     assert window.state.current == 1  # not 2: the synthesised mouse click of the tap is ignored
+
+
+def test_window_works_after_someone_else_called_pygame_quit(display, spec, tmp_path, assert_png_content) -> None:
+    QuestionnaireWindow(spec["items"], spec["scale"], size=SIZE).open()  # fonts cached
+    pygame.quit()  # as another part of the program (e.g. the joystick controller) might
+    window = QuestionnaireWindow(spec["items"], spec["scale"], size=SIZE)
+    window.open()
+    assert_png_content(window.save_screenshot(tmp_path / "again.png"), SIZE)
