@@ -280,24 +280,29 @@ class CalibrationResult:
     paths: dict[str, Path]
 
 
-def save_model(model: Any, path: Path) -> None:
-    """Save with the tactile layer's persistence, atomically (temporary name, then rename)."""
-    from interfaces.tactile import save_classifier  # type: ignore[attr-defined]
+def _persistence() -> tuple[Any, Any]:
+    import interfaces.tactile as tactile
 
-    tmp = path.with_name(f".{path.name}.tmp")
+    save = getattr(tactile, "save_classifier", None)
+    load = getattr(tactile, "load_classifier", None)
+    if save is None or load is None:
+        raise ImportError("interfaces.tactile has no save_classifier/load_classifier: cannot save the model")
+    return save, load
+
+
+def save_model(model: Any, path: Path) -> None:
+    """Save with the tactile layer's persistence (atomic; it never overwrites a model)."""
+    save, _ = _persistence()
     try:
-        save_classifier(model, tmp)
-        os.replace(tmp, path)
+        save(model, path)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise StorageError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
 
 
 def load_model(path: Path) -> Any:
     """Load a calibration model saved by :func:`save_model`."""
-    from interfaces.tactile import load_classifier  # type: ignore[attr-defined]
-
-    return load_classifier(path)
+    _, load = _persistence()
+    return load(path)
 
 
 def run_calibration(

@@ -1,0 +1,128 @@
+"""``tacnav demo``: the whole pilot study with simulated participants, then the report.
+
+For each of ``n`` simulated participants: register (Latin-square order by
+enrolment), calibrate (the simulated grip through the prompts, the CK-SVM
+trained and cross-validated), run the three conditions in the participant's
+order on the ``sim`` robot under a manual clock (faster than real time),
+answer the questionnaire from the synthetic model, then the analysis
+(``analysis.report.build_report``) writes the report. Everything the demo
+writes is marked simulated.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from study.counterbalance import participant_count_warning
+from study.errors import StorageError
+from study.participant_sim import SimulatedParticipant, model_record
+from study.protocol import Protocol, load_protocol
+from study.registry import StudyFolder
+from study.runner import run_participant
+from study.sim_env import SimEnvironment
+from study.storage import atomic_write
+
+__all__ = ["DEFAULT_PROTOCOL", "DemoResult", "prepare_out", "run_demo"]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_PROTOCOL = Path(__file__).resolve().parents[1] / "protocols" / "pilot.toml"
+
+
+@dataclass
+class DemoResult:
+    """Where the demo wrote its study and report, and how long it took."""
+
+    data_dir: Path
+    report: Path | None
+    participants: list[str]
+    seconds: float
+    warning: str | None
+
+
+def prepare_out(out: Path, *, force: bool) -> None:
+    """Refuse an existing, non-empty ``out`` unless ``force`` and it is a simulated study.
+
+    Raises
+    ------
+    StorageError
+        If ``out`` holds anything and ``force`` is not given, or holds a study
+        that is not simulated (real data is never deleted, even with --force).
+    """
+    if not out.exists() or not any(out.iterdir()):
+        return
+    if not force:
+        raise StorageError(f"{str(out)!r} already exists and is not empty: choose another --out, or pass --force")
+    desc = out / "dataset_description.json"
+    simulated = desc.exists() and json.loads(desc.read_text()).get("simulated") is True
+    if not simulated:
+        raise StorageError(f"{str(out)!r} is not a simulated study: refusing to replace it even with --force")
+    log.warning("replacing the simulated study in %s (--force)", out)
+    shutil.rmtree(out)
+
+
+def run_demo(
+    out: Path,
+    *,
+    participants: int = 6,
+    seed: int = 0,
+    protocol: Protocol | None = None,
+    force: bool = False,
+    report: bool = True,
+    on_progress: Callable[[str, str, str | None], None] | None = None,
+) -> DemoResult:
+    """Run the simulated study into ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        The study folder (created; see :func:`prepare_out`).
+    participants : int
+        How many simulated participants (a multiple of 6 balances the orders).
+    seed : int
+        Fixes every participant's grip, reactions and answers.
+    on_progress : callable, optional
+        ``on_progress(participant_id, stage, condition)``.
+    """
+    if isinstance(participants, bool) or not isinstance(participants, int) or participants < 1:
+        raise ValueError(f"--participants {participants!r}: expected an integer >= 1")
+    protocol = protocol or load_protocol(DEFAULT_PROTOCOL)
+    started = time.perf_counter()
+    prepare_out(out, force=force)
+    study = StudyFolder.open_or_create(out, protocol, simulated=True)
+    warning = participant_count_warning(protocol.study.conditions, participants)
+    if warning:
+        log.warning("%s", warning)
+    ids = []
+    for index in range(participants):
+        pid = f"S{index + 1:02d}"
+        study.register(pid, simulated=True)
+        person = SimulatedParticipant(index, seed)
+        atomic_write(study.layout.sub(pid) / "sim-participant.json", json.dumps(model_record(person), indent=2) + "\n")
+        env = SimEnvironment(protocol, person)
+        notify = (lambda stage, cond, _pid=pid: on_progress(_pid, stage, cond)) if on_progress else None
+        run_participant(study, pid, env, on_stage=notify)
+        ids.append(pid)
+    report_path = None
+    if report:
+        if on_progress:
+            on_progress("", "analysis", None)
+        report_path = build_report_if_available(out)
+    return DemoResult(out, report_path, ids, time.perf_counter() - started, warning)
+
+
+def build_report_if_available(data_dir: Path) -> Path | None:
+    """Run the analysis (``analysis.report.build_report``, into its default
+    ``derivatives/report``) if it is installed, else log and skip."""
+    try:
+        from analysis.report import build_report
+    except ImportError as exc:
+        log.warning("analysis not available (%s): no report written", exc)
+        return None
+    return Path(build_report(data_dir))

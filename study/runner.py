@@ -1,0 +1,295 @@
+"""Run one participant's session through the state machine, resuming where it stopped.
+
+:func:`run_participant` walks :class:`~study.session.Session` from its
+persisted state to ``done``. The devices and screens come from an
+:class:`Environment`: the simulated one (``study.sim_env``, for the demo and
+dry runs) or the live one (``study.live_env``, real devices and the pygame
+screens). Resuming is reading ``session.json`` back:
+
+* ``calibrating``: an unfinished ``calib/`` is kept aside and calibration restarts;
+* ``running``: the condition's folder is kept aside as ``cond-<c>.aborted-<n>``
+  (its bag recovered beside it) and the condition restarts;
+* ``questionnaire`` / ``interview``: the trial is on disk; only the ratings /
+  the notes are asked for;
+* finished conditions and an accepted calibration are reused as they are.
+"""
+
+from __future__ import annotations
+
+import io
+import csv
+import logging
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+from interfaces.clock import Clock, MonotonicClock
+from interfaces.types import Controller, RobotLink
+from study.bag import BagRecorder, recover_bag
+from study.calibration import CalibrationResult, load_model
+from study.errors import StorageError
+from study.registry import StudyFolder
+from study.session import Session, SessionModel, State
+from study.storage import EventLog, StudyLayout, TsvAppender, atomic_write, make_dirs, read_events
+from study.trial import TRAJECTORY_COLUMNS, TrialOutcome, TrialRecorder, TrialSetup, run_trial
+
+__all__ = ["Environment", "TrialParts", "run_participant", "trial_outcome_from_events"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class TrialParts:
+    """What an environment makes for one trial."""
+
+    controller: Controller
+    link: RobotLink
+    clock: Clock
+    feed: Any = None
+    actor: Any = None
+    console: Any = None
+    cleanup: Callable[[], None] | None = None
+
+
+class Environment(Protocol):
+    """Where the participant, devices and screens come from."""
+
+    simulated: bool
+    auto_phases: bool
+    pace: float | None
+
+    def session_clock(self) -> Clock: ...
+
+    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult: ...
+
+    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts: ...
+
+    def brief(self, condition: str, index: int, total: int) -> None: ...
+
+    def questionnaire(self, condition: str, outcome: Mapping[str, Any]) -> dict[str, int]: ...
+
+    def interview(self) -> str: ...
+
+
+def trial_outcome_from_events(path: Path) -> dict[str, Any]:
+    """Duration, end reason and fault / collision counts of a recorded trial."""
+    events = read_events(path)
+    end = next((e for e in reversed(events) if e["kind"] == "trial_end"), None)
+    start = next((e for e in events if e["kind"] == "trial_start"), None)
+    count = lambda kind: sum(e["kind"] == kind for e in events)  # noqa: E731
+    duration = end.get("duration_s") if end else None
+    if duration is None and end and start:
+        duration = end["t_mono"] - start["t_mono"]
+    return {
+        "reason": end["reason"] if end else None,
+        "duration_s": duration,
+        "collisions": count("collision"),
+        "near_misses": count("near_miss"),
+        "faults": count("fault"),
+    }
+
+
+def _finished(events_path: Path) -> bool:
+    if not events_path.exists():
+        return False
+    events = read_events(events_path)
+    return bool(events) and events[-1]["kind"] == "trial_end"
+
+
+def _set_aside_condition(layout: StudyLayout, pid: str, condition: str) -> None:
+    folder = layout.cond_dir(pid, condition)
+    aside = layout.set_aside(folder)
+    if aside is None:
+        return
+    bag = aside / layout.cond_file(pid, condition, "bag").name
+    if bag.exists():
+        try:
+            recover_bag(bag)
+        except Exception as exc:  # noqa: BLE001 - the torn original is kept either way
+            log.warning("could not recover the bag of %s: %s", aside.name, exc)
+
+
+def _write_ratings(path: Path, pid: str, condition: str, ratings: Mapping[str, int], simulated: bool) -> None:
+    buf = io.StringIO()
+    w = csv.writer(buf, delimiter="\t", lineterminator="\n")
+    w.writerow(["participant_id", "condition", "item", "value", "simulated"])
+    for item, value in ratings.items():
+        w.writerow([f"sub-{pid}", condition, item, int(value), str(simulated).lower()])
+    atomic_write(path, buf.getvalue())
+
+
+def _calibration_files(layout: StudyLayout, pid: str) -> dict[str, Path]:
+    return {
+        "windows": layout.calib_file(pid, "windows.npz"),
+        "model": layout.calib_file(pid, "model.skops"),
+        "report": layout.calib_file(pid, "report.json"),
+    }
+
+
+def _load_calibration(paths: dict[str, Path]) -> dict[str, Any]:
+    import json
+
+    report = json.loads(paths["report"].read_text())
+    return {"model": load_model(paths["model"]), "report": report}
+
+
+def run_participant(
+    study: StudyFolder,
+    participant_id: str,
+    env: Environment,
+    *,
+    resume: bool = False,
+    on_stage: Callable[[str, str | None], None] | None = None,
+) -> SessionModel:
+    """Run (or resume) a participant's session to ``done``.
+
+    Parameters
+    ----------
+    study : StudyFolder
+    participant_id : str
+        Registered participant (see :meth:`StudyFolder.register`).
+    env : Environment
+    resume : bool
+        Continue from ``session.json``; without it the session must be new.
+    on_stage : callable, optional
+        ``on_stage(stage, condition)`` for progress display.
+
+    Raises
+    ------
+    StorageError
+        If a new session would overwrite one on disk, or a resume finds none.
+    """
+    row = study.require(participant_id)
+    pid = row.participant_id
+    layout = study.layout
+    protocol = study.protocol
+    session_path = layout.session_json(pid)
+    slog = EventLog(layout.session_events(pid), env.session_clock())
+    notify = on_stage or (lambda stage, cond: None)
+    try:
+        if resume:
+            model = SessionModel.read(session_path)
+            log.info("resuming %s in state %s (condition %s)", pid, model.state, model.current)
+            slog("resume", state=model.state, condition=model.current)
+        else:
+            if session_path.exists():
+                raise StorageError(f"participant {pid!r} already has a session: use --resume to continue it")
+            model = SessionModel(pid, list(row.condition_order), simulated=env.simulated)
+        session = Session(model, session_path, slog)
+        session.save()
+        calib_paths = _calibration_files(layout, pid)
+        calibration: dict[str, Any] | None = None
+        while session.state is not State.DONE:
+            state = session.state
+            if state is State.REGISTERED:
+                session.send("calibrate")
+            elif state is State.CALIBRATING:
+                notify("calibration", None)
+                if calib_paths["report"].exists() and calib_paths["model"].exists():
+                    log.info("reusing the saved calibration of %s", pid)
+                else:
+                    layout.set_aside(layout.calib_dir(pid))
+                    make_dirs(layout.calib_dir(pid))
+                    env.calibrate(pid, study, calib_paths, slog)
+                session.send("calibrated")
+            elif state is State.BRIEFING:
+                cond = model.current
+                assert cond is not None
+                notify("briefing", cond)
+                env.brief(cond, model.condition_order.index(cond) + 1, len(model.condition_order))
+                _set_aside_condition(layout, pid, cond)
+                session.send("start_trial")
+            elif state is State.RUNNING:
+                cond = model.current
+                assert cond is not None
+                events_path = layout.cond_file(pid, cond, "events.jsonl")
+                if _finished(events_path):  # killed between trial_end and the transition
+                    session.send("end_trial", reason=trial_outcome_from_events(events_path)["reason"])
+                    continue
+                if layout.cond_dir(pid, cond).exists():  # resumed mid-trial
+                    _set_aside_condition(layout, pid, cond)
+                    session.send("restart", reason="resumed after an interruption")
+                    continue
+                notify("running", cond)
+                if calibration is None and cond == "tactile":
+                    calibration = _load_calibration(calib_paths)
+                outcome = _run_condition(study, pid, cond, env, calibration or {})
+                session.send("end_trial", reason=outcome.reason)
+            elif state is State.QUESTIONNAIRE:
+                cond = model.current
+                assert cond is not None
+                notify("questionnaire", cond)
+                outcome = trial_outcome_from_events(layout.cond_file(pid, cond, "events.jsonl"))
+                ratings = protocol.questionnaire.check(env.questionnaire(cond, outcome))
+                _write_ratings(layout.cond_file(pid, cond, "ratings.tsv"), pid, cond, ratings, env.simulated)
+                slog("ratings", condition=cond, **ratings)
+                session.send("submit_ratings")
+            elif state is State.INTERVIEW:
+                notify("interview", None)
+                notes = env.interview()
+                atomic_write(layout.sub(pid) / f"sub-{pid}_interview.txt", notes.rstrip("\n") + "\n")
+                session.send("finish")
+        return model
+    finally:
+        slog.close()
+
+
+def _run_condition(
+    study: StudyFolder, pid: str, cond: str, env: Environment, calibration: Mapping[str, Any]
+) -> TrialOutcome:
+    layout = study.layout
+    protocol = study.protocol
+    folder = make_dirs(layout.cond_dir(pid, cond))
+    parts_holder: dict[str, TrialParts] = {}
+    clock_box: dict[str, Clock] = {}
+
+    class _Clock:
+        """The trial's clock, known once the environment has made it."""
+
+        def now(self) -> float:
+            return clock_box["clock"].now() if "clock" in clock_box else MonotonicClock().now()
+
+    events = EventLog(layout.cond_file(pid, cond, "events.jsonl"), _Clock())
+    rec = TrialRecorder(
+        events,
+        BagRecorder(layout.cond_file(pid, cond, "bag")),
+        TsvAppender(layout.cond_file(pid, cond, "trajectory.csv"), TRAJECTORY_COLUMNS),
+    )
+    try:
+        parts = env.trial(cond, rec, calibration)
+        parts_holder["parts"] = parts
+        clock_box["clock"] = parts.clock
+        setup = TrialSetup(
+            participant_id=pid,
+            condition=cond,
+            controller=parts.controller,
+            link=parts.link,
+            clock=parts.clock,
+            phases=protocol.task.phases,
+            timeout_s=protocol.task.timeout_s,
+            rate_hz=protocol.study.control_rate_hz,
+            room=_room(protocol),
+            auto_phases=env.auto_phases,
+            feed=parts.feed,
+            actor=parts.actor,
+            console=parts.console,
+            pace=env.pace,
+            simulated=env.simulated,
+        )
+        with parts.link:
+            outcome = run_trial(setup, rec)
+    finally:
+        parts = parts_holder.get("parts")
+        if parts is not None and parts.cleanup is not None:
+            parts.cleanup()
+        rec.close()
+    log.info("%s %s: %s after %.1f s", pid, cond, outcome.reason, outcome.duration_s)
+    _ = folder
+    return outcome
+
+
+def _room(protocol: Any) -> Any:
+    from interfaces.stretch.room import Room
+
+    return Room.from_mapping(protocol.raw)

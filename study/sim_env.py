@@ -1,0 +1,124 @@
+"""The simulated environment: a simulated participant, the ``sim`` robot, no screens.
+
+Used by ``tacnav demo`` and by ``tacnav session --simulate-participant``. Time
+is simulated (a :class:`~interfaces.clock.ManualClock` per trial, advanced by
+the trial loop), so a study runs faster than real time; ``pace=k`` slows it
+to ``k`` times real time (for a dry run one can watch, or a test that kills
+the process mid-trial). The real device code runs behind the simulation: the
+tactile decoder, output filter and controller; the joystick controller
+reading an SDL virtual joystick through pygame; the voice controller's
+command handler.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from interfaces.clock import Clock, ManualClock
+from study.calibration import CalibrationResult, HeadlessCalibrationUI, run_calibration
+from study.participant_sim import SimulatedParticipant, answer_questionnaire
+from study.registry import StudyFolder
+from study.runner import TrialParts
+
+__all__ = ["SimEnvironment"]
+
+log = logging.getLogger(__name__)
+
+
+class SimEnvironment:
+    """Everything simulated, for one participant.
+
+    Parameters
+    ----------
+    protocol : study.protocol.Protocol
+    participant : SimulatedParticipant
+    pace : float or None
+        None: as fast as possible; ``k``: ``k`` times faster than real time.
+    unplug : (float, float) or None
+        Simulate the tactile sensor unplugged between these trial times, s.
+    """
+
+    simulated = True
+    auto_phases = True
+
+    def __init__(
+        self,
+        protocol: Any,
+        participant: SimulatedParticipant,
+        *,
+        pace: float | None = None,
+        unplug: tuple[float, float] | None = None,
+    ) -> None:
+        self.protocol = protocol
+        self.participant = participant
+        self.pace = pace
+        self.unplug = unplug
+        self._session_clock = ManualClock()
+        self.last_outcomes: dict[str, Any] = {}
+
+    def session_clock(self) -> Clock:
+        return self._session_clock
+
+    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
+        spec = self.protocol.calibration
+        ui = HeadlessCalibrationUI(decide=self.participant.calibration_decision)
+        return run_calibration(
+            lambda intents: self.participant.calibration_source(spec, intents),
+            spec,
+            ui,
+            paths,
+            simulated=True,
+            events=sink,
+            random_state=self.participant.index,
+        )
+
+    def brief(self, condition: str, index: int, total: int) -> None:
+        log.debug("briefing %s (%d of %d)", condition, index, total)
+
+    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+        from interfaces.stretch import open_robot_link
+
+        clock = ManualClock()
+        link = open_robot_link("sim", protocol=self.protocol.raw, condition=condition, clock=clock, events=sink)
+        kind = self.protocol.condition(condition)["controller"]
+        if kind == "tactile":
+            return self._tactile(condition, clock, link, sink, calibration)
+        if kind == "joystick":
+            return self._joystick(condition, clock, link, sink)
+        return self._voice(condition, clock, link, sink)
+
+    def _tactile(self, condition: str, clock: ManualClock, link: Any, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+        from interfaces.tactile.controller import TactileController
+
+        config = self.protocol.controller_config(condition)
+        report = calibration.get("report", {})
+        controller = TactileController(
+            config, calibration["model"], events=sink, grip_threshold=report.get("grip_threshold")
+        )
+        actor = self.participant.tactile(self.protocol, clock.now())
+        actor.unplugged = self.unplug
+        return TrialParts(controller, link, clock, feed=actor, actor=actor)
+
+    def _joystick(self, condition: str, clock: ManualClock, link: Any, sink: Any) -> TrialParts:
+        from study.sim_devices import make_sim_joystick
+
+        controller, stick, cleanup = make_sim_joystick(self.protocol, condition, clock, sink)
+        actor = self.participant.joystick(self.protocol, stick)
+        return TrialParts(controller, link, clock, actor=actor, cleanup=cleanup)
+
+    def _voice(self, condition: str, clock: ManualClock, link: Any, sink: Any) -> TrialParts:
+        from study.sim_devices import make_sim_voice
+
+        controller, say = make_sim_voice(self.protocol, condition, clock, sink, link)
+        actor = self.participant.voice(self.protocol, say)
+        return TrialParts(controller, link, clock, actor=actor)
+
+    def questionnaire(self, condition: str, outcome: Mapping[str, Any]) -> dict[str, int]:
+        q = self.protocol.questionnaire
+        return answer_questionnaire(q.items, q.scale, condition, outcome, self.participant)
+
+    def interview(self) -> str:
+        return "simulated participant: no interview (data is simulated)"
