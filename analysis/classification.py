@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from analysis.loading import Study, StudyDataError
 from interfaces.types import INTENT_LABELS
 
-__all__ = ["ClassificationSummary", "from_reports", "summarize_classification"]
+__all__ = ["ClassificationSummary", "from_evaluation", "from_reports", "summarize_classification"]
 
 log = logging.getLogger(__name__)
 
@@ -33,7 +33,8 @@ class ClassificationSummary:
     Attributes
     ----------
     per_participant : DataFrame
-        participant_id, accuracy (0..1), n_windows, source (file or method).
+        participant_id, accuracy (0..1), n_windows, source (the file read); after an
+        offline evaluation also calibration_cv_accuracy (from the report).
     confusion : ndarray of shape (5, 5)
         Sum over participants; rows true intent, columns predicted, labels 0..4.
     labels : list of str
@@ -41,7 +42,7 @@ class ClassificationSummary:
     method : str
         The classifier (``"ck-svm"`` unless the protocol says otherwise).
     source : str
-        ``"calibration reports"`` or ``"offline evaluation (analysis.evaluation)"``.
+        ``"calibration reports"``, or a description of the offline evaluation.
     """
 
     per_participant: pd.DataFrame
@@ -105,16 +106,47 @@ def from_reports(study: Study) -> ClassificationSummary | None:
                                  "calibration reports")
 
 
-def summarize_classification(study: Study, *, evaluate: bool = False) -> ClassificationSummary | None:
+def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: float = 0.2) -> ClassificationSummary | None:
+    """Summary from a fresh offline evaluation of the recorded calibration windows.
+
+    Uses ``analysis.evaluation`` (the paper's protocol: per participant, a
+    stratified 80/20 split per seed, the classifier's own search inside ``fit``).
+    The calibration-time accuracy from each report is kept beside it in
+    ``calibration_cv_accuracy``. None when no participant has windows.
+    """
+    from analysis.evaluation import evaluate_participants, load_calibration_sets
+
+    if not any((study.root / pid / "calib" / f"{pid}_calib-windows.npz").exists() for pid in study.participant_ids):
+        return None
+    sets = load_calibration_sets(study.root)
+    method = str(study.protocol.get("calibration", {}).get("method", "ck-svm"))
+    result = evaluate_participants(sets.participants, [method], list(seeds), dataset=study.root.name,
+                                   kind=sets.kind, test_size=test_size)
+    score = result.score(study.root.name, method)
+    reports = from_reports(study)
+    calib = {} if reports is None else dict(zip(reports.per_participant["participant_id"],
+                                                reports.per_participant["accuracy"], strict=True))
+    per = pd.DataFrame({
+        "participant_id": list(score.participant_ids),
+        "accuracy": score.per_participant,
+        "n_windows": [len(sets.participants[pid][1]) for pid in score.participant_ids],
+        "calibration_cv_accuracy": [calib.get(pid, float("nan")) for pid in score.participant_ids],
+        "source": [f"{pid}_calib-windows.npz" for pid in score.participant_ids],
+    })
+    source = (f"offline evaluation of the recorded calibration windows (analysis.evaluation: stratified "
+              f"{1 - test_size:.0%}/{test_size:.0%} split, seeds {list(seeds)}, test-set confusion summed)")
+    return ClassificationSummary(per, score.confusion.astype(np.int64), [i.value for i in INTENT_LABELS], method, source)
+
+
+def summarize_classification(study: Study, *, evaluate: bool = True) -> ClassificationSummary | None:
     """The classification summary of a study.
 
     Parameters
     ----------
     evaluate : bool
         Re-evaluate the recorded calibration windows offline with
-        ``analysis.evaluation`` (slow: trains one classifier per participant);
-        otherwise read the calibration reports.
+        ``analysis.evaluation`` (:func:`from_evaluation`; trains one classifier
+        per participant, about 2 s each for the CK-SVM); otherwise read the
+        calibration reports (:func:`from_reports`).
     """
-    if evaluate:
-        raise NotImplementedError("offline evaluation needs analysis.evaluation (not available yet)")
-    return from_reports(study)
+    return from_evaluation(study) if evaluate else from_reports(study)

@@ -271,12 +271,20 @@ def _classification_section(result: Analysis, figures: dict[str, FigureFile]) ->
     if c is None:
         return "<h2>Intent classification</h2><p>No calibration reports in this study.</p>"
     per = c.per_participant.copy()
+    extra = ""
+    if "calibration_cv_accuracy" in per:
+        cv = per["calibration_cv_accuracy"].dropna()
+        if cv.size:
+            extra = (f" At calibration time the study's own cross-validation gave {cv.mean():.4f} "
+                     f"\N{PLUS-MINUS SIGN} {_num(float(cv.std(ddof=1)) if cv.size > 1 else float('nan'), 4)} "
+                     "(calibration_cv_accuracy, from the calibration reports).")
+        per["calibration_cv_accuracy"] = per["calibration_cv_accuracy"].map(lambda v: _num(float(v), 4))
     per["accuracy"] = per["accuracy"].map(lambda v: f"{v:.4f}")
     return (
         "<h2>Intent classification</h2>"
         f"<p>{_e(c.method)} accuracy per participant (source: {_e(c.source)}): mean "
         f"<strong>{c.mean_accuracy:.4f} \N{PLUS-MINUS SIGN} {_num(c.std_accuracy, 4)}</strong> over "
-        f"{len(per)} participants (the real-world row of the paper's Table I when the data is real).</p>"
+        f"{len(per)} participants (the real-world row of the paper's Table I when the data is real).{extra}</p>"
         + _table(per)
         + (_figure(figures["confusion"]) if "confusion" in figures else "")
         + "<p>Tables: tables/classification_per_participant.csv, classification_confusion.csv.</p>"

@@ -93,7 +93,7 @@ def _results_frame(results: list[FriedmanResult] | list[WilcoxonResult]) -> pd.D
     return pd.DataFrame([asdict(r) for r in results])
 
 
-def analyze(study: Study, *, evaluate: bool = False) -> Analysis:
+def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     """Compute every table and test of the report."""
     from interfaces.stretch.room import Room
 
@@ -217,7 +217,7 @@ def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
     return figures
 
 
-def build_report(data_dir: Path | str, out_dir: Path | str | None = None, *, evaluate: bool = False) -> Path:
+def build_report(data_dir: Path | str, out_dir: Path | str | None = None, *, evaluate: bool = True) -> Path:
     """Analyse the study in ``data_dir`` and write the report.
 
     Parameters
@@ -228,7 +228,8 @@ def build_report(data_dir: Path | str, out_dir: Path | str | None = None, *, eva
         Where to write (default :func:`default_out_dir`). Files of an earlier
         report there are replaced; nothing else is touched.
     evaluate : bool
-        Re-evaluate the calibration windows offline (see
+        Re-evaluate the recorded calibration windows offline (default), or only
+        read the calibration reports (see
         :func:`analysis.classification.summarize_classification`).
 
     Returns

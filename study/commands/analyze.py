@@ -14,11 +14,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", type=Path, default=None, metavar="DIR",
         help="where to write the report (default: DATA_DIR/derivatives/report)",
     )
+    parser.add_argument(
+        "--no-evaluate", dest="evaluate", action="store_false",
+        help="do not re-evaluate the calibration windows offline; report the accuracies of the calibration reports",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from analysis.report import build_report
 
-    path = build_report(args.data_dir, args.out)
+    path = build_report(args.data_dir, args.out, evaluate=args.evaluate)
     print(path)
     return 0

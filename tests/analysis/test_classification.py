@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from synthetic_study import CONFUSION
 
-from analysis.classification import from_reports
+from analysis.classification import from_reports, summarize_classification
 from analysis.loading import StudyDataError, load_study
 
 
@@ -40,3 +40,19 @@ def test_no_reports(fresh_study):
     for path in fresh_study.glob("sub-*/calib/*_calib-report.json"):
         path.unlink()
     assert from_reports(load_study(fresh_study)) is None
+
+
+def test_offline_evaluation_of_the_recorded_windows(fresh_study):
+    # two participants keep their windows (each fit takes about 2 s)
+    for pid in ("sub-P03", "sub-P04"):
+        (fresh_study / pid / "calib" / f"{pid}_calib-windows.npz").unlink()
+    summary = summarize_classification(load_study(fresh_study), evaluate=True)
+    assert summary.source.startswith("offline evaluation")
+    per = summary.per_participant
+    assert per["participant_id"].tolist() == ["sub-P01", "sub-P02"]
+    assert per["n_windows"].tolist() == [200, 200]
+    # the report's accuracies are kept beside the fresh ones
+    assert per["calibration_cv_accuracy"].tolist() == pytest.approx([0.91, 0.905])
+    # the fixture's intents are separable blobs: the CK-SVM gets the held-out 20 % right
+    assert per["accuracy"].min() >= 0.9
+    assert summary.confusion.sum() == 2 * 40  # 20 % of 200 windows per participant, one seed

@@ -17,7 +17,7 @@ from study.cli import main
 @pytest.fixture(scope="module")
 def report(study_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
-    path = build_report(study_dir, out)
+    path = build_report(study_dir, out, evaluate=False)
     return path, path.read_text(encoding="utf-8")
 
 
@@ -92,13 +92,13 @@ def test_real_data_and_hash_mismatch(fresh_study):
     with (fresh_study / "protocol.toml").open("a") as f:
         f.write("# changed\n")
     study = load_study(fresh_study)
-    first = _first_screen(render_report(analyze(study), []))
+    first = _first_screen(render_report(analyze(study, evaluate=False), []))
     assert "REAL DATA" in first and "SIMULATED" not in first
     assert "MISMATCH" in first and study.protocol_sha256 in first and study.recorded_sha256 in first
 
 
 def test_cli_default_out_dir(fresh_study, capsys):
-    assert main(["analyze", str(fresh_study)]) == 0
+    assert main(["analyze", str(fresh_study), "--no-evaluate"]) == 0
     printed = capsys.readouterr().out.strip()
     assert printed == str(default_out_dir(fresh_study) / "report.html")
     assert (fresh_study / "derivatives" / "report" / "report.html").exists()
