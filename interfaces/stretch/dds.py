@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
+import time
 
 from interfaces.clock import Clock
 from interfaces.errors import RobotLinkError
@@ -123,13 +125,16 @@ class DdsLink(LiveLink):
         self.domain = domain_from_env() if domain is None else int(domain)
         self.navigation_mode: bool | None = None  # None: not asked
         self._entities_up = False
+        started = time.monotonic()
         self._open(config)
         try:
+            self._switch_requested = switch_to_navigation
             if switch_to_navigation:
-                self.switch_to_navigation_mode()
+                self.switch_to_navigation_mode(timeout=startup_s)
             self._begin()
             if wait:
-                self.wait_for_odometry()
+                # One startup budget for both: a silent domain fails after about startup_s.
+                self.wait_for_odometry(max(startup_s - (time.monotonic() - started), 0.25))
         except BaseException:
             self.close()
             raise
@@ -198,6 +203,8 @@ class DdsLink(LiveLink):
         """
         from interfaces.stretch.dds_service import TriggerClient
 
+        if not self._entities_up:
+            return False
         try:
             success, message = TriggerClient(self._participant, NAVIGATION_SERVICE).call(timeout)
         except TimeoutError as exc:
@@ -207,6 +214,11 @@ class DdsLink(LiveLink):
         self.navigation_mode = bool(success)
         log.log(logging.INFO if success else logging.WARNING, "navigation mode: %s (%s)", success, message)
         return self.navigation_mode
+
+    def _on_restored(self) -> None:
+        # A restarted driver starts in position mode again: ask once more, off this thread.
+        if self._switch_requested:
+            threading.Thread(target=self.switch_to_navigation_mode, name="navigation-mode", daemon=True).start()
 
     def hint(self) -> str:
         mode = {None: "not requested", True: "switched", False: "NOT confirmed"}[self.navigation_mode]

@@ -55,6 +55,8 @@ class OdometryMonitor:
         navigation mode), used in the errors.
     settle : int
         Consistent messages needed after a flagged one before trusting again.
+    on_restore : callable, optional
+        Called (outside the lock) when a lost link is back.
     """
 
     def __init__(
@@ -68,6 +70,7 @@ class OdometryMonitor:
         max_angular: float,
         hint: Callable[[], str],
         settle: int = 3,
+        on_restore: Callable[[], None] | None = None,
     ) -> None:
         self._clock = clock
         self._events = events
@@ -77,6 +80,7 @@ class OdometryMonitor:
         self._max_angular = max_angular
         self._hint = hint
         self._settle = settle
+        self._on_restore = on_restore
         self._lock = threading.Lock()
         self._first = threading.Event()
         self._t_start: float | None = None
@@ -161,10 +165,13 @@ class OdometryMonitor:
                     log.error("robot link lost: %s", detail)
                     self._events("fault", reason="odometry_lost", detail=detail)
                 raise RobotLinkError(f"robot link lost: no odometry for {silent:.2f} s; {self._hint()}")
-            if self._lost:
-                self._lost = False
-                log.warning("robot link back: odometry is flowing again")
-                self._events("fault", reason="odometry_restored", detail=f"odometry back after the loss")
+            restored = self._lost
+            self._lost = False
+        if restored:
+            log.warning("robot link back: odometry is flowing again")
+            self._events("fault", reason="odometry_restored", detail="odometry is flowing again")
+            if self._on_restore is not None:
+                self._on_restore()
 
     def startup_message(self) -> str:
         """The error text for a link that never received odometry."""

@@ -84,6 +84,7 @@ class LiveLink:
             max_linear=max_linear,
             max_angular=max_angular,
             hint=self.hint,
+            on_restore=self._on_restored,
         )
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -107,6 +108,9 @@ class LiveLink:
     def hint(self) -> str:
         """What the user should check when no odometry comes (subclasses name their setup)."""
         return "check that the robot's driver is running and publishing /odom"
+
+    def _on_restored(self) -> None:
+        """Called when odometry is back after a loss (e.g. re-request navigation mode)."""
 
     def _begin(self) -> None:
         """Start the odometry timers and the 20 Hz publisher thread."""

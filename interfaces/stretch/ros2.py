@@ -103,6 +103,7 @@ class Ros2Link(LiveLink):
         self._spinner = threading.Thread(target=self._executor.spin, name="Ros2Link-spin", daemon=True)
         self._spinner.start()
         try:
+            self._switch_requested = switch_to_navigation
             if switch_to_navigation:
                 self.switch_to_navigation_mode()
             self._begin()
@@ -131,6 +132,11 @@ class Ros2Link(LiveLink):
             return self.navigation_mode
         finally:
             self._node.destroy_client(client)
+
+    def _on_restored(self) -> None:
+        # A restarted driver starts in position mode again: ask once more, off this thread.
+        if self._switch_requested:
+            threading.Thread(target=self.switch_to_navigation_mode, name="navigation-mode", daemon=True).start()
 
     def hint(self) -> str:
         mode = {None: "not requested", True: "switched", False: "NOT confirmed"}[self.navigation_mode]
