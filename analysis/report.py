@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import io
 import logging
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -88,8 +88,6 @@ def default_out_dir(data_dir: Path | str) -> Path:
 
 
 def _results_frame(results: list[FriedmanResult] | list[WilcoxonResult]) -> pd.DataFrame:
-    from dataclasses import asdict
-
     return pd.DataFrame([asdict(r) for r in results])
 
 
