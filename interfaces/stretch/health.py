@@ -82,6 +82,7 @@ class OdometryMonitor:
         self._settle = settle
         self._on_restore = on_restore
         self._lock = threading.Lock()
+        self._arrived = threading.Condition(self._lock)
         self._first = threading.Event()
         self._t_start: float | None = None
         self._latest: OdometrySample | None = None  # last trusted
@@ -138,8 +139,16 @@ class OdometryMonitor:
                 return False
             self._latest = OdometrySample(now, x, y, yaw, linear, angular)
             self._last_trusted_t = now
+            self._arrived.notify_all()
         self._first.set()
         return True
+
+    def wait_next(self, after: float, timeout: float) -> OdometrySample | None:
+        """The first trusted sample with ``t > after`` (s), waiting at most ``timeout`` s."""
+        with self._arrived:
+            self._arrived.wait_for(lambda: self._latest is not None and self._latest.t > after, timeout)
+            latest = self._latest
+        return latest if latest is not None and latest.t > after else None
 
     def wait_first(self, timeout: float) -> bool:
         """Block until the first trusted sample or ``timeout`` s; True if it came."""

@@ -27,6 +27,7 @@ back.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 from types import TracebackType
 from typing import Self
@@ -176,6 +177,11 @@ class LiveLink:
     def latest_odometry(self) -> OdometrySample | None:
         """The last trusted odometry sample (``t``: this link's clock at arrival), or None."""
         return self.monitor.latest
+
+    def next_odometry(self, timeout: float = 1.0) -> OdometrySample | None:
+        """Block until a sample newer than the current one arrives (at most ``timeout`` s)."""
+        latest = self.monitor.latest
+        return self.monitor.wait_next(-math.inf if latest is None else latest.t, timeout)
 
     def wait_for_odometry(self, timeout: float | None = None) -> OdometrySample:
         """Block until the first odometry sample (at most ``timeout`` s, default ``startup_s``).
