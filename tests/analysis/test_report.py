@@ -108,3 +108,24 @@ def test_cli_bad_folder(tmp_path, capsys):
     assert main(["analyze", str(tmp_path / "nothing")]) == 2
     err = capsys.readouterr().err
     assert "tacnav analyze: error:" in err and "does not exist" in err
+
+
+def test_timeout_run_and_missing_ratings(fresh_study):
+    events = fresh_study / "sub-P02" / "cond-tactile" / "sub-P02_cond-tactile_events.jsonl"
+    lines = [ln for ln in events.read_text().splitlines() if '"returned"' not in ln]
+    lines.append('{"t_mono": 1300.0, "t_wall": "2026-12-12T12:05:00Z", "kind": "trial_end", "reason": "timeout"}')
+    events.write_text("\n".join(lines) + "\n")
+    (fresh_study / "sub-P04" / "cond-voice" / "sub-P04_cond-voice_ratings.tsv").unlink()
+    study = load_study(fresh_study)
+    assert any("sub-P04 voice: no ratings file" in n for n in study.notes)
+    result = analyze(study, evaluate=False)
+    runs = result.tables["task_metrics_per_run"].set_index(["participant_id", "condition"])
+    assert runs.loc[("sub-P02", "tactile"), "end_reason"] == "timeout"
+    assert pd.isna(runs.loc[("sub-P02", "tactile"), "time_total_s"])
+    friedman = {r.metric: r for r in result.friedman["task"]}
+    assert friedman["time_total_s"].n == 3 and friedman["path_length_m"].n == 4
+    assert result.n_complete == 3
+    summary = result.tables["ratings_summary"].set_index(["item", "condition"])
+    assert summary.loc[("mental", "voice"), "n"] == 3
+    text = render_report(result, [])
+    assert "3 rated all 3 conditions" in text and "n = 3" in text
