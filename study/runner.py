@@ -131,7 +131,7 @@ def _load_calibration(paths: dict[str, Path]) -> dict[str, Any]:
     import json
 
     report = json.loads(paths["report"].read_text())
-    return {"model": load_model(paths["model"]), "report": report}
+    return {"model": load_model(paths["model"]), "report": report, "paths": paths}
 
 
 def run_participant(
@@ -141,6 +141,7 @@ def run_participant(
     *,
     resume: bool = False,
     on_stage: Callable[[str, str | None], None] | None = None,
+    until: State = State.DONE,
 ) -> SessionModel:
     """Run (or resume) a participant's session to ``done``.
 
@@ -154,6 +155,9 @@ def run_participant(
         Continue from ``session.json``; without it the session must be new.
     on_stage : callable, optional
         ``on_stage(stage, condition)`` for progress display.
+    until : State
+        Stop when the session reaches this state (``State.BRIEFING``: only
+        calibrate, as ``tacnav calibrate`` does).
 
     Raises
     ------
@@ -180,7 +184,7 @@ def run_participant(
         session.save()
         calib_paths = _calibration_files(layout, pid)
         calibration: dict[str, Any] | None = None
-        while session.state is not State.DONE:
+        while session.state is not State.DONE and session.state is not until:
             state = session.state
             if state is State.REGISTERED:
                 session.send("calibrate")
@@ -212,7 +216,7 @@ def run_participant(
                     session.send("restart", reason="resumed after an interruption")
                     continue
                 notify("running", cond)
-                if calibration is None and cond == "tactile":
+                if calibration is None and protocol.condition(cond)["controller"] == "tactile":
                     calibration = _load_calibration(calib_paths)
                 outcome = _run_condition(study, pid, cond, env, calibration or {})
                 session.send("end_trial", reason=outcome.reason)

@@ -1,0 +1,256 @@
+"""The live environment: a person, real devices and the pygame screens.
+
+Used by ``tacnav session`` without ``--simulate-participant``. The robot is
+any link (``sim`` in real time, ``dds``, ``ros2``); the tactile sensor is a
+serial port URL (or ``sim``: a simulated grip held in neutral, for a dry run
+of the screens); the joystick and the microphone are the real ones. The
+experimenter console (``study.ui.console``) shows the trial and takes the keys
+(SPACE = emergency stop); the participant sees the calibration prompts and
+the questionnaire (``study.ui``). Briefings and interview notes go through the
+terminal (``ask``).
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import queue
+import threading
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from interfaces.clock import Clock, MonotonicClock
+from interfaces.errors import SensorError
+from interfaces.types import Intent, TactileFrame, TactileSource
+from study.calibration import CalibrationResult, run_calibration
+from study.registry import StudyFolder
+from study.runner import TrialParts
+from study.storage import atomic_write
+
+__all__ = ["LiveEnvironment", "ThreadedFeed"]
+
+log = logging.getLogger(__name__)
+
+
+class ThreadedFeed:
+    """A :class:`~study.trial.FrameFeed` over a blocking tactile source, read by a thread.
+
+    Parameters
+    ----------
+    open_source : callable
+        Opens the sensor; called again by :meth:`reconnect`.
+    """
+
+    def __init__(self, open_source: Callable[[], TactileSource]) -> None:
+        self._open = open_source
+        self._queue: queue.SimpleQueue[TactileFrame | BaseException] = queue.SimpleQueue()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._source: TactileSource | None = None
+        self._start()
+
+    def _start(self) -> None:
+        self._source = self._open()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="tactile-feed", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        assert self._source is not None
+        try:
+            for frame in self._source:
+                if self._stop.is_set():
+                    return
+                self._queue.put(frame)
+        except SensorError as exc:
+            self._queue.put(exc)
+
+    def frames(self, now: float) -> list[TactileFrame]:
+        out: list[TactileFrame] = []
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return out
+            if isinstance(item, BaseException):
+                raise item
+            out.append(item)
+
+    def reconnect(self) -> bool:
+        self.close()
+        try:
+            self._start()
+        except SensorError as exc:
+            log.info("tactile sensor not back yet: %s", exc)
+            return False
+        return True
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._source is not None:
+            self._source.close()
+            self._source = None
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+            self._thread = None
+
+
+class LiveEnvironment:
+    """Real devices and screens for one participant.
+
+    Parameters
+    ----------
+    protocol : study.protocol.Protocol
+    robot : {"sim", "dds", "ros2"}
+    sensor : str
+        Serial port URL, or "sim".
+    domain : int, optional
+        DDS domain id (``dds``).
+    fullscreen : bool
+        Participant screens fill the display.
+    ask : callable
+        ``ask(prompt) -> str`` on the experimenter's terminal (default ``input``).
+    """
+
+    simulated = False
+    auto_phases = False
+    pace = None
+
+    def __init__(
+        self,
+        protocol: Any,
+        *,
+        robot: str,
+        sensor: str,
+        domain: int | None = None,
+        fullscreen: bool = False,
+        ask: Callable[[str], str] = input,
+    ) -> None:
+        self.protocol = protocol
+        self.robot = robot
+        self.sensor = sensor
+        self.domain = domain
+        self.fullscreen = fullscreen
+        self.ask = ask
+        self.auto_phases = robot == "sim"  # the simulated room can tell; a real room is marked by keys
+        self._clock = MonotonicClock()
+        self._tare: Any = None
+
+    def session_clock(self) -> Clock:
+        return self._clock
+
+    # -- tactile sensor -------------------------------------------------------
+    def _open_sensor(self) -> TactileSource:
+        if self.sensor == "sim":
+            from interfaces.tactile.sim_source import SimulatedTactileSource
+            from interfaces.tactile.skin import GripModel
+
+            grip = GripModel.for_participant(0)
+            return SimulatedTactileSource(grip, [(0.0, Intent.NEUTRAL)], 24 * 3600.0, realtime=True)
+        from interfaces.tactile.serial_sensor import SerialTactileSensor
+
+        return SerialTactileSensor(self.sensor, tare=self._tare)
+
+    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
+        from study.ui.calibration_screen import CalibrationScreen
+
+        spec = self.protocol.calibration
+        sensor_box: dict[str, Any] = {}
+        if self.sensor != "sim":
+            self.ask("Calibration: ask the participant to let go of the handle, then press Enter to tare ")
+            sensor = self._open_sensor()
+            self._tare = sensor.record_tare()  # type: ignore[attr-defined]
+            sensor.close()
+            buf = io.BytesIO()
+            np.savez(buf, baseline=self._tare.baseline, scale=self._tare.scale)
+            atomic_write(paths["report"].with_name(f"sub-{pid}_calib-tare.npz"), buf.getvalue())
+
+        def open_source(intents: Any) -> Iterator[TactileFrame]:
+            source = self._open_sensor()
+            sensor_box["sensor"] = source
+            return iter(source)
+
+        def dead() -> list[Any]:
+            sensor = sensor_box.get("sensor")
+            return list(getattr(sensor, "dead_taxels", lambda: [])())
+
+        with CalibrationScreen(fullscreen=self.fullscreen) as screen:
+            try:
+                return run_calibration(open_source, spec, screen, paths, simulated=False, events=sink,
+                                       dead_taxels=dead)
+            finally:
+                if "sensor" in sensor_box:
+                    sensor_box["sensor"].close()
+
+    def _load_tare(self, calibration: Mapping[str, Any]) -> None:
+        """The tare recorded at calibration (a resumed session did not record one)."""
+        if self._tare is not None or self.sensor == "sim" or "paths" not in calibration:
+            return
+        from interfaces.tactile.serial_sensor import Tare
+
+        report = Path(calibration["paths"]["report"])
+        tare_file = report.with_name(report.name.replace("report.json", "tare.npz"))
+        if tare_file.exists():
+            with np.load(tare_file) as data:
+                self._tare = Tare(baseline=data["baseline"], scale=data["scale"])
+
+    # -- trials -------------------------------------------------------------------
+    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+        from interfaces.stretch import open_robot_link
+        from study.ui.console import Console
+
+        kwargs: dict[str, Any] = {"clock": self._clock, "events": sink}
+        if self.robot == "dds" and self.domain is not None:
+            kwargs["domain"] = self.domain
+        link = open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+        cond = self.protocol.condition(condition)
+        keys = {key: ("phase", phase) for phase, key in self.protocol.task.phase_keys.items()}
+        keys |= {"space": ("estop", None), "escape": ("abort", None)}
+        console = Console(
+            self.protocol.raw["room"], max_linear=float(cond["max_linear"]), max_angular=float(cond["max_angular"]),
+            key_map=keys, footprint=self.protocol.raw["robot"].get("footprint"), phases=self.protocol.task.phases,
+        )
+        kind = cond["controller"]
+        if kind == "tactile":
+            from interfaces.tactile.controller import TactileController
+
+            self._load_tare(calibration)
+            report = calibration.get("report", {})
+            controller = TactileController(self.protocol.controller_config(condition), calibration["model"],
+                                           events=sink, grip_threshold=report.get("grip_threshold"))
+            feed = ThreadedFeed(self._open_sensor)
+            return TrialParts(controller, link, self._clock, feed=feed, console=console,
+                              cleanup=lambda: (feed.close(), console.close()))
+        from study import devices
+
+        if kind == "joystick":
+            controller = devices.live_joystick(self.protocol, condition, self._clock, sink)
+        else:
+            controller = devices.live_voice(self.protocol, condition, self._clock, sink, link)
+        return TrialParts(controller, link, self._clock, console=console, cleanup=console.close)
+
+    def brief(self, condition: str, index: int, total: int) -> None:
+        self.ask(f"Condition {index} of {total}: {condition}. Brief the participant, place the robot at the start, "
+                 "then press Enter to start the trial ")
+
+    def questionnaire(self, condition: str, outcome: Mapping[str, Any]) -> dict[str, int]:
+        from study.ui.questionnaire import QuestionnaireAborted, import_ratings_csv, run_questionnaire
+
+        q = self.protocol.questionnaire
+        try:
+            return run_questionnaire(q.items, q.scale, subtitle=f"Condition: {condition}",
+                                     fullscreen=self.fullscreen)
+        except QuestionnaireAborted:
+            path = self.ask(f"Questionnaire closed. Path of a CSV with the {condition} ratings (item,value): ")
+            return import_ratings_csv(Path(path.strip()), q.items, q.scale)
+
+    def interview(self) -> str:
+        lines = []
+        first = self.ask("Interview notes (end with an empty line):\n")
+        while first.strip():
+            lines.append(first)
+            first = self.ask("")
+        return "\n".join(lines)
