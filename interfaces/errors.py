@@ -4,9 +4,11 @@ from __future__ import annotations
 
 __all__ = [
     "DeviceError",
+    "JoystickError",
     "NotFittedError",
     "ModelFileError",
     "OptionalDependencyError",
+    "RecognizerError",
     "RobotLinkError",
     "SensorDisconnectedError",
     "SensorError",
@@ -44,3 +46,11 @@ class ModelFileError(ValueError):
 
 class OptionalDependencyError(ImportError):
     """An optional dependency (such as torch for the CNN) is not installed."""
+
+
+class JoystickError(DeviceError):
+    """No usable joystick, or the joystick named in the protocol is missing."""
+
+
+class RecognizerError(DeviceError):
+    """The speech recogniser (or its audio input) failed or is not installed."""
