@@ -79,7 +79,7 @@ class ThreadedFeed:
                 raise item
             out.append(item)
 
-    def reconnect(self) -> bool:
+    def reconnect(self, now: float) -> bool:
         self.close()
         try:
             self._start()

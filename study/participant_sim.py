@@ -321,10 +321,11 @@ class TactileActor(_Base):
             self._next_frame += self._period
         return out
 
-    def reconnect(self) -> bool:
+    def reconnect(self, now: float) -> bool:
         """The simulated sensor comes back once its unplug window is over."""
-        if self.unplugged is None or self._now >= self.unplugged[1]:
-            self._next_frame = max(self._next_frame, self._now)
+        self._now = now
+        if self.unplugged is None or now >= self.unplugged[1]:
+            self._next_frame = max(self._next_frame, now)
             return True
         return False
 

@@ -48,12 +48,12 @@ class FrameFeed(Protocol):
 
     ``frames(now)`` returns the frames that arrived up to ``now`` (oldest
     first) and raises :class:`~interfaces.errors.SensorError` when the sensor
-    is gone; ``reconnect()`` tries to get it back (True on success).
+    is gone; ``reconnect(now)`` tries to get it back (True on success).
     """
 
     def frames(self, now: float) -> list[TactileFrame]: ...
 
-    def reconnect(self) -> bool: ...
+    def reconnect(self, now: float) -> bool: ...
 
     def close(self) -> None: ...
 
@@ -285,7 +285,7 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                         log.warning("tactile sensor lost: %s (robot stopped; retrying)", exc)
                 elif now >= next_reconnect:
                     next_reconnect = now + _RECONNECT_EVERY_S
-                    if s.feed.reconnect():
+                    if s.feed.reconnect(now):
                         rec("fault", reason="sensor_reconnected", detail=f"after {now - sensor_down_since:.1f} s")
                         sensor_down_since = None
             # 3. poll and send through the gate
