@@ -1,10 +1,10 @@
 """Robot-link figures: DDS round trip on loopback, sim speed, sim vs fake-stretch drift.
 
 - ``dds_round_trip_ms``: from ``link.send`` of a first non-zero command (robot
-  at rest) to the arrival of the first ``/odom`` showing motion, with
-  ``tacnav fake-stretch`` in a subprocess on the loopback profile. Includes the
-  stand-in's 30 Hz loop and its 1/60 s integration step, as the real driver's
-  30 Hz loop would add its own.
+  at rest, sent at a random phase of the stand-in's loop) to the arrival of
+  the first ``/odom`` showing motion, with ``tacnav fake-stretch`` in a
+  subprocess on the loopback profile. Includes the wait for the stand-in's
+  30 Hz loop (0 to 33 ms), as the real driver's 30 Hz loop would add its own.
 - ``sim_3min_trial_cpu_s``: CPU time to simulate a 3-minute trial of the pilot
   room at 20 Hz control (ManualClock, faster than real time).
 - ``drift_*``: the same command sequence through the ``sim`` link and through
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import random
 import selectors
 import statistics
 import subprocess
@@ -94,6 +95,19 @@ def _pace(dt: float, _tick: threading.Event = threading.Event()) -> None:
     _tick.wait(dt)  # never set: a real-time pause of dt s
 
 
+class Pacer:
+    """Real-time ``advance(dt)`` on an absolute schedule, so pauses do not add up."""
+
+    def __init__(self) -> None:
+        self._next: float | None = None
+        self._tick = threading.Event()
+
+    def __call__(self, dt: float) -> None:
+        now = time.monotonic()
+        self._next = (now if self._next is None else self._next) + dt
+        self._tick.wait(max(self._next - now, 0.0))
+
+
 def dds_final_pose(domain: int, sequence: Sequence[tuple[Velocity, float]] = SEQUENCE) -> Pose2D:
     """Final odometry pose after ``sequence`` through the dds link to a fresh fake-stretch."""
     from interfaces.stretch.dds import DdsLink
@@ -103,7 +117,7 @@ def dds_final_pose(domain: int, sequence: Sequence[tuple[Velocity, float]] = SEQ
     try:
         with DdsLink(_limits(), domain=domain, switch_to_navigation=False) as link:
             origin = link.wait_for_odometry().pose
-            run_sequence(link.send, _pace, sequence)
+            run_sequence(link.send, Pacer(), sequence)
             odom = link.latest_odometry()
             assert odom is not None
             return relative(origin, odom.pose)
@@ -118,6 +132,7 @@ def round_trips(domain: int, n: int) -> list[float]:
 
     proc = start_fake_stretch(domain, "--mode", "navigation")
     samples: list[float] = []
+    rng = random.Random(0)
     try:
         with DdsLink(_limits(), domain=domain, switch_to_navigation=False) as link:
             for _ in range(n):
@@ -128,6 +143,9 @@ def round_trips(domain: int, n: int) -> list[float]:
                     odom = link.next_odometry(0.5)
                     if odom is not None and odom.linear == 0.0 and odom.angular == 0.0:
                         break
+                # Desynchronise from the stand-in's 30 Hz loop (we just woke on its odometry):
+                # a trial loop's 20 Hz commands meet that loop at any phase.
+                _pace(rng.uniform(0.0, 1.0 / 30.0))
                 sent = time.monotonic()
                 link.send(Velocity(0.1, 0.0))
                 while (odom := link.next_odometry(1.0)) is not None and odom.linear == 0.0:
@@ -165,6 +183,7 @@ def run(quick: bool) -> dict[str, object]:
     return {
         "dds_round_trip_ms_median": round(statistics.median(trips) * 1e3, 2),
         "dds_round_trip_ms_p99": round(p99 * 1e3, 2),
+        "dds_round_trip_ms_min": round(trips[0] * 1e3, 2),
         "dds_round_trip_n": len(trips),
         "sim_3min_trial_cpu_s": round(cpu, 3),
         "sim_3min_trial_wall_s": round(wall, 3),
