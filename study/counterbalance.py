@@ -37,7 +37,7 @@ def balanced_latin_square(conditions: Sequence[str]) -> list[tuple[str, ...]]:
             first.append(hi)
             hi -= 1
     rows = [tuple(conditions[(j + i) % n] for j in first) for i in range(n)]
-    if n % 2:
+    if n % 2 and n > 1:
         rows += [tuple(reversed(row)) for row in rows]
     return rows
 

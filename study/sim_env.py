@@ -103,14 +103,14 @@ class SimEnvironment:
         return TrialParts(controller, link, clock, feed=actor, actor=actor)
 
     def _joystick(self, condition: str, clock: ManualClock, link: Any, sink: Any) -> TrialParts:
-        from study.sim_devices import make_sim_joystick
+        from study.devices import make_sim_joystick
 
         controller, stick, cleanup = make_sim_joystick(self.protocol, condition, clock, sink)
         actor = self.participant.joystick(self.protocol, stick)
         return TrialParts(controller, link, clock, actor=actor, cleanup=cleanup)
 
     def _voice(self, condition: str, clock: ManualClock, link: Any, sink: Any) -> TrialParts:
-        from study.sim_devices import make_sim_voice
+        from study.devices import make_sim_voice
 
         controller, say = make_sim_voice(self.protocol, condition, clock, sink, link)
         actor = self.participant.voice(self.protocol, say)

@@ -54,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
           f"{result.seconds:.0f} s)")
     if result.report is not None:
         print(f"report: {result.report}")
+    elif args.no_report:
+        print("report: skipped (--no-report); run: tacnav analyze " + str(result.data_dir))
     else:
         print("report: not written (the analysis is not available; see the log)")
     return 0
