@@ -256,7 +256,9 @@ class Protocol:
         """
         table = self.condition(condition)
         module_name, class_name = CONTROLLERS[table["controller"]]
-        cls = getattr(importlib.import_module(module_name), class_name)
+        cls = getattr(importlib.import_module(module_name), class_name, None)
+        if cls is None:
+            raise ImportError(f"{module_name}.{class_name} is not available: cannot configure {condition!r}")
         try:
             return cls.from_mapping(table)
         except (ValueError, TypeError, KeyError) as exc:
