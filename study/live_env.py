@@ -207,11 +207,9 @@ class LiveEnvironment:
             kwargs["domain"] = self.domain
         link = open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
         cond = self.protocol.condition(condition)
-        keys = {key: ("phase", phase) for phase, key in self.protocol.task.phase_keys.items()}
-        keys |= {"space": ("estop", None), "escape": ("abort", None)}
         console = Console(
             self.protocol.raw["room"], max_linear=float(cond["max_linear"]), max_angular=float(cond["max_angular"]),
-            key_map=keys, footprint=self.protocol.raw["robot"].get("footprint"), phases=self.protocol.task.phases,
+            phase_keys=dict(self.protocol.task.phase_keys), footprint=self.protocol.raw["robot"].get("footprint"), phases=self.protocol.task.phases,
         )
         kind = cond["controller"]
         if kind == "tactile":

@@ -1,0 +1,44 @@
+"""The live environment's trial wiring, headless: sim robot, a virtual joystick, the real console, posted keys."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from study.bag import BagRecorder
+from study.live_env import LiveEnvironment
+from study.protocol import load_protocol
+from study.storage import EventLog, TsvAppender, read_events
+from study.trial import TRAJECTORY_COLUMNS, TrialRecorder, TrialSetup, run_trial
+
+PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
+
+
+def test_console_keys_drive_a_live_joystick_trial(tmp_path: Path) -> None:
+    pygame = pytest.importorskip("pygame")
+    from interfaces.sdl_virtual import VirtualJoystick
+
+    protocol = load_protocol(PILOT)
+    env = LiveEnvironment(protocol, robot="sim", sensor="sim")
+    with VirtualJoystick(n_axes=2) as stick:
+        stick.set_axis(1, -1.0)  # pushed forward
+        log = EventLog(tmp_path / "e.jsonl", env.session_clock())
+        rec = TrialRecorder(log, BagRecorder(tmp_path / "bag"), TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
+        parts = env.trial("joystick", rec, {})
+        parts.console.open()
+        for key in (pygame.K_SPACE, pygame.K_t, pygame.K_b, pygame.K_r):
+            pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=key, mod=0, unicode=""))
+        setup = TrialSetup("P01", "joystick", parts.controller, parts.link, parts.clock,
+                           room=None, console=parts.console, timeout_s=5.0)
+        with parts.link:
+            out = run_trial(setup, rec)
+        parts.console.save_screenshot(tmp_path / "console.png")
+        parts.cleanup()
+        rec.close()
+    assert out.reason == "returned"
+    events = read_events(tmp_path / "e.jsonl")
+    assert [e["name"] for e in events if e["kind"] == "phase"] == ["start", "reached_table", "picked_bottle", "returned"]
+    assert any(e["kind"] == "safety" and e["reason"] == "estop" for e in events)
+    assert any(e["kind"] == "input" for e in events)  # the joystick was read
+    assert (tmp_path / "console.png").stat().st_size > 1000
