@@ -147,8 +147,22 @@ class LiveLink:
             self._write_failed = False
 
     def _republish(self) -> None:
+        """Keep the wire at 20 Hz: tick whenever a period passed without an output.
+
+        A caller sending at 20 Hz already publishes every period, so the thread
+        then only watches; when the caller stops, it republishes (and the
+        watchdog turns the output to zero).
+        """
         period = self.gate.period_s
-        while not self._stop.wait(period):
+        while True:
+            last = self.gate.last_output_t
+            wait = period if last is None else last + period - self._clock.now()
+            if wait > 0.002:
+                if self._stop.wait(wait):
+                    return
+                continue
+            if self._stop.is_set():
+                return
             self.gate.tick()
             try:
                 self.monitor.check()

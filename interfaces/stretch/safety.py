@@ -161,6 +161,11 @@ class SafetyGate:
         return self._output
 
     @property
+    def last_output_t(self) -> float | None:
+        """Clock time of the last output, s (None before the first)."""
+        return self._last_output_t
+
+    @property
     def estopped(self) -> bool:
         """True while an emergency stop is latched."""
         return self._estop
