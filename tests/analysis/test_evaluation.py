@@ -100,8 +100,8 @@ def test_report_files_agree(tmp_path: Path) -> None:
     assert list(csv.columns[:3]) == ["dataset", "kind", "method"]
     assert len(csv) == 4
     row = csv[(csv.dataset == "simulated") & (csv.method == "ck-svm")].iloc[0]
-    assert row["mean"] == pytest.approx(np.mean([0.95, 0.85, 1.0]))
-    assert row["std"] == pytest.approx(np.std([0.95, 0.85, 1.0], ddof=1))
+    assert row["mean"] == pytest.approx(np.mean([0.95, 0.85, 1.0]), abs=1e-6)  # CSV keeps 6 decimals
+    assert row["std"] == pytest.approx(np.std([0.95, 0.85, 1.0], ddof=1), abs=1e-6)
     assert row["per_participant"] == "sub-A=0.9500;sub-B=0.8500;sub-C=1.0000"
     assert (row["n_participants"], row["n_seeds"]) == (3, 2)
     assert row["fit_seconds_mean"] == pytest.approx(0.25) and row["fit_seconds_total"] == pytest.approx(1.5)
@@ -139,11 +139,10 @@ def test_report_files_agree(tmp_path: Path) -> None:
 
 
 def test_markdown_follows_an_edited_csv(tmp_path: Path) -> None:
-    written = write_report(_result(), tmp_path)
-    csv = pd.read_csv(written["csv"])
+    csv = _result().table()
     csv.loc[0, "mean"] = 0.123456
-    csv.to_csv(written["csv"], index=False)
-    assert "0.1235 ± " in markdown_table(written["csv"])
+    csv.to_csv(tmp_path / "classification.csv", index=False)
+    assert "| 0.1235 ± " in markdown_table(tmp_path / "classification.csv")
 
 
 def test_paper_numbers_are_table_one() -> None:

@@ -1,0 +1,141 @@
+"""``tacnav evaluate``: the paper's Table I and confusion matrices, on synthetic and recorded data."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "compare CK-SVM with the baselines (the paper's Table I and confusion matrices)"
+
+SYNTHETIC_DATASETS = ("simulated", "grip")
+#: The paper's five methods plus ours (the factory's names).
+DEFAULT_METHODS = ("rbf-svm", "mlp", "mdcm", "cnn", "ck-svm", "cnn-circular")
+FULL = {"participants": 5, "seeds": 3}
+QUICK = {"participants": 2, "seeds": 1}
+
+_EPILOG = f"""\
+datasets: "simulated" is the paper-style simulated set (five base patterns,
+random rotations, noise; one independent draw per simulated participant);
+"grip" is the per-participant grip model of the simulated skin. Both are
+SYNTHETIC. A real-world row comes only from recorded calibration sessions:
+--data DIR reads DIR/sub-<ID>/calib/sub-<ID>_calib-windows.npz and labels the
+row real-world only if the study says simulated: false.
+
+protocol: per participant and seed, a shuffled stratified 80/20 split; the
+classifier (hyperparameter search inside fit, on the 80 %) is scored on the
+20 %; mean +- std across participants.
+
+--quick: {QUICK['participants']} synthetic participants per dataset and
+{QUICK['seeds']} seed (instead of {FULL['participants']} and {FULL['seeds']}),
+all methods; under a minute on a 2-core machine; numbers are noisy.
+
+outputs in --out: classification.csv, classification.md (generated from the
+CSV), confusion_<dataset>_<method>.png/.csv (summed over participants and
+seeds, with per-class precision and recall), evaluation-settings.json.
+"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = _EPILOG
+    parser.add_argument("--datasets", nargs="*", choices=SYNTHETIC_DATASETS, default=None, metavar="NAME",
+                        help="synthetic datasets: simulated, grip (default: both; give none with --data "
+                             "to evaluate only the recording)")
+    parser.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
+                        help=f"factory names (default: {' '.join(DEFAULT_METHODS)})")
+    parser.add_argument("--data", type=Path, default=None, metavar="DIR",
+                        help="a study folder of recorded calibration sessions to evaluate too")
+    parser.add_argument("--out", type=Path, default=Path("tacnav-evaluate"), metavar="DIR",
+                        help="output folder (default: tacnav-evaluate)")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"{QUICK['participants']} participants per synthetic dataset, {QUICK['seeds']} seed")
+    parser.add_argument("--participants", type=int, default=None, metavar="N",
+                        help=f"simulated participants per synthetic dataset (default {FULL['participants']})")
+    parser.add_argument("--seeds", type=int, default=None, metavar="N",
+                        help=f"splits per participant, seeds 0..N-1 (default {FULL['seeds']})")
+
+
+def _positive(name: str, value: int) -> int:
+    if value < 1:
+        raise ValueError(f"--{name} must be at least 1, got {value!r}")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+    import json
+    import time
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.table import Table
+
+    from analysis.evaluation import PAPER_TABLE_I, EvaluationResult, evaluate_participants, load_calibration_sets
+    from analysis.evaluation_report import METHOD_LABELS, dataset_label, format_cell, method_order, write_report
+    from interfaces.tactile.factory import methods as known_methods
+    from interfaces.tactile.skin import DEFAULT_SKIN, grip_dataset, paper_dataset
+
+    preset = QUICK if args.quick else FULL
+    n_participants = _positive("participants", preset["participants"] if args.participants is None else args.participants)
+    seeds = list(range(_positive("seeds", preset["seeds"] if args.seeds is None else args.seeds)))
+    methods = list(args.methods or DEFAULT_METHODS)
+    unknown = [m for m in methods if m not in known_methods()]
+    if unknown:
+        raise ValueError(f"unknown method(s) {unknown!r}; expected some of {', '.join(known_methods())}")
+    names = list(SYNTHETIC_DATASETS if args.datasets is None else args.datasets)
+    jobs = []  # (dataset, kind, participants)
+    for name in names:
+        make = paper_dataset if name == "simulated" else grip_dataset
+        jobs.append((name, "synthetic", {f"sim-{i:02d}": make(i) for i in range(1, n_participants + 1)}))
+    if args.data is not None:
+        recorded = load_calibration_sets(args.data)
+        jobs.append((f"recorded:{recorded.source.resolve().name}", recorded.kind, recorded.participants))
+    if not jobs:
+        raise ValueError("nothing to evaluate: give --datasets simulated/grip or --data DIR")
+
+    out = Console()
+    if not out.is_terminal:  # a pipe or a file: room for the whole table
+        out = Console(width=160)
+    started = time.perf_counter()
+    total = sum(len(p) * len(seeds) * len(methods) for _, _, p in jobs)
+    result: EvaluationResult | None = None
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=Console(stderr=True)) as progress:
+        task = progress.add_task("evaluate", total=total)
+
+        def advance(dataset: str, method: str, pid: str, seed: int) -> None:
+            progress.update(task, advance=1, description=f"{dataset} {method} {pid} seed {seed}")
+
+        for dataset, kind, participants in jobs:
+            part = evaluate_participants(participants, methods, seeds, dataset=dataset, kind=kind,
+                                         progress=advance)
+            result = part if result is None else result + part
+    assert result is not None
+    elapsed = time.perf_counter() - started
+    written = write_report(result, args.out)
+    settings = {
+        "methods": methods, "seeds": seeds, "test_size": result.test_size,
+        "datasets": [{"name": d, "kind": k, "participants": list(p)} for d, k, p in jobs],
+        "quick": bool(args.quick), "wall_seconds": round(elapsed, 2),
+        "skin_params": dataclasses.asdict(DEFAULT_SKIN),
+    }
+    (args.out / "evaluation-settings.json").write_text(json.dumps(settings, indent=2) + "\n")
+
+    ordered = method_order(methods)
+    table = Table(title="Intent classification accuracy, mean ± std across participants (Table I layout)")
+    table.add_column("dataset")
+    for m in ordered:
+        table.add_column(METHOD_LABELS.get(m, m), justify="right")
+    for dataset, kind, participants in jobs:
+        cells = [format_cell(result.score(dataset, m).mean, result.score(dataset, m).std, digits=3) for m in ordered]
+        table.add_row(f"{dataset_label(dataset, kind)}, n={len(participants)}", *cells)
+    for row in ("simulated", "real-world"):
+        table.add_row(f"[dim]paper's Table I, {row}[/dim]",
+                      *[f"[dim]{format_cell(*PAPER_TABLE_I[row][m], digits=3)}[/dim]" if m in PAPER_TABLE_I[row] else ""
+                        for m in ordered])
+    out.print(table)
+    n_conf = sum(1 for k in written if k.endswith(".png"))
+    out.print(f"{total} fits in {elapsed:.1f} s. Wrote {written['csv']}, {written['markdown']}, "
+              f"{n_conf} confusion matrices (PNG + CSV) and evaluation-settings.json in {args.out}/",
+              soft_wrap=True)
+    return 0

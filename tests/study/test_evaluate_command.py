@@ -1,0 +1,74 @@
+"""``tacnav evaluate`` end to end: the table, the paper's reference rows, the files."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from interfaces.tactile.skin import DEFAULT_SKIN, grip_dataset
+from study.cli import main
+
+SMALL = dataclasses.replace(DEFAULT_SKIN, n_per_intent=15)
+
+
+def test_evaluate_synthetic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "eval"
+    code = main(["evaluate", "--datasets", "grip", "--methods", "rbf-svm", "--participants", "2",
+                 "--seeds", "1", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0
+    assert "grip (SYNTHETIC)" in printed and "real-world (" not in printed
+    assert "paper's Table I, simulated" in printed and "paper's Table I, real-world" in printed
+    assert "0.771 ± 0.058" in printed  # the paper's RBF-SVM, simulated
+    assert str(out / "classification.csv") in printed.replace("\n", "")
+    csv = pd.read_csv(out / "classification.csv")
+    assert csv[["dataset", "kind", "method", "n_participants"]].values.tolist() == [["grip", "synthetic", "rbf-svm", 2]]
+    assert f"{csv['mean'].iloc[0]:.3f} ± {csv['std'].iloc[0]:.3f}" in printed
+    assert (out / "classification.md").is_file()
+    assert (out / "confusion_grip_rbf-svm.png").is_file() and (out / "confusion_grip_rbf-svm.csv").is_file()
+    settings = json.loads((out / "evaluation-settings.json").read_text())
+    assert settings["seeds"] == [0] and settings["skin_params"]["rows"] == 11
+
+
+def test_evaluate_recorded_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    study = tmp_path / "pilot"
+    study.mkdir()
+    (study / "dataset_description.json").write_text(json.dumps({"name": "pilot", "simulated": False}))
+    for i in (1, 2):
+        calib = study / f"sub-P0{i}" / "calib"
+        calib.mkdir(parents=True)
+        X, y = grip_dataset(10 + i, params=SMALL)
+        np.savez(calib / f"sub-P0{i}_calib-windows.npz", X=X.astype(np.float32), y=y)
+    out = tmp_path / "eval"
+    code = main(["evaluate", "--datasets", "--data", str(study), "--methods", "rbf-svm", "--seeds", "1",
+                 "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0
+    assert "recorded:pilot (real-world)" in printed
+    csv = pd.read_csv(out / "classification.csv")
+    assert csv[["dataset", "kind", "n_participants"]].values.tolist() == [["recorded:pilot", "real-world", 2]]
+    assert "sub-P01=" in csv["per_participant"].iloc[0]
+    assert (out / "confusion_recorded-pilot_rbf-svm.png").is_file()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--methods", "svm"], r"unknown method\(s\) \['svm'\]"),
+        (["--seeds", "0"], r"--seeds must be at least 1, got 0"),
+        (["--datasets"], r"nothing to evaluate"),
+        (["--datasets", "--data", "nowhere"], r"study folder 'nowhere' does not exist"),
+    ],
+)
+def test_evaluate_bad_arguments(argv: list[str], message: str, tmp_path: Path,
+                                capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["evaluate", *argv, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tacnav evaluate: error: ")
+    assert re.search(message, err), err
