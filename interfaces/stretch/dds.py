@@ -37,7 +37,7 @@ import time
 from interfaces.clock import Clock
 from interfaces.errors import RobotLinkError
 from interfaces.events import EventSink, null_sink
-from interfaces.stretch.dds_config import describe_config, domain_from_env
+from interfaces.stretch.dds_config import check_domain, describe_config, domain_from_env
 from interfaces.stretch.live import LiveLink
 from interfaces.stretch.safety import SafetyLimits
 from interfaces.types import Intent, TactileFrame, Velocity
@@ -122,7 +122,7 @@ class DdsLink(LiveLink):
             max_linear=max_linear,
             max_angular=max_angular,
         )
-        self.domain = domain_from_env() if domain is None else int(domain)
+        self.domain = domain_from_env() if domain is None else check_domain(domain)
         self.navigation_mode: bool | None = None  # None: not asked
         self._entities_up = False
         started = time.monotonic()

@@ -14,7 +14,7 @@ import os
 from collections.abc import MutableMapping
 from pathlib import Path
 
-__all__ = ["LOOPBACK_PROFILE", "describe_config", "domain_from_env", "use_loopback_profile"]
+__all__ = ["LOOPBACK_PROFILE", "check_domain", "describe_config", "domain_from_env", "use_loopback_profile"]
 
 LOOPBACK_PROFILE: Path = Path(__file__).resolve().with_name("cyclonedds-loopback.xml")
 """The project's loopback-only Cyclone DDS profile."""
@@ -43,6 +43,19 @@ def describe_config(environ: MutableMapping[str, str] | None = None) -> str:
     return f"CYCLONEDDS_URI={uri}"
 
 
+def check_domain(domain: object) -> int:
+    """``domain`` as a DDS domain id.
+
+    Raises
+    ------
+    ValueError
+        Unless it is an integer in 0..232 (the ids Cyclone DDS can map to ports).
+    """
+    if isinstance(domain, bool) or not isinstance(domain, int) or not 0 <= domain <= 232:
+        raise ValueError(f"DDS domain {domain!r}: expected an integer domain id 0..232")
+    return domain
+
+
 def domain_from_env(environ: MutableMapping[str, str] | None = None) -> int:
     """The DDS domain id from ``ROS_DOMAIN_ID`` (default 0), as ROS 2 reads it.
 
@@ -56,9 +69,6 @@ def domain_from_env(environ: MutableMapping[str, str] | None = None) -> int:
     if not raw:
         return 0
     try:
-        domain = int(raw)
+        return check_domain(int(raw))
     except ValueError as exc:
         raise ValueError(f"ROS_DOMAIN_ID={raw!r}: expected an integer domain id 0..232") from exc
-    if not 0 <= domain <= 232:
-        raise ValueError(f"ROS_DOMAIN_ID={raw!r}: expected an integer domain id 0..232")
-    return domain

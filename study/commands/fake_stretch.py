@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from interfaces.stretch.dds_config import describe_config, domain_from_env, use_loopback_profile
+    from interfaces.stretch.dds_config import check_domain, describe_config, domain_from_env, use_loopback_profile
     from interfaces.stretch.fake_stretch import FakeStretch
     from interfaces.stretch.kinematics import BaseParams
 
@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
 
         with open(args.protocol, "rb") as f:
             params = BaseParams.from_mapping(tomllib.load(f))
-    domain = domain_from_env() if args.domain is None else args.domain
+    domain = domain_from_env() if args.domain is None else check_domain(args.domain)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
