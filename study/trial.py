@@ -231,6 +231,7 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     t0 = clock.now()
     rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated)
     rec("phase", name=s.phases[0], source="trial")
+    rec.boundary()  # schemas and channels on disk from the first moment
     phase_times = {s.phases[0]: 0.0}
     phase = s.phases[0]
     trail: deque[Pose2D] = deque(maxlen=_TRAIL)

@@ -68,10 +68,12 @@ def test_kill9_mid_condition_then_resume(tmp_path: Path) -> None:
         second = out / "sub-P01" / f"cond-{order[1]}"
         events = second / f"sub-P01_cond-{order[1]}_events.jsonl"
 
-        def mid_trial() -> bool:
-            return events.exists() and sum(e["kind"] == "command" for e in read_events(events)) >= 3
+        def past_first_flush() -> bool:  # the trial loop flushes the bag every 5 s of trial time
+            return events.exists() and any(
+                e["kind"] == "command" and e["t_mono"] > 6.0 for e in read_events(events)
+            )
 
-        _wait_for(mid_trial, 60, "the second condition to be under way")
+        _wait_for(past_first_flush, 60, "the second condition to be under way")
         before = {
             "calib": _digests(out / "sub-P01" / "calib"),
             "first": _digests(out / "sub-P01" / f"cond-{order[0]}"),
@@ -103,7 +105,8 @@ def test_kill9_mid_condition_then_resume(tmp_path: Path) -> None:
     torn = aside / f"sub-P01_cond-{order[1]}_bag"
     recovered = aside / f"sub-P01_cond-{order[1]}_bag-recovered"
     assert not is_complete(torn) and is_complete(recovered)
-    assert sum(m.topic == "/stretch/cmd_vel" for m in read_bag(recovered)) > 0
+    kept = [m for m in read_bag(recovered) if m.topic == "/stretch/cmd_vel"]
+    assert len(kept) >= 100 and kept[100].log_time == 5_000_000_000  # every tick up to the 5 s flush (20 Hz)
     for cond in order:
         ev = read_events(out / "sub-P01" / f"cond-{cond}" / f"sub-P01_cond-{cond}_events.jsonl")
         assert ev[0]["kind"] == "trial_start" and ev[-1]["kind"] == "trial_end"
