@@ -33,7 +33,9 @@ Voice
     It says a command (``turn left``, ``turn right``, ``speed up``, ``stop``)
     as text into the voice controller's command handler, one utterance per
     ``utterance_s`` at most, waiting for an in-place turn to finish before
-    the next. Recognition errors are simulated: with probability
+    the next: a turn command when the bearing error exceeds
+    ``voice_turn_start_rad`` (just over half a turn step, so it converges),
+    "speed up" until at the condition's top speed, "stop" on arrival. Recognition errors are simulated: with probability
     ``voice_reject_p`` the utterance is not understood (nothing happens; the
     participant repeats it at the next decision) and with ``voice_confuse_p``
     it is heard as another command chosen uniformly.
@@ -86,7 +88,7 @@ class ParticipantModel:
     stopped_speed: float = 0.01  # m/s: "the robot has stopped"
     arrive_fraction: float = 0.6  # stop when within this fraction of the target radius
     tactile_rate_hz: float = 50.0
-    voice_turn_start_rad: float = math.radians(10.0)
+    voice_turn_start_rad: float = math.radians(8.5)  # just over half of a 15 deg voice turn
     utterance_s: float = 1.2
     voice_reject_p: float = 0.08
     voice_confuse_p: float = 0.02
@@ -394,12 +396,15 @@ class VoiceActor(_Base):
         action, bearing, marks = self.nav.decide(now, pose, self.speed)
         turning_now = now < self._last_turn_t
         command: str | None = None
-        if action == "stop" and self.speed > m.stopped_speed:
-            command = "stop"
-        elif action.startswith("turn") or (action == "forward" and abs(bearing) > m.voice_turn_start_rad):
-            if not turning_now:
-                command = "turn_left" if bearing > 0 else "turn_right"
-        elif action == "forward" and self.speed < self.max_linear - 0.02 and not turning_now:
+        arrived = action == "stop" and bearing == 0.0  # at the table / back at the start
+        if arrived:
+            if self.speed > m.stopped_speed:
+                command = "stop"
+        elif turning_now:
+            pass  # wait for the in-place turn to finish
+        elif abs(bearing) > m.voice_turn_start_rad:  # each command turns a fixed angle
+            command = "turn_left" if bearing > 0 else "turn_right"
+        elif self.speed < self.max_linear - 0.02:
             command = "speed_up"
         if command is not None:
             reaction = self.p.reaction()
