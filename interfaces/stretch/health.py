@@ -90,6 +90,7 @@ class OdometryMonitor:
         self._prev: tuple[float, float, float, float] | None = None  # stamp, x, y, yaw of the last message
         self._untrusted = 0  # consistent messages still needed
         self._lost = False
+        self._startup_reported = False
         self.flagged = 0
 
     def start(self) -> None:
@@ -164,7 +165,7 @@ class OdometryMonitor:
             last = self._last_trusted_t
             if last is None:
                 if self._t_start is not None and now - self._t_start > self.startup_s:
-                    raise RobotLinkError(self.startup_message())
+                    raise RobotLinkError(self.report_startup_failure())
                 return
             silent = now - last
             if silent > self.timeout_s:
@@ -185,3 +186,12 @@ class OdometryMonitor:
     def startup_message(self) -> str:
         """The error text for a link that never received odometry."""
         return f"no odometry within {self.startup_s} s of starting the robot link; {self._hint()}"
+
+    def report_startup_failure(self) -> str:
+        """Log the startup failure and send its ``fault`` event (once); return the message."""
+        message = self.startup_message()
+        if not self._startup_reported:
+            self._startup_reported = True
+            log.error("%s", message)
+            self._events("fault", reason="no_odometry", detail=message)
+        return message

@@ -207,10 +207,7 @@ class LiveLink:
         """
         timeout = self.monitor.startup_s if timeout is None else timeout
         if not self.monitor.wait_first(timeout):
-            message = self.monitor.startup_message()
-            log.error("%s", message)
-            self._events("fault", reason="no_odometry", detail=message)
-            raise RobotLinkError(message)
+            raise RobotLinkError(self.monitor.report_startup_failure())
         sample = self.monitor.latest
         assert sample is not None
         return sample

@@ -38,6 +38,7 @@ from types import TracebackType
 from typing import Self
 
 from interfaces.clock import Clock, ManualClock
+from interfaces.errors import RobotLinkError
 from interfaces.events import EventSink, null_sink
 from interfaces.stretch.kinematics import BaseParams, DiffDriveBase, relative
 from interfaces.stretch.room import Room
@@ -125,7 +126,15 @@ class SimLink:
     # -- RobotLink ----------------------------------------------------------
 
     def send(self, velocity: Velocity) -> None:
-        """Command ``velocity`` through the safety gate at the clock's current time."""
+        """Command ``velocity`` through the safety gate at the clock's current time.
+
+        Raises
+        ------
+        RobotLinkError
+            After :meth:`close`.
+        """
+        if self.gate.closed:
+            raise RobotLinkError("SimLink is closed; open a new link (or reset() this one)")
         self.update()
         self.gate.command(velocity)
 

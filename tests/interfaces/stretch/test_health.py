@@ -34,12 +34,14 @@ def feed(monitor: OdometryMonitor, clock: ManualClock, n: int, x0: float = 0.0, 
 
 
 def test_no_odometry_at_start_names_what_to_check() -> None:
-    monitor, clock, _, _ = make()
+    monitor, clock, events, _ = make()
     clock.advance(1.9)
     monitor.check()  # still within the startup time
     clock.advance(0.2)
-    with pytest.raises(RobotLinkError, match=r"no odometry within 2.0 s .*fake-stretch running on domain 7"):
-        monitor.check()
+    for _ in range(2):
+        with pytest.raises(RobotLinkError, match=r"no odometry within 2.0 s .*fake-stretch running on domain 7"):
+            monitor.check()
+    assert [e["reason"] for e in events.of_kind("fault")] == ["no_odometry"]  # reported once
 
 
 def test_loss_and_recovery() -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from interfaces.clock import ManualClock
+from interfaces.errors import RobotLinkError
 from interfaces.events import EventRecorder
 from interfaces.stretch import open_robot_link
 from interfaces.stretch.kinematics import BaseParams
@@ -180,6 +181,8 @@ def test_estop_close_and_exception_exit_publish_zero(room: Room) -> None:
     assert other.gate.closed and other.gate.output == Velocity.ZERO
     other.step(1.0)
     assert other.latest_odometry().linear == 0.0
+    with pytest.raises(RobotLinkError, match="SimLink is closed"):
+        other.send(Velocity(0.1, 0.0))
 
 
 def test_step_needs_a_manual_clock() -> None:
