@@ -33,6 +33,10 @@ import logging
 import math
 import threading
 import time
+from types import ModuleType
+from typing import Any
+
+from numpy.typing import ArrayLike
 
 from interfaces.clock import Clock
 from interfaces.errors import RobotLinkError
@@ -42,7 +46,15 @@ from interfaces.stretch.live import LiveLink
 from interfaces.stretch.safety import SafetyLimits
 from interfaces.types import Intent, TactileFrame, Velocity
 
-__all__ = ["CMD_VEL_TOPIC", "NAVIGATION_SERVICE", "ODOM_TOPIC", "DdsLink", "dds_topic", "yaw_from_quaternion"]
+__all__ = [
+    "CMD_VEL_TOPIC",
+    "NAVIGATION_SERVICE",
+    "ODOM_TOPIC",
+    "DdsLink",
+    "dds_topic",
+    "tactile_message",
+    "yaw_from_quaternion",
+]
 
 log = logging.getLogger(__name__)
 
@@ -270,8 +282,11 @@ class DdsLink(LiveLink):
             setattr(self, name, None)
 
 
-def tactile_message(taxels: object, msg: object | None = None) -> object:
-    """A ``std_msgs/msg/Float32MultiArray`` for one (rows, cols) tactile frame, row-major."""
+def tactile_message(taxels: ArrayLike, msg: ModuleType | None = None) -> Any:
+    """A ``std_msgs/msg/Float32MultiArray`` for one (rows, cols) tactile frame, row-major.
+
+    ``msg`` is the :mod:`~interfaces.stretch.dds_messages` module (imported when not given).
+    """
     import numpy as np
 
     if msg is None:
@@ -280,8 +295,5 @@ def tactile_message(taxels: object, msg: object | None = None) -> object:
     if array.ndim != 2:
         raise ValueError(f"tactile frame of shape {array.shape!r}: expected (rows, cols)")
     rows, cols = array.shape
-    m = msg  # type: ignore[assignment]
-    layout = m.MultiArrayLayout(  # type: ignore[attr-defined]
-        [m.MultiArrayDimension("rows", rows, rows * cols), m.MultiArrayDimension("cols", cols, cols)], 0  # type: ignore[attr-defined]
-    )
-    return m.Float32MultiArray(layout, array.ravel().tolist())  # type: ignore[attr-defined]
+    dims = [msg.MultiArrayDimension("rows", rows, rows * cols), msg.MultiArrayDimension("cols", cols, cols)]
+    return msg.Float32MultiArray(msg.MultiArrayLayout(dims, 0), array.ravel().tolist())

@@ -16,6 +16,8 @@ import math
 import threading
 import time
 from collections.abc import Callable
+from types import ModuleType
+from typing import Any
 
 from interfaces.stretch.kinematics import BaseParams, DiffDriveBase
 from interfaces.types import Velocity
@@ -110,17 +112,16 @@ class FakeStretch:
         log.info("fake-stretch stopping (%d twists obeyed, %d ignored)", self.twists, self.ignored)
 
     @staticmethod
-    def _odometry(base: DiffDriveBase, msg: object) -> object:
-        """The ``nav_msgs/msg/Odometry`` stretch_driver would publish now."""
-        m = msg  # the dds_messages module
+    def _odometry(base: DiffDriveBase, msg: ModuleType) -> Any:
+        """The ``nav_msgs/msg/Odometry`` stretch_driver would publish now (``msg``: dds_messages)."""
         wall = time.time()
         sec = int(wall)
         x, y, yaw = base.pose
-        odometry = m.Odometry()  # type: ignore[attr-defined]
-        odometry.header = m.Header(m.Time(sec, int((wall - sec) * 1e9)), "odom")  # type: ignore[attr-defined]
+        odometry = msg.Odometry()
+        odometry.header = msg.Header(msg.Time(sec, int((wall - sec) * 1e9)), "odom")
         odometry.child_frame_id = "base_link"
-        odometry.pose.pose.position = m.Point(x, y, 0.0)  # type: ignore[attr-defined]
-        odometry.pose.pose.orientation = m.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))  # type: ignore[attr-defined]
+        odometry.pose.pose.position = msg.Point(x, y, 0.0)
+        odometry.pose.pose.orientation = msg.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
         odometry.twist.twist.linear.x = base.velocity.linear
         odometry.twist.twist.angular.z = base.velocity.angular
         return odometry
