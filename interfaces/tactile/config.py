@@ -109,7 +109,7 @@ class TactileConfig:
             raise ValueError(f"speed_step = {config.speed_step!r}: expected at most max_linear = {config.max_linear!r}")
         if config.step_s > config.window_s:
             raise ValueError(f"step_s = {config.step_s!r}: expected at most window_s = {config.window_s!r}")
-        for name in config.filter_params:
+        for name in {config.output_filter, *config.filter_params}:
             try:
                 config.make_filter(name)
             except ValueError as exc:

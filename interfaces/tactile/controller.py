@@ -251,6 +251,7 @@ class TactileController:
             if self._released:
                 logger.info("grip restored at t=%.3f (total pressure %.3g)", t, total)
                 self._released = False
+                self.decoder.reset()  # decode the new grip only, not the hand-off frames
 
     def _check_grip(self, now: float) -> None:
         if self._low_since is None or self._released:

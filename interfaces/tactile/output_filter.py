@@ -13,8 +13,9 @@ Filters by name (the protocol's ``output_filter`` key):
 ``asymmetric``
     Ours: a command passes when the latest ``votes[intent]`` predictions all
     agree on it. Fewer votes for ``stop`` (stopping late is the dangerous
-    error) and the turns, the full buffer for ``speed_up`` (the class the
-    constant palm contact makes noisy, and each emitted speed_up accumulates).
+    error); the full buffer for motion commands by default (``speed_up`` is
+    the class the constant palm contact makes noisy, and each emitted
+    speed_up accumulates).
 ``hysteresis``
     Ours: an exponential moving average of the class probabilities (softmax
     of the classifier's scores); a command is entered when its average rises
@@ -123,18 +124,21 @@ class AsymmetricFilter:
         Buffer length (the most votes any intent may need).
     votes : mapping of intent name to int, optional
         Consecutive agreeing predictions needed per intent; missing intents
-        need ``length``. Default: stop 3, turns 5, speed_up 7, neutral 1.
+        need ``length``. Default: stop 4, everything else 7 (neutral 1): the
+        paper's buffer for motion, a faster stop.
     """
 
     name: ClassVar[str] = "asymmetric"
     uses_scores: ClassVar[bool] = False
     DEFAULT_VOTES: ClassVar[dict[str, int]] = {
-        "stop": 3, "turn_left": 5, "turn_right": 5, "speed_up": 7, "neutral": 1,
+        "stop": 4, "turn_left": 7, "turn_right": 7, "speed_up": 7, "neutral": 1,
     }
 
     def __init__(self, length: int = 7, votes: Mapping[str, int] | None = None) -> None:
         self.length = _positive_int("length", length)
-        given = _intent_map("votes", self.DEFAULT_VOTES if votes is None else votes)
+        if votes is None:  # the defaults, shortened to fit a short buffer
+            votes = {k: min(v, self.length) for k, v in self.DEFAULT_VOTES.items()}
+        given = _intent_map("votes", votes)
         self.votes: dict[Intent, int] = {}
         for intent in INTENT_LABELS:
             n = _positive_int(f"votes.{intent.value}", given.get(intent, self.length))
@@ -182,8 +186,9 @@ class HysteresisFilter:
     alpha : float
         Smoothing weight of the newest step, in (0, 1].
     enter : mapping of intent name to float, optional
-        Entry threshold per command in (0, 1]; default stop 0.5, turns 0.6,
-        speed_up 0.75.
+        Entry threshold per command in [exit, 1]; default stop 0.6, turns
+        0.45, speed_up 0.7 (tuned on simulated participants 201-204, not the
+        benchmark's; see docs/tactile-realtime.md).
     exit : float
         Release threshold in [0, 1], at most every entry threshold.
     temperature : float
@@ -195,15 +200,15 @@ class HysteresisFilter:
     name: ClassVar[str] = "hysteresis"
     uses_scores: ClassVar[bool] = True
     DEFAULT_ENTER: ClassVar[dict[str, float]] = {
-        "stop": 0.5, "turn_left": 0.6, "turn_right": 0.6, "speed_up": 0.75,
+        "stop": 0.6, "turn_left": 0.45, "turn_right": 0.45, "speed_up": 0.7,
     }
 
     def __init__(
         self,
-        alpha: float = 0.35,
+        alpha: float = 0.25,
         enter: Mapping[str, float] | None = None,
-        exit: float = 0.4,  # noqa: A002 - the natural name for the release threshold
-        temperature: float = 1.0,
+        exit: float = 0.2,  # noqa: A002 - the natural name for the release threshold
+        temperature: float = 1.5,
         length: int = 7,
     ) -> None:
         if not (isinstance(alpha, int | float) and 0.0 < alpha <= 1.0):

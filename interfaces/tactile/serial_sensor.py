@@ -6,8 +6,8 @@ pyserial's ``serial_for_url`` opens the port, so a device path
 :mod:`interfaces.tactile.wire`; each frame is stamped with the monotonic time
 at which its last byte was read, tared (baseline subtracted, per-taxel scale)
 and returned. A port that disappears raises :class:`SensorDisconnectedError`
-and a port that delivers no valid frame for ``timeout_s`` (default 0.2 s)
-raises :class:`SensorTimeoutError`: reads never block longer than that.
+and a port that delivers no valid frame for ``timeout_s``
+raises :class:`SensorTimeoutError` (default 0.15 s): reads never block longer.
 """
 
 from __future__ import annotations
@@ -114,7 +114,8 @@ class SerialTactileSensor:
     wire : {"auto", "binary", "text"}
         Framing (see :mod:`interfaces.tactile.wire`); "auto" detects it.
     timeout_s : float
-        No valid frame for this long raises :class:`SensorTimeoutError`, s.
+        No valid frame for this long raises :class:`SensorTimeoutError`, s
+        (0.15 s: 7 frame periods at 50 Hz, so silence is reported within 200 ms).
     tare : Tare, optional
         Baseline and scale; default: zero baseline, counts / 4095.
     clock : Clock, optional
@@ -132,7 +133,7 @@ class SerialTactileSensor:
         *,
         baudrate: int = 115200,
         wire: str = "auto",
-        timeout_s: float = 0.2,
+        timeout_s: float = 0.15,
         tare: Tare | None = None,
         clock: Clock | None = None,
         min_response_counts: float = 50.0,
@@ -151,6 +152,7 @@ class SerialTactileSensor:
         self._pending: deque[tuple[float, RawFrame]] = deque()
         self._serial_exception = serial.SerialException
         self._closed = False
+        self._last_t = -float("inf")
         self._reset_response()
         try:
             self._port = serial.serial_for_url(
@@ -177,9 +179,10 @@ class SerialTactileSensor:
                 dead.update(zip(rows.tolist(), cols.tolist(), strict=True))
         return sorted(dead)
 
-    def _reset_response(self) -> None:
-        self._cmin: NDArray[np.float64] | None = None
-        self._cmax: NDArray[np.float64] | None = None
+    def _reset_response(self, start: NDArray[np.float64] | None = None) -> None:
+        """Restart the per-taxel reading range (from the tare's baseline, if given)."""
+        self._cmin: NDArray[np.float64] | None = None if start is None else start.copy()
+        self._cmax: NDArray[np.float64] | None = None if start is None else start.copy()
 
     # -- reading -------------------------------------------------------------
     def read_raw(self) -> tuple[float, RawFrame]:
@@ -211,8 +214,11 @@ class SerialTactileSensor:
             if not data:
                 continue
             received += len(data)
-            t = self._clock.now()
-            self._pending.extend((t, frame) for frame in self._decoder.feed(data))
+            now = self._clock.now()
+            for frame in self._decoder.feed(data):
+                # Frames completed by one read share its arrival time; 1 us apart keeps stamps increasing.
+                self._last_t = max(now, self._last_t + 1e-6)
+                self._pending.append((self._last_t, frame))
         t, frame = self._pending.popleft()
         counts = frame.values.astype(float)
         if self._cmin is None or self._cmax is None:
@@ -247,7 +253,7 @@ class SerialTactileSensor:
             raise ValueError(f"tare needs at least one frame, got n_frames={n_frames!r}")
         counts = np.stack([self.read_raw()[1].values for _ in range(n_frames)])
         self.tare = compute_tare(counts, scale=self.tare.scale if scale is None else scale)
-        self._reset_response()
+        self._reset_response(np.asarray(self.tare.baseline, dtype=float))
         return self.tare
 
     def reset_input(self) -> None:

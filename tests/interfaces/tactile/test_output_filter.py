@@ -50,7 +50,7 @@ def test_asymmetric_stop_is_faster_than_unanimous() -> None:
     raws = [S] * 10 + [X] * 10
     fast = run(AsymmetricFilter(), raws).index(X)
     slow = run(UnanimousFilter(), raws).index(X)
-    assert fast == 12 and slow == 16  # 3 votes against 7
+    assert fast == 13 and slow == 16  # 4 votes against 7
 
 
 def test_asymmetric_rejects_votes_above_length() -> None:
