@@ -266,6 +266,13 @@ def _task_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     )
 
 
+def _paper_reference(method: str) -> str:
+    from analysis.evaluation import PAPER_TABLE_I
+
+    ref = PAPER_TABLE_I.get("real-world", {}).get(method)
+    return "" if ref is None else f"; the paper reports {ref[0]:.4f} \N{PLUS-MINUS SIGN} {ref[1]:.4f}"
+
+
 def _classification_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     c = result.classification
     if c is None:
@@ -284,7 +291,8 @@ def _classification_section(result: Analysis, figures: dict[str, FigureFile]) ->
         "<h2>Intent classification</h2>"
         f"<p>{_e(c.method)} accuracy per participant (source: {_e(c.source)}): mean "
         f"<strong>{c.mean_accuracy:.4f} \N{PLUS-MINUS SIGN} {_num(c.std_accuracy, 4)}</strong> over "
-        f"{len(per)} participants (the real-world row of the paper's Table I when the data is real).{extra}</p>"
+        f"{len(per)} participants (the real-world row of the paper's Table I when the data is real"
+        f"{_paper_reference(c.method)}).{extra}</p>"
         + _table(per)
         + (_figure(figures["confusion"]) if "confusion" in figures else "")
         + "<p>Tables: tables/classification_per_participant.csv, classification_confusion.csv.</p>"
