@@ -6,11 +6,13 @@ Whatever they tune is tuned on the training data only, inside ``fit``.
 
 - ``"mlp"``: :class:`~interfaces.tactile.features.FeatureExtractor` ->
   flatten to (n, 4 * 11 * 5) -> then, inside a 3-fold stratified
-  :class:`~sklearn.model_selection.GridSearchCV` over the hidden layers and the
-  L2 penalty ``alpha`` (:data:`MLP_GRID`):
+  :class:`~sklearn.model_selection.GridSearchCV` over the L2 penalty
+  ``alpha`` (:data:`MLP_GRID`):
   :class:`~sklearn.preprocessing.StandardScaler` ->
-  :class:`~sklearn.neural_network.MLPClassifier` (Adam, early stopping on 10 %
-  of each fit's data).
+  :class:`~sklearn.neural_network.MLPClassifier` (one hidden layer of 64
+  ReLU units, L-BFGS, at most 200 iterations; on 5 paper-style simulated
+  participants L-BFGS scored 0.69 where Adam with early stopping on 10 % of
+  the ~130 windows scored 0.38).
 - ``"mdcm"``: minimum distance to the Riemannian class mean of covariance
   matrices (Barachant et al. 2012, as in the paper). Each window is a
   multichannel time series (n, channels, T), one channel per taxel. With
@@ -57,7 +59,6 @@ __all__ = [
 
 #: Hyperparameter grid searched by ``"mlp"`` (keys of the inner pipeline).
 MLP_GRID: dict[str, list[Any]] = {
-    "mlp__hidden_layer_sizes": [(64,), (128, 64)],
     "mlp__alpha": [1e-3, 1e-1],
 }
 
@@ -92,12 +93,7 @@ def make_mlp(*, random_state: int | None = None) -> Pipeline:
             ("scale", StandardScaler()),
             (
                 "mlp",
-                MLPClassifier(
-                    max_iter=300,
-                    early_stopping=True,
-                    n_iter_no_change=10,
-                    random_state=random_state,
-                ),
+                MLPClassifier((64,), solver="lbfgs", max_iter=200, random_state=random_state),
             ),
         ]
     )

@@ -1,4 +1,4 @@
-"""The paper's CNN baseline (``"cnn"``) and our circular-padding variant (``"cnn-circular"``).
+"""The paper's CNN baseline (``"cnn"``) and our cylindrical variant (``"cnn-circular"``).
 
 A small convolutional network in torch on the (4, 11, 5) feature maps, on the
 CPU, wrapped as a scikit-learn classifier (:class:`TactileCNN`). torch is the
@@ -15,19 +15,22 @@ standardised per map by :class:`~interfaces.tactile.features.MapStandardizer`
 (fitted on the training windows) in the pipeline. A stratified ``validation_fraction`` of the training data is held
 out; training stops after ``patience`` epochs without a lower validation
 loss and the weights of the best epoch are kept (early stopping is how the
-number of epochs is chosen). The ``weight_decay`` in :data:`CNN_GRID` is chosen
-by the best validation loss on the same held-out split (hold-out validation on
-the training data only; k-fold CV would multiply the training time by k).
+number of epochs is chosen, on the training data only; k-fold CV would
+multiply the training time by k). With several ``weight_decays`` the one with
+the lowest validation loss on the same split wins (:data:`CNN_GRID`).
 
 Determinism: with an integer ``random_state`` the initial weights, the
 validation split, the batch order and dropout come from that seed; the global
 torch RNG is forked and restored and training runs on one thread, so two fits
 with the same seed give identical predictions.
 
-``circular=True`` (ours, not the paper's): the rows axis wraps around the
-cylinder, so the convolutions pad rows circularly (the neighbour across the
-seam, as in the cylindrical kernel) and columns with zeros (the handle's ends
-do not wrap).
+``"cnn-circular"`` (ours, not the paper's) carries the CK-SVM's two
+cylindrical ideas into the CNN: ``circular=True`` pads rows circularly (the
+neighbour across the seam, as the kernel's row shift wraps) and columns with
+zeros (the handle's ends do not wrap); ``shift_augment=2`` rolls every
+training batch by a random -2..2 rows (tolerance to small rotations of the
+grip, as the kernel's min over shifts with a growing penalty). See
+``docs/evaluation.md`` for the measurement that keeps it.
 """
 
 from __future__ import annotations
@@ -48,8 +51,9 @@ from interfaces.tactile.features import FeatureExtractor, MapStandardizer
 
 __all__ = ["CNN_GRID", "TactileCNN", "make_cnn", "make_cnn_circular", "require_torch"]
 
-#: Weight decays compared on the validation split inside ``fit``.
-CNN_GRID: tuple[float, ...] = (1e-4, 1e-2)
+#: Weight decays compared on the validation split inside ``fit`` (one: the
+#: choice between 1e-4 and 1e-2 changed accuracy by < 0.01 and doubled the time).
+CNN_GRID: tuple[float, ...] = (1e-3,)
 
 _INSTALL_HINT = 'the "cnn" classifier needs torch; install it with: pip install "tacnav[cnn]"'
 
@@ -85,6 +89,11 @@ class TactileCNN(ClassifierMixin, BaseEstimator):
         Stratified share of the training data held out for early stopping.
     circular : bool
         Pad rows circularly (ours); False pads both axes with zeros (paper).
+    shift_augment : int
+        Ours: roll each training batch's maps by a random whole number of rows
+        in ``-shift_augment .. shift_augment`` (0 = off). Because the feature
+        maps are per-taxel (and the gradient wraps), this is exactly the maps
+        of the window rotated around the cylinder.
     random_state : int or None
         Seed; None draws one at fit time (not reproducible).
 
@@ -105,11 +114,12 @@ class TactileCNN(ClassifierMixin, BaseEstimator):
         dropout: float = 0.3,
         learning_rate: float = 3e-3,
         weight_decays: tuple[float, ...] = CNN_GRID,
-        batch_size: int = 32,
-        max_epochs: int = 150,
-        patience: int = 15,
+        batch_size: int = 64,
+        max_epochs: int = 100,
+        patience: int = 10,
         validation_fraction: float = 0.2,
         circular: bool = False,
+        shift_augment: int = 0,
         random_state: int | None = None,
     ) -> None:
         self.channels = channels
@@ -121,6 +131,7 @@ class TactileCNN(ClassifierMixin, BaseEstimator):
         self.patience = patience
         self.validation_fraction = validation_fraction
         self.circular = circular
+        self.shift_augment = shift_augment
         self.random_state = random_state
 
     # -- scikit-learn API -------------------------------------------------
@@ -195,8 +206,12 @@ class TactileCNN(ClassifierMixin, BaseEstimator):
             order = tr_t[torch.randperm(len(tr_t), generator=gen)]
             for start in range(0, len(order), self.batch_size):
                 idx = order[start : start + self.batch_size]
+                xb = x[idx]
+                if self.shift_augment:
+                    xb = _roll_rows(xb, torch.randint(-self.shift_augment, self.shift_augment + 1,
+                                                      (len(idx),), generator=gen))
                 opt.zero_grad()
-                F.cross_entropy(net(x[idx]), t[idx]).backward()
+                F.cross_entropy(net(xb), t[idx]).backward()
                 opt.step()
             net.eval()
             with torch.no_grad():
@@ -208,6 +223,15 @@ class TactileCNN(ClassifierMixin, BaseEstimator):
                 if stale >= self.patience:
                     break
         return best_loss, best_epoch, best_state
+
+
+def _roll_rows(x: Any, shifts: Any) -> Any:
+    """Roll each sample of x (B, C, k, m) by its own number of rows ``shifts`` (B,), like numpy.roll."""
+    import torch
+
+    b, c, k, m = x.shape
+    rows = (torch.arange(k)[None, :] - shifts[:, None]) % k
+    return x.gather(2, rows[:, None, :, None].expand(b, c, k, m))
 
 
 def _check_maps(X: ArrayLike) -> NDArray[np.float64]:
@@ -253,6 +277,6 @@ def make_cnn(*, random_state: int | None = None) -> Pipeline:
 
 
 def make_cnn_circular(*, random_state: int | None = None) -> Pipeline:
-    """Ours: the CNN with circular padding along the rows; needs torch."""
+    """Ours: the CNN with circular row padding and +-2-row rotation augmentation; needs torch."""
     require_torch()
-    return _pipeline(TactileCNN(circular=True, random_state=random_state))
+    return _pipeline(TactileCNN(circular=True, shift_augment=2, random_state=random_state))

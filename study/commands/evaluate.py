@@ -65,6 +65,9 @@ def run(args: argparse.Namespace) -> int:
     import dataclasses
     import json
     import time
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
 
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -107,8 +110,10 @@ def run(args: argparse.Namespace) -> int:
             progress.update(task, advance=1, description=f"{dataset} {method} {pid} seed {seed}")
 
         for dataset, kind, participants in jobs:
-            part = evaluate_participants(participants, methods, seeds, dataset=dataset, kind=kind,
-                                         progress=advance)
+            with warnings.catch_warnings():  # L-BFGS stopping at max_iter inside the MLP's search is expected
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                part = evaluate_participants(participants, methods, seeds, dataset=dataset, kind=kind,
+                                             progress=advance)
             result = part if result is None else result + part
     assert result is not None
     elapsed = time.perf_counter() - started

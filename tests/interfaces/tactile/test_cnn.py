@@ -93,3 +93,15 @@ def test_without_torch_cnn_says_how_to_install(monkeypatch: pytest.MonkeyPatch) 
     monkeypatch.setitem(sys.modules, "torch", None)  # makes `import torch` raise ImportError
     with pytest.raises(OptionalDependencyError, match=r'pip install "tacnav\[cnn\]"'):
         make_intent_classifier("cnn")
+
+
+def test_shift_augmentation_is_a_row_roll_per_sample() -> None:
+    import torch
+
+    from interfaces.tactile.cnn import _roll_rows
+
+    x = np.random.default_rng(0).normal(size=(3, 4, 11, 5)).astype(np.float32)
+    shifts = [2, -1, 0]
+    got = _roll_rows(torch.from_numpy(x), torch.tensor(shifts)).numpy()
+    for i, s in enumerate(shifts):
+        np.testing.assert_array_equal(got[i], np.roll(x[i], s, axis=1))
