@@ -68,6 +68,14 @@ def _check_pair(A: ArrayLike, B: ArrayLike) -> tuple[NDArray[np.float64], NDArra
     return a, b
 
 
+def _all_rolls(x: NDArray[np.float64], shifts: NDArray[np.intp]) -> NDArray[np.float64]:
+    """``out[q] = np.roll(x, shifts[q], axis=2)``, shape (len(shifts), *x.shape), filled in place."""
+    out = np.empty((len(shifts), *x.shape))
+    for q, s in enumerate(shifts):
+        out[q] = np.roll(x, int(s), axis=2)
+    return out
+
+
 def _sq_blocks(a: NDArray[np.float64], b: NDArray[np.float64]) -> Iterator[tuple[int, int, NDArray[np.float64]]]:
     """Yield (start, stop, D) with D[s, i, j] = ||a[start + i] - tau_s(b[j])||^2, shape (k, stop - start, p).
 
@@ -85,13 +93,13 @@ def _sq_blocks(a: NDArray[np.float64], b: NDArray[np.float64]) -> Iterator[tuple
         back = (-np.arange(k)) % k  # tau_{-s}(a) for shift s of b
         for start in range(0, n, block):
             stop = min(n, start + block)
-            rolled_a = np.stack([np.roll(a[start:stop], s, axis=2) for s in back]).reshape(-1, a_flat.shape[1])
+            rolled_a = _all_rolls(a[start:stop], back).reshape(-1, a_flat.shape[1])
             inner = (rolled_a @ b_flat.T).reshape(k, stop - start, p)
             sq = a_sq[None, start:stop, None] + b_sq[None, None, :] - 2.0 * inner
             yield start, stop, np.maximum(sq, 0.0, out=sq)
         return
     # b rolled by every shift: tau_s moves row (i - s) to row i, i.e. np.roll by +s.
-    rolled = np.stack([np.roll(b, s, axis=2) for s in range(k)]).reshape(k * p, -1)  # (k * p, C * k * m)
+    rolled = _all_rolls(b, np.arange(k)).reshape(k * p, -1)  # (k * p, C * k * m)
     for start in range(0, n, block):
         stop = min(n, start + block)
         inner = (a_flat[start:stop] @ rolled.T).reshape(stop - start, k, p).transpose(1, 0, 2)

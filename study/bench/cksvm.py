@@ -11,8 +11,9 @@ Figures (see BENCHMARKS.md, "CK-SVM"):
   hyperparameters, for ``ck-svm`` and ``rbf-svm``;
 * ``predict_single_window_ms``: p50 / p99 of classifying one raw window
   (45, 11, 5) with the fitted CK-SVM pipeline, wall time and the process's
-  CPU time (on a shared machine the wall-time tail is the scheduler's; the
-  1-minute load average is recorded alongside);
+  CPU time, and a control (a busy loop as long as the median predict, timed
+  alike: on a shared machine the wall-time tail is the scheduler's); the
+  1-minute load average is recorded alongside;
 * ``peak_memory_mb``: tracemalloc peak (numpy allocations included) of the
   calibration, and the process's peak resident set size;
 * ``gram_scaling``: median Gram time at n = 160, 1000, 4000 (4000 skipped
@@ -107,7 +108,18 @@ def _predict(model: Any, windows: np.ndarray, quick: bool) -> dict[str, float]:
         model.predict(window)
         wall[i] = time.perf_counter() - start
         cpu[i] = time.process_time() - start_cpu
+    # Control: a busy loop as long as the median predict, timed the same way.
+    # Its tail is the machine's (scheduler, other jobs), not the classifier's.
+    spin = float(np.median(wall))
+    control = np.empty(n)
+    for i in range(n):
+        start = time.perf_counter()
+        while time.perf_counter() - start < spin:
+            pass
+        control[i] = time.perf_counter() - start
     return {
+        "control_busy_loop_p50": float(np.percentile(control, 50) * 1e3),
+        "control_busy_loop_p99": float(np.percentile(control, 99) * 1e3),
         "p50": float(np.percentile(wall, 50) * 1e3),
         "p99": float(np.percentile(wall, 99) * 1e3),
         "cpu_p50": float(np.percentile(cpu, 50) * 1e3),
