@@ -161,6 +161,9 @@ def round_trips(domain: int, n: int) -> list[float]:
 
 def run(quick: bool) -> dict[str, object]:
     from interfaces.stretch import open_robot_link
+    from interfaces.stretch.dds_config import use_loopback_profile
+
+    use_loopback_profile()  # before this process's first DDS participant; inherited by fake-stretch
 
     with PROTOCOL.open("rb") as f:
         protocol = tomllib.load(f)
