@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from study.counterbalance import participant_count_warning
 from study.errors import StorageError
@@ -75,6 +76,7 @@ def run_demo(
     protocol: Protocol | None = None,
     force: bool = False,
     report: bool = True,
+    jobs: int = 1,
     on_progress: Callable[[str, str, str | None], None] | None = None,
 ) -> DemoResult:
     """Run the simulated study into ``out``.
@@ -87,6 +89,9 @@ def run_demo(
         How many simulated participants (a multiple of 6 balances the orders).
     seed : int
         Fixes every participant's grip, reactions and answers.
+    jobs : int
+        Participants run in this many processes at once (each participant's
+        data depends only on ``seed`` and its index, not on ``jobs``).
     on_progress : callable, optional
         ``on_progress(participant_id, stage, condition)``.
     """
@@ -105,16 +110,65 @@ def run_demo(
         study.register(pid, simulated=True)
         person = SimulatedParticipant(index, seed)
         atomic_write(study.layout.sub(pid) / "sim-participant.json", json.dumps(model_record(person), indent=2) + "\n")
-        env = SimEnvironment(protocol, person)
-        notify = (lambda stage, cond, _pid=pid: on_progress(_pid, stage, cond)) if on_progress else None
-        run_participant(study, pid, env, on_stage=notify)
         ids.append(pid)
+    jobs = max(1, min(jobs, participants))
+    if jobs == 1:
+        for index, pid in enumerate(ids):
+            _run_one(out, protocol.path, pid, index, seed, None if on_progress is None else _Direct(on_progress))
+    else:
+        _run_parallel(out, protocol.path, ids, seed, jobs, on_progress)
     report_path = None
     if report:
         if on_progress:
             on_progress("", "analysis", None)
         report_path = build_report_if_available(out)
     return DemoResult(out, report_path, ids, time.perf_counter() - started, warning)
+
+
+class _Direct:
+    """Progress straight to the callback (one process)."""
+
+    def __init__(self, callback: Callable[[str, str, str | None], None]) -> None:
+        self.callback = callback
+
+    def put(self, item: tuple[str, str, str | None]) -> None:
+        self.callback(*item)
+
+
+def _run_one(out: Path, protocol_path: Path, pid: str, index: int, seed: int, progress: Any) -> str:
+    """One participant's whole session (in this process or a worker)."""
+    protocol = load_protocol(protocol_path)
+    study = StudyFolder.open_or_create(out, protocol, simulated=True)
+    env = SimEnvironment(protocol, SimulatedParticipant(index, seed))
+    notify = None if progress is None else (lambda stage, cond: progress.put((pid, stage, cond)))
+    run_participant(study, pid, env, on_stage=notify)
+    return pid
+
+
+def _run_parallel(
+    out: Path, protocol_path: Path, ids: list[str], seed: int, jobs: int,
+    on_progress: Callable[[str, str, str | None], None] | None,
+) -> None:
+    """Participants in ``jobs`` worker processes (spawned: no SDL or thread state is inherited)."""
+    import multiprocessing as mp
+    import queue as queue_mod
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = mp.get_context("spawn")
+    with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        progress = manager.Queue()
+        pending = {pool.submit(_run_one, out, protocol_path, pid, i, seed, progress) for i, pid in enumerate(ids)}
+        while pending:
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for future in done:
+                future.result()  # a worker's error surfaces here
+            while True:
+                try:
+                    item = progress.get_nowait()
+                except queue_mod.Empty:
+                    break
+                if on_progress is not None:
+                    on_progress(*item)
 
 
 def build_report_if_available(data_dir: Path) -> Path | None:

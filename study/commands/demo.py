@@ -18,9 +18,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true",
                         help="replace an existing simulated study in --out (real data is never replaced)")
     parser.add_argument("--no-report", action="store_true", help="skip the analysis")
+    parser.add_argument("--jobs", type=int, default=None, metavar="J",
+                        help="participants simulated in parallel processes (default: min(2, CPUs))")
 
 
 def run(args: argparse.Namespace) -> int:
+    import os
     import sys
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -46,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
         result = run_demo(
             args.out, participants=args.participants, seed=args.seed, protocol=protocol,
             force=args.force, report=not args.no_report, on_progress=on_progress,
+            jobs=args.jobs if args.jobs is not None else min(2, os.cpu_count() or 1),
         )
         progress.update(task, completed=total, description="done")
     if result.warning:
