@@ -39,7 +39,7 @@ from typing import Any
 from numpy.typing import ArrayLike
 
 from interfaces.clock import Clock
-from interfaces.errors import RobotLinkError
+from interfaces.errors import OptionalDependencyError, RobotLinkError
 from interfaces.events import EventSink, null_sink
 from interfaces.stretch.dds_config import check_domain, describe_config, domain_from_env
 from interfaces.stretch.live import LiveLink
@@ -162,7 +162,7 @@ class DdsLink(LiveLink):
 
             from interfaces.stretch import dds_messages as msg
         except ImportError as exc:
-            raise RobotLinkError(f"the dds link needs the cyclonedds package: {exc}") from exc
+            raise OptionalDependencyError(f"the dds link needs the cyclonedds package: {exc}") from exc
         self._msg = msg
         try:
             self._domain = Domain(self.domain, config) if config is not None else None
