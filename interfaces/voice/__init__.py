@@ -1,0 +1,26 @@
+"""Voice control: offline command recognition with rejection, and the voice controller.
+
+``interfaces.voice`` imports no audio library; SpeechRecognition and
+pocketsphinx are imported when a recogniser is built or a file is read.
+"""
+
+from interfaces.voice.controller import ENGINES, OnlineRecognizer, VoiceConfig, VoiceController
+from interfaces.voice.recognizer import (
+    COMMAND_PHRASES,
+    Recognition,
+    SphinxCommandRecognizer,
+    parse_command,
+    read_wav_pcm16,
+)
+
+__all__ = [
+    "COMMAND_PHRASES",
+    "ENGINES",
+    "OnlineRecognizer",
+    "Recognition",
+    "SphinxCommandRecognizer",
+    "VoiceConfig",
+    "VoiceController",
+    "parse_command",
+    "read_wav_pcm16",
+]

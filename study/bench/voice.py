@@ -1,0 +1,85 @@
+"""Voice benchmark: offline recognition of the committed WAV fixtures.
+
+Figures: commands recognised correctly (goal >= 95 %), out-of-grammar phrases
+accepted as a command (goal <= 1 in 8) and as a *moving* command, the
+confusions, and the recognition latency per utterance (median, p90; wall
+time of both decoding passes, audio already in memory).
+"""
+
+from __future__ import annotations
+
+import csv
+import statistics
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+FIXTURES = Path(__file__).resolve().parents[2] / "tests" / "fixtures" / "voice"
+
+
+def load_manifest(folder: Path = FIXTURES) -> list[dict[str, str]]:
+    """The fixture manifest rows (file, expected, text, voice, speed_wpm)."""
+    path = folder / "manifest.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"voice fixtures not found: {str(path)!r} (run from a clone with tests/)")
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _p90(values: list[float]) -> float:
+    return statistics.quantiles(values, n=10, method="inclusive")[-1] if len(values) > 1 else values[0]
+
+
+def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: Any = None) -> dict[str, Any]:
+    """Recognise every row's file and score it against its expected command."""
+    from interfaces.voice import SphinxCommandRecognizer, read_wav_pcm16
+
+    t0 = time.perf_counter()
+    recognizer = recognizer or SphinxCommandRecognizer()
+    load_s = time.perf_counter() - t0
+    confusions: Counter[str] = Counter()
+    oog_accepted: list[str] = []
+    latencies, factors = [], []
+    n_cmd = n_ok = n_oog = n_moving = 0
+    for row in rows:
+        pcm = read_wav_pcm16(folder / row["file"])
+        result = recognizer.recognize_pcm(pcm)
+        latencies.append(result.latency_s)
+        factors.append(result.latency_s / (len(pcm) / 2 / 16000))
+        got = result.command.value if result.command is not None else None
+        if row["expected"]:
+            n_cmd += 1
+            n_ok += got == row["expected"]
+            if got != row["expected"]:
+                heard = f"rejected, heard {result.text!r} at {result.confidence:.1f}" if got is None else got
+                confusions[f"{row['expected']} -> {heard} ({row['voice']}, {row['speed_wpm']} wpm)"] += 1
+        else:
+            n_oog += 1
+            if got is not None:
+                oog_accepted.append(f"{row['text']!r} -> {got} at {result.confidence:.1f} ({row['voice']})")
+                n_moving += got != "stop"
+    return {
+        "commands_total": n_cmd,
+        "commands_correct": n_ok,
+        "commands_correct_pct": round(100.0 * n_ok / n_cmd, 1) if n_cmd else None,
+        "command_errors": dict(sorted(confusions.items())),
+        "oog_total": n_oog,
+        "oog_accepted": len(oog_accepted),
+        "oog_accepted_moving": n_moving,
+        "oog_accepted_phrases": oog_accepted,
+        "latency_ms_median": round(1000 * statistics.median(latencies), 1),
+        "latency_ms_p90": round(1000 * _p90(latencies), 1),
+        "real_time_factor_median": round(statistics.median(factors), 3),
+        "recognizer_load_s": round(load_s, 2),
+        "min_confidence_move": recognizer.min_confidence_move,
+        "min_confidence_stop": recognizer.min_confidence_stop,
+    }
+
+
+def run(quick: bool) -> dict[str, Any]:
+    """The full fixture set (``quick``: every fourth file)."""
+    rows = load_manifest()
+    if quick:
+        rows = rows[::4]
+    return {"fixtures": str(FIXTURES.name), "utterances": len(rows), **evaluate(rows)}
