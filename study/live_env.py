@@ -26,6 +26,7 @@ from interfaces.clock import Clock, MonotonicClock
 from interfaces.errors import SensorError
 from interfaces.types import Intent, TactileFrame, TactileSource
 from study.calibration import CalibrationResult, run_calibration
+from study.errors import RatingError
 from study.registry import StudyFolder
 from study.runner import TrialParts
 from study.storage import atomic_write
@@ -242,8 +243,13 @@ class LiveEnvironment:
             return run_questionnaire(q.items, q.scale, subtitle=f"Condition: {condition}",
                                      fullscreen=self.fullscreen)
         except QuestionnaireAborted:
-            path = self.ask(f"Questionnaire closed. Path of a CSV with the {condition} ratings (item,value): ")
-            return import_ratings_csv(Path(path.strip()), q.items, q.scale)
+            while True:  # paper forms: a checked CSV; a bad file is reported and asked for again
+                path = self.ask(f"Questionnaire closed. Path of a CSV with the {condition} ratings (item,value): ")
+                try:
+                    return import_ratings_csv(Path(path.strip()), q.items, q.scale)
+                except (RatingError, OSError) as exc:
+                    log.error("%s", exc)
+                    self.ask(f"{exc} -- press Enter to try again ")
 
     def interview(self) -> str:
         lines = []

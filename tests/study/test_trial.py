@@ -142,3 +142,29 @@ def test_sensor_unplug_stops_robot_and_trial_continues(tmp_path: Path) -> None:
     assert cmd[7.5] > 0  # moving again after the reconnect
     assert len(setup.controller.frames) > 200
     assert sum(m.topic == "/tacnav/tactile" for m in read_bag(tmp_path / "bag")) == len(setup.controller.frames)
+
+
+def test_disk_full_mid_trial_stops_robot_and_keeps_whole_lines(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import errno
+    import os
+
+    from study.errors import StorageError
+
+    setup, rec, link, clock = _setup(tmp_path, Velocity(0.08, 0.0), timeout_s=10.0)
+    real_write = os.write
+    calls = {"n": 0}
+
+    def filling_write(fd: int, data: bytes) -> int:
+        calls["n"] += 1
+        if calls["n"] > 120:  # the disk fills up a few seconds into the trial
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(fd, data)
+
+    monkeypatch.setattr(os, "write", filling_write)
+    with pytest.raises(StorageError, match="disk full while writing"):
+        run_trial(setup, rec)
+    monkeypatch.undo()
+    assert link.gate.output == Velocity.ZERO  # the robot was stopped
+    events = read_events(tmp_path / "e.jsonl")  # every line whole
+    assert events[0]["kind"] == "trial_start"
+    assert (tmp_path / "t.csv").read_text().endswith("\n")
