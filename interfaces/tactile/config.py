@@ -43,6 +43,10 @@ class TactileConfig:
         Extra keyword arguments per filter name; only the chosen one is used.
     grip_release_s : float
         Total pressure below the threshold for longer than this stops, s.
+    grip_restore_s : float
+        The total must stay at or above the threshold this long to count as
+        a grip again (so one noisy frame neither cancels a release nor
+        restarts the robot), s.
     grip_threshold : float
         Default threshold on the sum of tared taxels when the calibration gives none.
     sensor_silence_s : float
@@ -62,12 +66,13 @@ class TactileConfig:
     buffer_length: int = 7
     filter_params: Mapping[str, Mapping[str, Any]] = field(default_factory=lambda: MappingProxyType({}))
     grip_release_s: float = 0.3
+    grip_restore_s: float = 0.1
     grip_threshold: float = 2.0
     sensor_silence_s: float = 0.2
 
     _POSITIVE = (
         "max_linear", "max_angular", "turn_rate", "speed_step", "window_s", "step_s",
-        "grip_release_s", "grip_threshold", "sensor_silence_s",
+        "grip_release_s", "grip_restore_s", "grip_threshold", "sensor_silence_s",
     )
 
     @classmethod

@@ -16,7 +16,8 @@ Control (paper, Section III-B; every number from :class:`TactileConfig`):
 * neutral: stop turning, keep the forward speed; never reverse.
 
 Safety: a released grip (sum of tared taxels below the threshold for more
-than grip_release_s), sensor silence (no valid frame for sensor_silence_s) or
+than grip_release_s; it counts as held again only after grip_restore_s at or
+above it, so one noisy frame changes nothing), sensor silence (no valid frame for sensor_silence_s) or
 a sensor error halts (zero) and resets the decoder; each is logged once per
 episode as a ``safety`` (``grip_released``, ``sensor_silent``) or ``fault``
 event with its reason. Frames with NaN, inf, a wrong shape or a time that
@@ -129,6 +130,7 @@ class TactileController:
         self._last_frame_t: float | None = None
         self._first_poll: float | None = None
         self._low_since: float | None = None
+        self._high_since: float | None = None
         self._released = False
         self._silent = False
         self._fault: str | None = None
@@ -243,10 +245,14 @@ class TactileController:
 
     def _track_grip(self, t: float, total: float) -> None:
         if total < self.grip_threshold:
+            self._high_since = None
             if self._low_since is None:
                 self._low_since = t
             self._check_grip(t)
-        else:
+            return
+        if self._high_since is None:
+            self._high_since = t
+        if self._low_since is None or t - self._high_since >= self.config.grip_restore_s:
             self._low_since = None
             if self._released:
                 logger.info("grip restored at t=%.3f (total pressure %.3g)", t, total)

@@ -264,22 +264,29 @@ def cpu_share(clf: Any, model: Any, config: TactileConfig, seconds: float) -> di
     )
     busy = 0.0
     steps = 0
-    w0 = None
+    w0: float | None = None
     for frame in source:  # the source sleeps between frames; only the decoder's own work is timed
-        if w0 is None:
-            w0 = time.perf_counter()
         c0 = time.thread_time()
-        steps += decoder.push(frame) is not None
-        busy += time.thread_time() - c0
-    wall = time.perf_counter() - (w0 or time.perf_counter())
+        stepped = decoder.push(frame) is not None
+        c1 = time.thread_time()
+        if w0 is None:  # measure from the first full window on: 50 Hz frames, 10 Hz steps
+            if stepped:
+                w0 = time.perf_counter()
+            continue
+        busy += c1 - c0
+        steps += stepped
+    wall = time.perf_counter() - (w0 if w0 is not None else time.perf_counter())
     return {"cpu_share_10hz": busy / wall, "wall_s": wall, "steps": steps, "steps_per_s": steps / wall}
 
 
 def run(quick: bool = False) -> dict[str, Any]:
     """All figures of the suite; ``quick`` shortens every measurement."""
+    import os
+
     config = TactileConfig.from_mapping(_pilot_tactile())
     clf, model = _participant(BENCH_PARTICIPANTS[0])
     out: dict[str, Any] = {
+        "load_average_1min_at_start": os.getloadavg()[0],  # the wall-time tail depends on it
         "step_latency": step_latency(clf, model, config, 100 if quick else 2000),
         "cpu": cpu_share(clf, model, config, 2.0 if quick else 10.0),
         "config": {
