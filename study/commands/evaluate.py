@@ -63,6 +63,7 @@ def _positive(name: str, value: int) -> int:
 
 def run(args: argparse.Namespace) -> int:
     import dataclasses
+    import importlib.util
     import json
     import time
     import warnings
@@ -82,6 +83,12 @@ def run(args: argparse.Namespace) -> int:
     n_participants = _positive("participants", preset["participants"] if args.participants is None else args.participants)
     seeds = list(range(_positive("seeds", preset["seeds"] if args.seeds is None else args.seeds)))
     methods = list(args.methods or DEFAULT_METHODS)
+    out = Console()
+    if not out.is_terminal:  # a pipe or a file: room for the whole table
+        out = Console(width=160)
+    if args.methods is None and importlib.util.find_spec("torch") is None:
+        methods = [m for m in methods if not m.startswith("cnn")]
+        out.print('torch is not installed: skipping cnn and cnn-circular (pip install "tacnav[cnn]")', markup=False)
     unknown = [m for m in methods if m not in known_methods()]
     if unknown:
         raise ValueError(f"unknown method(s) {unknown!r}; expected some of {', '.join(known_methods())}")
@@ -96,9 +103,6 @@ def run(args: argparse.Namespace) -> int:
     if not jobs:
         raise ValueError("nothing to evaluate: give --datasets simulated/grip or --data DIR")
 
-    out = Console()
-    if not out.is_terminal:  # a pipe or a file: room for the whole table
-        out = Console(width=160)
     started = time.perf_counter()
     total = sum(len(p) * len(seeds) * len(methods) for _, _, p in jobs)
     result: EvaluationResult | None = None

@@ -72,3 +72,16 @@ def test_evaluate_bad_arguments(argv: list[str], message: str, tmp_path: Path,
     err = capsys.readouterr().err
     assert err.startswith("tacnav evaluate: error: ")
     assert re.search(message, err), err
+
+
+def test_default_methods_skip_the_cnn_without_torch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "torch" else real(name, *a))
+    monkeypatch.setattr("study.commands.evaluate.DEFAULT_METHODS", ("rbf-svm", "cnn", "cnn-circular"))
+    assert main(["evaluate", "--datasets", "grip", "--participants", "2", "--seeds", "1",
+                 "--out", str(tmp_path)]) == 0
+    assert 'skipping cnn and cnn-circular (pip install "tacnav[cnn]")' in capsys.readouterr().out
+    assert pd.read_csv(tmp_path / "classification.csv")["method"].tolist() == ["rbf-svm"]
