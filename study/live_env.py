@@ -170,7 +170,12 @@ class LiveEnvironment:
             atomic_write(paths["report"].with_name(f"sub-{pid}_calib-tare.npz"), buf.getvalue())
 
         def open_source(intents: Any) -> Iterator[TactileFrame]:
-            source = self._open_sensor()
+            if self.sensor == "sim":  # a simulated hand that follows the prompts, in real time
+                from study.participant_sim import SimulatedParticipant
+
+                source: Any = SimulatedParticipant(0, 0).calibration_source(spec, intents, realtime=True)
+            else:
+                source = self._open_sensor()
             sensor_box["sensor"] = source
             return iter(source)
 

@@ -472,15 +472,18 @@ class SimulatedParticipant:
             out.append((slot.end + 0.35, Intent.NEUTRAL))
         return out
 
-    def calibration_source(self, spec: Any, intents: Sequence[Intent] | None = None, *, t0: float = 0.0) -> Any:
-        """A simulated sensor stream that follows the calibration prompts."""
+    def calibration_source(
+        self, spec: Any, intents: Sequence[Intent] | None = None, *, t0: float = 0.0, realtime: bool = False
+    ) -> Any:
+        """A simulated sensor stream that follows the calibration prompts (``realtime``: paced at 50 Hz)."""
         from interfaces.tactile.sim_source import SimulatedTactileSource
         from study.calibration import prompt_timeline
 
         slots = prompt_timeline(spec, intents)
         duration = slots[-1].end + 0.5
         return SimulatedTactileSource(
-            self.grip, self.calibration_schedule(slots), duration, self.rng, jitter_s=0.002, t0=t0
+            self.grip, self.calibration_schedule(slots), duration, self.rng, jitter_s=0.002, t0=t0,
+            realtime=realtime,
         )
 
     def calibration_decision(self, cv_accuracy: float, confusion: NDArray[np.int64], labels: Sequence[str],

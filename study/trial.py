@@ -208,11 +208,13 @@ def _gate_output(link: Any, sent: Velocity) -> Velocity:
 
 
 def _decoder_state(controller: Any, rec: TrialRecorder) -> None:
-    """Pick up raw/emitted/buffer from a controller that exposes its last decoder step."""
-    step = getattr(controller, "last_step", None)
-    if step is not None:
-        rec.raw = getattr(step, "raw", rec.raw)
-        rec.buffer = tuple(getattr(step, "buffer", rec.buffer))
+    """Pick up the raw prediction and the output filter's buffer from a tactile controller."""
+    raw = getattr(controller, "last_raw", None)
+    if isinstance(raw, Intent):
+        rec.raw = raw
+    buffer = getattr(controller, "buffer", None)
+    if isinstance(buffer, tuple):
+        rec.buffer = buffer
 
 
 def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
