@@ -15,6 +15,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+SWEEP = (-40.0, -35.0, -30.0, -25.0, -20.5, -15.0)
 FIXTURES = Path(__file__).resolve().parents[2] / "tests" / "fixtures" / "voice"
 
 
@@ -33,7 +34,7 @@ def _p90(values: list[float]) -> float:
 
 def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: Any = None) -> dict[str, Any]:
     """Recognise every row's file and score it against its expected command."""
-    from interfaces.voice import SphinxCommandRecognizer, read_wav_pcm16
+    from interfaces.voice import SphinxCommandRecognizer, parse_command, read_wav_pcm16
 
     t0 = time.perf_counter()
     recognizer = recognizer or SphinxCommandRecognizer()
@@ -42,12 +43,15 @@ def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: An
     oog_accepted: list[str] = []
     latencies, factors = [], []
     n_cmd = n_ok = n_oog = n_moving = 0
+    scored: list[tuple[str, str | None, float]] = []  # expected, grammar's command, confidence
     for row in rows:
         pcm = read_wav_pcm16(folder / row["file"])
         result = recognizer.recognize_pcm(pcm)
         latencies.append(result.latency_s)
         factors.append(result.latency_s / (len(pcm) / 2 / 16000))
         got = result.command.value if result.command is not None else None
+        heard_cmd = parse_command(result.text)
+        scored.append((row["expected"], heard_cmd.value if heard_cmd else None, float(result.confidence)))
         if row["expected"]:
             n_cmd += 1
             n_ok += got == row["expected"]
@@ -74,7 +78,23 @@ def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: An
         "recognizer_load_s": round(load_s, 2),
         "min_confidence_move": recognizer.min_confidence_move,
         "min_confidence_stop": recognizer.min_confidence_stop,
+        "move_threshold_sweep": _sweep(scored, recognizer.min_confidence_stop),
     }
+
+
+def _sweep(scored: list[tuple[str, str | None, float]], stop_threshold: float) -> dict[str, dict[str, int]]:
+    """Counts at other ``min_confidence_move`` values, from the recorded confidences."""
+    out = {}
+    for t in SWEEP:
+        def accepted(cmd: str | None, conf: float) -> bool:
+            return cmd is not None and conf >= (stop_threshold if cmd == "stop" else t)
+
+        out[f"{t:g}"] = {
+            "commands_correct": sum(e == c and accepted(c, v) for e, c, v in scored if e),
+            "oog_accepted": sum(accepted(c, v) for e, c, v in scored if not e),
+            "oog_accepted_moving": sum(c != "stop" and accepted(c, v) for e, c, v in scored if not e),
+        }
+    return out
 
 
 def run(quick: bool) -> dict[str, Any]:
