@@ -4,6 +4,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rich.table import Table
+
+    from analysis.evaluation import EvaluationResult
 
 HELP = "compare CK-SVM with the baselines (the paper's Table I and confusion matrices)"
 
@@ -68,19 +74,19 @@ def run(args: argparse.Namespace) -> int:
     import time
     import warnings
 
-    from sklearn.exceptions import ConvergenceWarning
-
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-    from rich.table import Table
+    from sklearn.exceptions import ConvergenceWarning
 
-    from analysis.evaluation import PAPER_TABLE_I, EvaluationResult, evaluate_participants, load_calibration_sets
-    from analysis.evaluation_report import METHOD_LABELS, dataset_label, format_cell, method_order, write_report
+    from analysis.evaluation import evaluate_participants, load_calibration_sets
+    from analysis.evaluation_report import write_report
     from interfaces.tactile.factory import methods as known_methods
     from interfaces.tactile.skin import DEFAULT_SKIN, grip_dataset, paper_dataset
 
     preset = QUICK if args.quick else FULL
-    n_participants = _positive("participants", preset["participants"] if args.participants is None else args.participants)
+    n_participants = _positive(
+        "participants", preset["participants"] if args.participants is None else args.participants
+    )
     seeds = list(range(_positive("seeds", preset["seeds"] if args.seeds is None else args.seeds)))
     methods = list(args.methods or DEFAULT_METHODS)
     out = Console()
@@ -130,21 +136,31 @@ def run(args: argparse.Namespace) -> int:
     }
     (args.out / "evaluation-settings.json").write_text(json.dumps(settings, indent=2) + "\n")
 
-    ordered = method_order(methods)
-    table = Table(title="Intent classification accuracy, mean ± std across participants (Table I layout)")
-    table.add_column("dataset")
-    for m in ordered:
-        table.add_column(METHOD_LABELS.get(m, m), justify="right")
-    for dataset, kind, participants in jobs:
-        cells = [format_cell(result.score(dataset, m).mean, result.score(dataset, m).std, digits=3) for m in ordered]
-        table.add_row(f"{dataset_label(dataset, kind)}, n={len(participants)}", *cells)
-    for row in ("simulated", "real-world"):
-        table.add_row(f"[dim]paper's Table I, {row}[/dim]",
-                      *[f"[dim]{format_cell(*PAPER_TABLE_I[row][m], digits=3)}[/dim]" if m in PAPER_TABLE_I[row] else ""
-                        for m in ordered])
-    out.print(table)
+    out.print(_table(result, methods, [(d, k, len(p)) for d, k, p in jobs]))
     n_conf = sum(1 for k in written if k.endswith(".png"))
     out.print(f"{total} fits in {elapsed:.1f} s. Wrote {written['csv']}, {written['markdown']}, "
               f"{n_conf} confusion matrices (PNG + CSV) and evaluation-settings.json in {args.out}/",
               soft_wrap=True)
     return 0
+
+
+def _table(result: EvaluationResult, methods: list[str], rows: list[tuple[str, str, int]]) -> Table:
+    """Our rows (dataset, kind, n participants) and the paper's Table I rows, in Table I's layout."""
+    from rich.table import Table
+
+    from analysis.evaluation import PAPER_TABLE_I
+    from analysis.evaluation_report import METHOD_LABELS, dataset_label, format_cell, method_order
+
+    ordered = method_order(methods)
+    table = Table(title="Intent classification accuracy, mean ± std across participants (Table I layout)")
+    table.add_column("dataset")
+    for m in ordered:
+        table.add_column(METHOD_LABELS.get(m, m), justify="right")
+    for dataset, kind, n in rows:
+        cells = [format_cell(result.score(dataset, m).mean, result.score(dataset, m).std, digits=3) for m in ordered]
+        table.add_row(f"{dataset_label(dataset, kind)}, n={n}", *cells)
+    for row in ("simulated", "real-world"):
+        table.add_row(f"[dim]paper's Table I, {row}[/dim]",
+                      *[f"[dim]{format_cell(*PAPER_TABLE_I[row][m], digits=3)}[/dim]" if m in PAPER_TABLE_I[row] else ""
+                        for m in ordered])
+    return table
