@@ -256,3 +256,27 @@ def test_cli_prints_the_command_or_nothing(capsys: pytest.CaptureFixture[str], t
     assert main(["voice", "recognize", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "is not a PCM WAV, AIFF or FLAC audio file" in err and err.count("\n") == 1
+
+
+def test_microphone_without_pyaudio_is_a_clear_error(recognizer) -> None:
+    pytest.importorskip("speech_recognition")
+    try:
+        import pyaudio  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        pytest.skip("PyAudio is installed: the microphone path would try a real device")
+    from interfaces.errors import RecognizerError
+
+    c = VoiceController(VoiceConfig(), odometry=_Odom(), microphone=True, recognizer=recognizer)
+    with pytest.raises(RecognizerError, match=r"cannot open the microphone \(needs PyAudio and an input device\)"):
+        c.start()
+
+
+def test_online_engines_are_opt_in() -> None:
+    from interfaces.voice import OnlineRecognizer
+
+    assert VoiceConfig().engine == "sphinx"
+    with pytest.raises(ValueError, match=r"engine = 'sphinx': expected one of \['google', 'whisper', 'vosk'\]"):
+        OnlineRecognizer("sphinx")
+    assert OnlineRecognizer("google").engine == "google"  # built without touching the network
