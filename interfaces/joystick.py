@@ -108,7 +108,7 @@ class JoystickConfig:
                 _check(key, value, bool(ok), "a device index >= 0 or part of the joystick's name")
             elif key == "controller":
                 _check(key, value, value == "joystick", "'joystick'")
-        config = cls(**{k: (float(v) if isinstance(v, int | float) and not isinstance(v, bool) and k in _FLOATS else v) for k, v in d.items()})
+        config = cls(**{k: float(v) if k in _FLOATS else v for k, v in d.items()})  # numbers checked above
         if config.axis_linear == config.axis_angular:
             raise ValueError(f"axis_linear = axis_angular = {config.axis_linear!r}: expected two different axes")
         if config.forward_speed > config.max_linear:
