@@ -88,15 +88,8 @@ def make_mlp(*, random_state: int | None = None) -> Pipeline:
     Pipeline
         Unfitted; ``fit(X, y)`` with raw windows X (n, T, rows, cols).
     """
-    inner = Pipeline(
-        [
-            ("scale", StandardScaler()),
-            (
-                "mlp",
-                MLPClassifier((64,), solver="lbfgs", max_iter=200, random_state=random_state),
-            ),
-        ]
-    )
+    mlp = MLPClassifier((64,), solver="lbfgs", max_iter=200, random_state=random_state)
+    inner = Pipeline([("scale", StandardScaler()), ("mlp", mlp)])
     return Pipeline(
         [
             ("features", FeatureExtractor()),

@@ -51,8 +51,8 @@ from interfaces.tactile.features import FeatureExtractor, MapStandardizer
 
 __all__ = ["CNN_GRID", "TactileCNN", "make_cnn", "make_cnn_circular", "require_torch"]
 
-#: Weight decays compared on the validation split inside ``fit`` (one: the
-#: choice between 1e-4 and 1e-2 changed accuracy by < 0.01 and doubled the time).
+#: Weight decays compared on the validation split inside ``fit``. One: choosing
+#: between 1e-4 and 1e-2 changed accuracy by about 0.01 and doubled the time.
 CNN_GRID: tuple[float, ...] = (1e-3,)
 
 _INSTALL_HINT = 'the "cnn" classifier needs torch; install it with: pip install "tacnav[cnn]"'
@@ -165,7 +165,9 @@ class TactileCNN(ClassifierMixin, BaseEstimator):
                 best: tuple[float, float, int, Any] | None = None
                 for wd in self.weight_decays:
                     torch.manual_seed(seed)
-                    net = _build_net(maps.shape[1:], len(self.classes_), self.channels, self.dropout, self.circular)
+                    net = _build_net(
+                        maps.shape[1:], len(self.classes_), self.channels, self.dropout, self.circular
+                    )
                     loss, epoch, state = self._train(net, x, t, tr, va, float(wd), seed)
                     if best is None or loss < best[0]:
                         best = (loss, float(wd), epoch, net)
@@ -193,7 +195,10 @@ class TactileCNN(ClassifierMixin, BaseEstimator):
         return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
 
     # -- internals ---------------------------------------------------------
-    def _train(self, net: Any, x: Any, t: Any, tr: NDArray[np.intp], va: NDArray[np.intp], wd: float, seed: int) -> tuple[float, int, Any]:
+    def _train(
+        self, net: Any, x: Any, t: Any, tr: NDArray[np.intp], va: NDArray[np.intp], wd: float, seed: int
+    ) -> tuple[float, int, Any]:
+        """Train ``net`` on rows ``tr``; return the best validation loss, its epoch and weights."""
         import torch
         import torch.nn.functional as F
 
