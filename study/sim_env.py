@@ -19,7 +19,8 @@ from typing import Any
 
 from interfaces.clock import Clock, ManualClock
 from study.calibration import CalibrationResult, HeadlessCalibrationUI, run_calibration
-from study.participant_sim import SimulatedParticipant, answer_questionnaire
+from study.participant_sim import SimulatedParticipant
+from study.sim_ratings import answer_questionnaire
 from study.registry import StudyFolder
 from study.runner import TrialParts
 
