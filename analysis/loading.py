@@ -2,7 +2,7 @@
 
 Everything the analysis knows comes through :func:`load_study`. It checks what
 it reads and raises :class:`StudyDataError` naming the file and the bad value.
-ROS 2 bags are read with ``rosbags`` by :func:`read_bag`, on demand.
+ROS 2 bags are read on demand by :func:`analysis.bags.read_bag`.
 """
 
 from __future__ import annotations
@@ -22,12 +22,10 @@ import numpy as np
 import pandas as pd
 
 __all__ = [
-    "BagStreams",
     "ConditionRun",
     "Study",
     "StudyDataError",
     "load_study",
-    "read_bag",
     "read_events",
 ]
 
@@ -36,35 +34,11 @@ log = logging.getLogger(__name__)
 PARTICIPANT_COLUMNS = ("participant_id", "order_index", "condition_order", "simulated")
 RATING_COLUMNS = ("participant_id", "condition", "item", "value", "simulated")
 TRAJECTORY_COLUMNS = ("t", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase")
-TOPIC_CMD = "/stretch/cmd_vel"
-TOPIC_ODOM = "/odom"
-TOPIC_INTENT = "/tacnav/intent"
 _PARTICIPANT_ID = re.compile(r"^sub-[A-Za-z0-9]+$")
 
 
 class StudyDataError(ValueError):
     """A file of the study folder is missing, malformed or inconsistent."""
-
-
-@dataclass(frozen=True)
-class BagStreams:
-    """The streams of one condition's ROS 2 bag that the analysis uses.
-
-    Attributes
-    ----------
-    odom : DataFrame
-        Columns ``t`` (s), ``x``, ``y`` (m), ``yaw`` (rad), ``linear`` (m/s),
-        ``angular`` (rad/s); one row per ``/odom`` message, time-sorted.
-    cmd : DataFrame
-        Columns ``t`` (s), ``linear`` (m/s), ``angular`` (rad/s); one row per
-        ``/stretch/cmd_vel`` message.
-    intents : DataFrame
-        Columns ``t`` (s), ``intent`` (str); one row per ``/tacnav/intent``.
-    """
-
-    odom: pd.DataFrame
-    cmd: pd.DataFrame
-    intents: pd.DataFrame
 
 
 @dataclass(frozen=True)
@@ -292,52 +266,6 @@ def read_events(path: Path) -> list[dict[str, Any]]:
             raise StudyDataError(f"{path}:{number}: expected an object with 't_mono' and 'kind', got {line[:80]!r}")
         events.append(event)
     return events
-
-
-def read_bag(path: Path) -> BagStreams:
-    """Read the ``/odom``, ``/stretch/cmd_vel`` and ``/tacnav/intent`` streams of a bag.
-
-    Time stamps are the bag's receive times, in s.
-
-    Raises
-    ------
-    StudyDataError
-        The folder is not a readable ROS 2 bag, or has no ``/odom``.
-    """
-    from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore
-
-    typestore = get_typestore(Stores.ROS2_HUMBLE)
-    odom: list[tuple[float, ...]] = []
-    cmd: list[tuple[float, float, float]] = []
-    intents: list[tuple[float, str]] = []
-    try:
-        with Reader(path) as reader:
-            wanted = [c for c in reader.connections if c.topic in (TOPIC_CMD, TOPIC_ODOM, TOPIC_INTENT)]
-            for conn, stamp, raw in reader.messages(connections=wanted):
-                t = stamp * 1e-9
-                msg = typestore.deserialize_cdr(raw, conn.msgtype)
-                if conn.topic == TOPIC_ODOM:
-                    q = msg.pose.pose.orientation
-                    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-                    p = msg.pose.pose.position
-                    tw = msg.twist.twist
-                    odom.append((t, p.x, p.y, yaw, tw.linear.x, tw.angular.z))
-                elif conn.topic == TOPIC_CMD:
-                    cmd.append((t, msg.linear.x, msg.angular.z))
-                else:
-                    intents.append((t, str(msg.data)))
-    except Exception as exc:  # rosbags raises several unrelated types for bad bags
-        if isinstance(exc, StudyDataError):
-            raise
-        raise StudyDataError(f"{path}: not a readable ROS 2 bag: {exc}") from exc
-    if not odom:
-        raise StudyDataError(f"{path}: bag has no {TOPIC_ODOM} messages")
-    return BagStreams(
-        odom=pd.DataFrame(odom, columns=["t", "x", "y", "yaw", "linear", "angular"]).sort_values("t", ignore_index=True),
-        cmd=pd.DataFrame(cmd, columns=["t", "linear", "angular"]).sort_values("t", ignore_index=True),
-        intents=pd.DataFrame(intents, columns=["t", "intent"]),
-    )
 
 
 # --- helpers -----------------------------------------------------------------

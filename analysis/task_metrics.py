@@ -36,7 +36,8 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from analysis.loading import ConditionRun, Study, StudyDataError, read_bag
+from analysis.bags import read_bag
+from analysis.loading import ConditionRun, Study, StudyDataError
 from interfaces.types import Pose2D
 
 __all__ = [

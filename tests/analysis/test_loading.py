@@ -7,7 +7,8 @@ import shutil
 
 import pytest
 
-from analysis.loading import StudyDataError, load_study, read_bag, read_events
+from analysis.bags import read_bag
+from analysis.loading import StudyDataError, load_study, read_events
 from synthetic_study import DT, RUNS, simulate
 
 
