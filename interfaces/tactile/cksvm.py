@@ -154,12 +154,10 @@ class CylindricalKernelSVC(ClassifierMixin, BaseEstimator):
         self.classes_ = self.svc_.classes_
         self.support_ = self.svc_.support_
         self.n_train_ = maps.shape[0]
+        self.support_maps_ = maps[self.support_]
         if self.psd == "clip":
             self.train_maps_ = maps
             self.projection_ = projection[:, self.support_]  # (n_train, n_SV)
-            self.support_maps_ = maps[self.support_]
-        else:
-            self.support_maps_ = maps[self.support_]
         log.debug("CK-SVM fit: n=%d, n_SV=%d, min eigenvalue %.3g", maps.shape[0], self.support_.size,
                   self.min_eigenvalue_)
         return self
