@@ -48,7 +48,7 @@ th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 figure{margin:1em 0}figure img{max-width:100%;max-height:80vh;border:1px solid #ddd}
 figcaption{font-size:.9em;color:#555}
-details{margin:.5em 0 1em}summary{cursor:pointer;font-weight:600}
+details{margin:.5em 0 1em}pre{white-space:pre-wrap;margin:0}summary{cursor:pointer;font-weight:600}
 .wide{overflow-x:auto}.wide table{font-size:.78em}
 h2{border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:1.6em}
 """
@@ -299,6 +299,15 @@ def _classification_section(result: Analysis, figures: dict[str, FigureFile]) ->
     )
 
 
+def _interviews(result: Analysis) -> str:
+    notes = result.study.interviews
+    if not notes:
+        return ""
+    items = "".join(f"<dt>{_e(pid)}</dt><dd><pre>{_e(text.strip())}</pre></dd>" for pid, text in notes.items())
+    return ("<h2>Interview notes</h2><details><summary>The experimenter's notes per participant "
+            f"(sub-&lt;ID&gt;_interview.txt, {len(notes)} files)</summary><dl>{items}</dl></details>")
+
+
 def _provenance(result: Analysis) -> str:
     versions = []
     for pkg in ("tacnav", "numpy", "scipy", "pandas", "pingouin", "matplotlib", "rosbags"):
@@ -325,6 +334,7 @@ def render_report(result: Analysis, figures: Sequence[FigureFile]) -> str:
         + _ratings_section(result, by_name)
         + _task_section(result, by_name)
         + _classification_section(result, by_name)
+        + _interviews(result)
         + _provenance(result)
         + "</main>"
     )

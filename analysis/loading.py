@@ -101,6 +101,8 @@ class Study:
         ``cond-<c>.aborted-<n>`` folders (restarted attempts, not analysed).
     notes : list of str
         Things the reader noticed and the report should show.
+    interviews : dict of str to str
+        Participant id -> the experimenter's interview notes (``sub-<ID>_interview.txt``).
     """
 
     root: Path
@@ -112,6 +114,7 @@ class Study:
     runs: list[ConditionRun]
     aborted: list[Path] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    interviews: dict[str, str] = field(default_factory=dict)
 
     @property
     def simulated(self) -> bool:
@@ -189,12 +192,16 @@ def load_study(root: Path | str) -> Study:
     runs: list[ConditionRun] = []
     aborted: list[Path] = []
     rating_frames: list[pd.DataFrame] = []
+    interviews: dict[str, str] = {}
     for pid in participants["participant_id"]:
         sub = root / pid
         if not sub.is_dir():
             notes.append(f"{pid}: listed in participants.tsv but {sub.name}/ is missing")
             continue
         aborted += sorted(sub.glob("cond-*.aborted-*"))
+        interview = sub / f"{pid}_interview.txt"
+        if interview.is_file():
+            interviews[pid] = interview.read_text(encoding="utf-8", errors="replace")
         for condition in conditions:
             folder = sub / f"cond-{condition}"
             if not folder.is_dir():
@@ -225,6 +232,7 @@ def load_study(root: Path | str) -> Study:
         runs=runs,
         aborted=aborted,
         notes=notes,
+        interviews=interviews,
     )
     if not study.protocol_hash_matches:
         notes.insert(

@@ -97,6 +97,14 @@ def test_real_data_and_hash_mismatch(fresh_study):
     assert "MISMATCH" in first and study.protocol_sha256 in first and study.recorded_sha256 in first
 
 
+def test_interview_notes_are_shown(fresh_study):
+    (fresh_study / "sub-P02" / "sub-P02_interview.txt").write_text("Liked the <handle>.\n")
+    study = load_study(fresh_study)
+    assert study.interviews == {"sub-P02": "Liked the <handle>.\n"}
+    text = render_report(analyze(study, evaluate=False), [])
+    assert "Liked the &lt;handle&gt;." in text
+
+
 def test_cli_default_out_dir(fresh_study, capsys):
     assert main(["analyze", str(fresh_study), "--no-evaluate"]) == 0
     printed = capsys.readouterr().out.strip()
