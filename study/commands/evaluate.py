@@ -31,9 +31,10 @@ protocol: per participant and seed, a shuffled stratified 80/20 split; the
 classifier (hyperparameter search inside fit, on the 80 %) is scored on the
 20 %; mean +- std across participants.
 
---quick: {QUICK['participants']} synthetic participants per dataset and
-{QUICK['seeds']} seed (instead of {FULL['participants']} and {FULL['seeds']}),
-all methods; under a minute on a 2-core machine; numbers are noisy.
+--quick: {QUICK['participants']} synthetic participants per dataset and {QUICK['seeds']} seed (instead of
+{FULL['participants']} and {FULL['seeds']}), all methods and datasets; about 20 s of CPU, under a
+minute on a shared 2-core machine; a smoke check, its numbers are noisy.
+A recorded study (--data) is always evaluated on all its participants.
 
 outputs in --out: classification.csv, classification.md (generated from the
 CSV), confusion_<dataset>_<method>.png/.csv (summed over participants and
