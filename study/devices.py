@@ -28,6 +28,7 @@ log = logging.getLogger(__name__)
 def make_sim_joystick(protocol: Any, condition: str, clock: Clock, sink: Any) -> tuple[Any, Any, Callable[[], None]]:
     """(controller, virtual stick, cleanup) for a simulated joystick condition."""
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # the demo opens no window
+    os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")  # read when SDL starts its joysticks
     from interfaces.joystick import JoystickController
     from interfaces.sdl_virtual import VirtualJoystick
 

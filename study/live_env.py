@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 import logging
+import os
 import queue
 import threading
 from collections.abc import Callable, Iterator, Mapping
@@ -137,6 +138,9 @@ class LiveEnvironment:
         self.fullscreen = fullscreen
         self.ask = ask
         self.auto_phases = robot == "sim"  # the simulated room can tell; a real room is marked by keys
+        # SDL reads this hint when its joystick subsystem starts: without it a joystick is ignored
+        # whenever our window (console, questionnaire) does not have the keyboard focus.
+        os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
         self._clock = MonotonicClock()
         self._tare: Any = None
 

@@ -17,7 +17,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from interfaces.clock import Clock, ManualClock
+from interfaces.clock import Clock, ManualClock, MonotonicClock
 from study.calibration import CalibrationResult, HeadlessCalibrationUI, run_calibration
 from study.participant_sim import SimulatedParticipant
 from study.sim_ratings import answer_questionnaire
@@ -57,7 +57,7 @@ class SimEnvironment:
         self.participant = participant
         self.pace = pace
         self.unplug = unplug
-        self._session_clock = ManualClock()
+        self._session_clock = MonotonicClock()  # the session log: the process's monotonic clock
         self.last_outcomes: dict[str, Any] = {}
 
     def session_clock(self) -> Clock:

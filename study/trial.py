@@ -252,6 +252,9 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     reason: str | None = None
     outcome = TrialOutcome(reason="", duration_s=0.0)
     wall_start = time.monotonic()
+    publish_intent = getattr(s.link, "publish_intent", None)
+    publish_tactile = getattr(s.link, "publish_tactile", None)
+    published_intent: Intent | None = None
     s.controller.start()
 
     def mark(name: str, source: str) -> None:
@@ -279,6 +282,8 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                         for frame in s.feed.frames(now):
                             feed_frame(frame)
                             rec.bag.write_tactile(frame.t, frame.taxels)
+                            if publish_tactile is not None:
+                                publish_tactile(frame)
                             taxels = frame.taxels
                     except SensorError as exc:
                         sensor_down_since = now
@@ -309,6 +314,10 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                     log.warning("robot link lost: %s", exc)
             sent = _gate_output(s.link, wanted)
             _decoder_state(s.controller, rec)
+            if rec.intent is not published_intent and publish_intent is not None:
+                published_intent = rec.intent
+                if rec.intent is not None:
+                    publish_intent(rec.intent)  # lab tools can watch /tacnav/intent live
             # 4. record command and odometry
             rec.bag.write_command(now, sent)
             if last_cmd is None or (sent.linear, sent.angular) != (last_cmd.linear, last_cmd.angular):

@@ -16,6 +16,7 @@ _PROFILE = Path(__file__).resolve().parents[1] / "interfaces" / "stretch" / "cyc
 
 os.environ["SDL_VIDEODRIVER"] = "dummy"
 os.environ["SDL_AUDIODRIVER"] = "dummy"
+os.environ["SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS"] = "1"  # joysticks read with a (dummy) window open
 os.environ["PYGAME_HIDE_SUPPORT_PROMPT"] = "1"
 os.environ["CYCLONEDDS_URI"] = _PROFILE.as_uri()
 os.environ.setdefault("MPLBACKEND", "Agg")

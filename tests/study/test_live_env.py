@@ -40,5 +40,51 @@ def test_console_keys_drive_a_live_joystick_trial(tmp_path: Path) -> None:
     events = read_events(tmp_path / "e.jsonl")
     assert [e["name"] for e in events if e["kind"] == "phase"] == ["start", "reached_table", "picked_bottle", "returned"]
     assert any(e["kind"] == "safety" and e["reason"] == "estop" for e in events)
-    assert any(e["kind"] == "input" for e in events)  # the joystick was read
+    assert [e["axes"] for e in events if e["kind"] == "input"][0] == [-1.0, 0.0]  # the stick, read with a window open
     assert (tmp_path / "console.png").stat().st_size > 1000
+
+
+def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, dds_domain: int) -> None:
+    """Real DDS traffic on loopback: `tacnav fake-stretch` in a subprocess, the live env's dds link."""
+    import os
+    import selectors
+    import subprocess
+    import sys
+
+    from interfaces.sdl_virtual import VirtualJoystick
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "study.cli", "fake-stretch", "--domain", str(dds_domain), "--mode", "navigation"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ),
+    )
+    try:
+        assert proc.stdout is not None
+        with selectors.DefaultSelector() as sel:
+            sel.register(proc.stdout, selectors.EVENT_READ)
+            assert sel.select(30), "fake-stretch printed nothing within 30 s"
+        assert "ready" in proc.stdout.readline()
+        protocol = load_protocol(PILOT)
+        env = LiveEnvironment(protocol, robot="dds", sensor="sim", domain=dds_domain)
+        with VirtualJoystick(n_axes=2) as stick:
+            stick.set_axis(1, -1.0)  # forward, 0.1 m/s
+            rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", env.session_clock()), BagRecorder(tmp_path / "bag"),
+                                TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
+            parts = env.trial("joystick", rec, {})
+            setup = TrialSetup("P01", "joystick", parts.controller, parts.link, parts.clock,
+                               room=None, console=None, timeout_s=3.0)
+            with parts.link:
+                out = run_trial(setup, rec)
+            parts.cleanup()
+            rec.close()
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+    assert out.reason == "timeout"
+    import csv
+
+    rows = list(csv.DictReader((tmp_path / "t.csv").open()))
+    assert 40 <= len(rows) <= 80  # 20 Hz for 3 s of real time
+    events = read_events(tmp_path / "e.jsonl")
+    assert [e["axes"] for e in events if e["kind"] == "input"][-1] == [-1.0, 0.0], events
+    moved = [float(r["x"]) for r in rows if r["x"]]
+    assert moved and moved[-1] > 0.1, events  # odometry from the other process: it drove forward
