@@ -27,7 +27,8 @@ Tactile
 Joystick
     It moves a virtual stick (:class:`VirtualStick`: SDL's own virtual
     joystick through pygame when available, see :func:`open_virtual_stick`):
-    full forward to go, full left or right to turn, centred to stop.
+    full forward to go, sideways in proportion to the bearing error (full
+    deflection from ``steer_full_rad``), centred to stop.
 
 Voice
     It says a command (``turn left``, ``turn right``, ``speed up``, ``stop``)
@@ -92,6 +93,7 @@ class ParticipantModel:
     voice_confuse_p: float = 0.02
     calibration_reaction_s: float = 0.15
     adapt_after_s: float = 2.0
+    steer_full_rad: float = 0.5  # joystick: full sideways deflection from this bearing error
     rating_noise_sd: float = 0.8
     rating_bias_sd: float = 0.6
 

@@ -185,7 +185,7 @@ class StickLike(Protocol):
 
 
 class JoystickActor(_Base):
-    """Moves the virtual stick: full forward to go, full left / right to turn."""
+    """Moves the virtual stick: full forward to go, sideways in proportion to the bearing error."""
 
     def __init__(self, participant: SimulatedParticipant, protocol: Any, stick: StickLike) -> None:
         super().__init__(participant, protocol)
@@ -205,7 +205,9 @@ class JoystickActor(_Base):
             lin = self.forward if action == "forward" or (
                 action.startswith("turn") and abs(bearing) < self.p.model.turn_in_place_rad
             ) else 0.0
-            ang = {"turn_left": self.left, "turn_right": -self.left}.get(action, 0.0)
+            # steer in proportion to the bearing error (full deflection from steer_full_rad), in 0.1 steps
+            steer = 0.0 if action == "stop" else float(np.clip(bearing / self.p.model.steer_full_rad, -1.0, 1.0))
+            ang = round(self.left * steer, 1) if abs(steer) > 0.25 else 0.0
             self.axes.decide(now, (lin, ang), self.p.reaction())
         axes = self.axes.at(now)
         if axes != self._applied:
