@@ -6,6 +6,8 @@ evaluation can report it with :func:`dataclasses.asdict`):
 * :func:`paper_dataset` -- the paper's simulated dataset (Section IV-B): five
   distinct base patterns, one per intent, each window rotated around the
   cylinder by a random whole number of rows and overlaid with Gaussian noise.
+  The pattern's pressure varies in time as a press does: it ramps up from rest
+  at a random onset and then fluctuates slowly (grip force is never constant).
 * :class:`GripModel` -- a per-participant grip for a realistic stand-in for
   real data. A hand wraps the handle: a palm patch, four fingers around the far
   side, a thumb on the near side. Each intent changes where and how hard the
@@ -44,6 +46,7 @@ __all__ = [
     "grip_dataset",
     "paper_base_patterns",
     "paper_dataset",
+    "paper_envelope",
     "participant_grip",
     "total_pressure",
 ]
@@ -72,6 +75,18 @@ class SkinParams:
     paper_trial_noise_std : float
         Paper-style set: Gaussian noise drawn once per window (a fixed
         per-trial deviation of the pattern), same units.
+    paper_onset_max_s : float
+        Paper-style set: the press starts (from rest) at a time uniform in
+        ``[0, paper_onset_max_s]`` after the window start, s.
+    paper_rise_min_s, paper_rise_max_s : float
+        Paper-style set: the press reaches its force over a rise time uniform
+        in ``[paper_rise_min_s, paper_rise_max_s]`` (smooth step), s.
+    paper_force_fluct_std : float
+        Paper-style set: slow fluctuation of the grip force, a fraction of the
+        force (standard deviation of the stationary process).
+    paper_force_fluct_hz : float
+        Paper-style set: corner frequency of that fluctuation (first-order
+        low-pass of white noise, i.e. an AR(1) process at ``rate_hz``), Hz.
     grip_rotation_std_rows : float
         Trial-to-trial rotation of the whole grip around the handle, standard
         deviation in rows (continuous).
@@ -117,6 +132,11 @@ class SkinParams:
     paper_max_shift_rows: int = 3
     paper_noise_std: float = 0.3
     paper_trial_noise_std: float = 0.3
+    paper_onset_max_s: float = 0.2
+    paper_rise_min_s: float = 0.1
+    paper_rise_max_s: float = 0.3
+    paper_force_fluct_std: float = 0.1
+    paper_force_fluct_hz: float = 2.0
     grip_rotation_std_rows: float = 1.5
     participant_jitter_rows: float = 0.5
     participant_jitter_cols: float = 0.3
@@ -205,15 +225,46 @@ def paper_base_patterns(params: SkinParams = DEFAULT_SKIN) -> NDArray[np.float64
     return np.stack([_render(_PAPER_PATTERNS[i], params.rows, params.cols) for i in INTENT_LABELS])
 
 
+def paper_envelope(
+    n: int, rng: np.random.Generator, params: SkinParams = DEFAULT_SKIN
+) -> NDArray[np.float64]:
+    """Force envelopes of ``n`` paper-style presses, shape (n, window_frames), 1.0 = the base pattern.
+
+    ``a(t) = ramp(t) * max(0, 1 + m(t))``: ``ramp`` is a smooth step from 0
+    (no contact) to 1 that starts at ``t_0 ~ U[0, paper_onset_max_s]`` and
+    lasts ``r ~ U[paper_rise_min_s, paper_rise_max_s]``; ``m`` is a stationary
+    AR(1) process (white noise through a first-order low-pass with corner
+    ``paper_force_fluct_hz``) of standard deviation ``paper_force_fluct_std``,
+    drawn independently for every press. With ``paper_onset_max_s``, both
+    rise times and ``paper_force_fluct_std`` set to 0 the envelope is 1 (a
+    pattern constant over the window, the generator's earlier behaviour).
+    """
+    p = params
+    t = np.arange(p.window_frames) / p.rate_hz
+    onset = rng.uniform(0.0, p.paper_onset_max_s, size=(n, 1))
+    rise = rng.uniform(p.paper_rise_min_s, p.paper_rise_max_s, size=(n, 1))
+    ramp = np.where(rise > 0.0, _smoothstep((t - onset) / np.where(rise > 0.0, rise, 1.0)), t >= onset)
+    phi = math.exp(-2.0 * math.pi * p.paper_force_fluct_hz / p.rate_hz)
+    innovations = rng.standard_normal((n, p.window_frames)) * p.paper_force_fluct_std
+    m = np.empty((n, p.window_frames))
+    m[:, 0] = innovations[:, 0]  # start from the stationary distribution
+    for k in range(1, p.window_frames):
+        m[:, k] = phi * m[:, k - 1] + math.sqrt(1.0 - phi * phi) * innovations[:, k]
+    return ramp * np.maximum(0.0, 1.0 + m)
+
+
 def paper_dataset(
     seed: int | np.random.Generator | None = None, params: SkinParams = DEFAULT_SKIN
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """The paper's simulated dataset: base patterns, random rotational shifts, noise.
 
-    Window ``w`` of intent ``c`` is ``roll(P_c, s_w, rows) + E_w + N_{w,t}``
-    with ``s_w`` uniform in ``-paper_max_shift_rows .. paper_max_shift_rows``,
-    a per-window deviation ``E_w ~ N(0, paper_trial_noise_std**2)`` and
-    per-frame noise ``N ~ N(0, paper_noise_std**2)``.
+    Frame ``t`` of window ``w`` of intent ``c`` is
+    ``a_w(t) * roll(P_c, s_w, rows) + E_w + N_{w,t}``: the rolled base pattern
+    pressed with the force envelope ``a_w`` (:func:`paper_envelope`: onset
+    ramp from rest, slow grip-force fluctuation), ``s_w`` uniform in
+    ``-paper_max_shift_rows .. paper_max_shift_rows``, and two additive noise
+    terms, a per-window deviation ``E_w ~ N(0, paper_trial_noise_std**2)``
+    and per-frame noise ``N ~ N(0, paper_noise_std**2)``.
 
     Returns
     -------
@@ -227,8 +278,10 @@ def paper_dataset(
     y = np.repeat(np.arange(len(INTENT_LABELS), dtype=np.int64), n)
     shifts = rng.integers(-p.paper_max_shift_rows, p.paper_max_shift_rows + 1, size=y.size)
     maps = np.stack([np.roll(base[c], s, axis=0) for c, s in zip(y, shifts, strict=True)])
-    maps = maps + rng.normal(0.0, p.paper_trial_noise_std, size=maps.shape)
-    X = maps[:, None] + rng.normal(0.0, p.paper_noise_std, size=(y.size, p.window_frames, p.rows, p.cols))
+    offsets = rng.normal(0.0, p.paper_trial_noise_std, size=maps.shape)
+    noise = rng.normal(0.0, p.paper_noise_std, size=(y.size, p.window_frames, p.rows, p.cols))
+    envelope = paper_envelope(y.size, rng, p)
+    X = envelope[:, :, None, None] * maps[:, None] + offsets[:, None] + noise
     return X, y
 
 

@@ -15,6 +15,7 @@ from interfaces.tactile.skin import (
     grip_dataset,
     paper_base_patterns,
     paper_dataset,
+    paper_envelope,
     total_pressure,
 )
 from interfaces.types import Intent
@@ -26,16 +27,72 @@ def test_paper_dataset_shape_and_labels() -> None:
     assert np.bincount(y).tolist() == [40] * 5
 
 
+#: The paper-style set without its time course: a pattern constant over the window.
+STATIC = dataclasses.replace(
+    DEFAULT_SKIN, paper_onset_max_s=0.0, paper_rise_min_s=0.0, paper_rise_max_s=0.0, paper_force_fluct_std=0.0
+)
+
+
+def _best_shift(frame: np.ndarray, pattern: np.ndarray) -> list[int]:
+    return [s for s in range(-3, 4) if np.allclose(frame, np.roll(pattern, s, axis=0))]
+
+
 def test_paper_dataset_is_shifted_base_patterns() -> None:
-    quiet = dataclasses.replace(DEFAULT_SKIN, paper_noise_std=0.0, paper_trial_noise_std=0.0, n_per_intent=10)
+    quiet = dataclasses.replace(STATIC, paper_noise_std=0.0, paper_trial_noise_std=0.0, n_per_intent=10)
     X, y = paper_dataset(1, quiet)
     base = paper_base_patterns(quiet)
     shifts = []
     for window, label in zip(X, y, strict=True):
-        found = [s for s in range(-3, 4) if np.allclose(window[0], np.roll(base[label], s, axis=0))]
+        found = _best_shift(window[0], base[label])
         assert found, "every noise-free window is a rolled base pattern"
+        np.testing.assert_array_equal(window, np.broadcast_to(window[0], window.shape))  # constant in time
         shifts.append(found[0])
     assert len(set(shifts)) > 3  # shifts really vary
+
+
+def test_paper_press_is_the_pattern_times_a_force_envelope() -> None:
+    quiet = dataclasses.replace(DEFAULT_SKIN, paper_noise_std=0.0, paper_trial_noise_std=0.0, n_per_intent=10)
+    X, y = paper_dataset(1, quiet)
+    base = paper_base_patterns(quiet)
+    for window, label in zip(X, y, strict=True):
+        np.testing.assert_array_equal(window[0], 0.0)  # the press starts from rest
+        peak = int(np.argmax(np.abs(window).sum(axis=(1, 2))))
+        (s,) = _best_shift(window[peak] / window[peak].max() * base[label].max(), base[label])
+        pattern = np.roll(base[label], s, axis=0)
+        envelope = window.sum(axis=(1, 2)) / pattern.sum()
+        np.testing.assert_allclose(window, envelope[:, None, None] * pattern[None], atol=1e-12)
+
+
+def test_paper_envelope_ramps_up_then_fluctuates_slowly() -> None:
+    p = DEFAULT_SKIN
+    a = paper_envelope(2000, np.random.default_rng(0), p)
+    assert a.shape == (2000, p.window_frames)
+    assert (a >= 0.0).all()
+    np.testing.assert_array_equal(a[:, 0], 0.0)
+    settled = a[:, int(np.ceil((p.paper_onset_max_s + p.paper_rise_max_s) * p.rate_hz)):]
+    assert abs(settled.mean() - 1.0) < 0.02
+    assert 0.5 * p.paper_force_fluct_std < settled.std() < 1.5 * p.paper_force_fluct_std
+    d = settled - settled.mean(axis=1, keepdims=True)
+    lag1 = (d[:, 1:] * d[:, :-1]).sum() / (d * d).sum()
+    assert lag1 > 0.6  # slow (a few Hz at 45 Hz), not white frame-to-frame noise
+    np.testing.assert_array_equal(paper_envelope(5, np.random.default_rng(0), STATIC), 1.0)
+
+
+def test_paper_pattern_shows_in_the_time_series_covariance() -> None:
+    """What a covariance classifier (MDCM) needs: the window's main direction of variation is its pattern."""
+
+    def alignment(params: SkinParams) -> float:
+        X, y = paper_dataset(3, params)
+        base = paper_base_patterns(params)
+        cosines = []
+        for window, label in zip(X, y, strict=True):
+            top = np.linalg.eigh(np.cov(window.reshape(len(window), -1).T))[1][:, -1]
+            pattern = base[label] / np.linalg.norm(base[label])
+            cosines.append(max(abs(top @ np.roll(pattern, s, axis=0).ravel()) for s in range(-3, 4)))
+        return float(np.median(cosines))
+
+    assert alignment(DEFAULT_SKIN) > 0.8
+    assert alignment(STATIC) < 0.4  # a constant pattern plus white noise: the covariance does not see it
 
 
 def test_seeded() -> None:
