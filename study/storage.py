@@ -376,8 +376,11 @@ class StudyLayout:
         return sorted(self.sub(pid).glob(f"cond-{condition}.aborted-*"))
 
     def set_aside(self, folder: Path) -> Path | None:
-        """Rename an unfinished folder to ``<name>.aborted-<n>`` (never deleted)."""
+        """Rename an unfinished folder to ``<name>.aborted-<n>`` (an empty one is just removed)."""
         if not folder.exists():
+            return None
+        if not any(folder.iterdir()):
+            folder.rmdir()  # nothing was recorded in it
             return None
         n = 1
         while (target := folder.with_name(f"{folder.name}.aborted-{n}")).exists():
