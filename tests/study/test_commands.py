@@ -1,0 +1,71 @@
+"""Command-line errors are one line naming the bad value; nothing is overwritten."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from study.cli import main
+from study.demo import prepare_out
+from study.errors import StorageError
+
+PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
+
+
+def _one_line_error(capsys: pytest.CaptureFixture[str]) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    return err
+
+
+def test_resume_unknown_participant(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["session", "--protocol", str(PILOT), "--participant", "P09", "--robot", "sim",
+                 "--simulate-participant", "--out", str(tmp_path / "s"), "--resume"])
+    assert code == 2
+    assert "participant 'P09' has no session" in _one_line_error(capsys)
+
+
+def test_bad_participant_id(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["session", "--protocol", str(PILOT), "--participant", "../P1", "--robot", "sim",
+                 "--out", str(tmp_path / "s")])
+    assert code == 2 and "participant ID '../P1'" in _one_line_error(capsys)
+    assert not (tmp_path / "s").exists()
+
+
+def test_protocol_missing_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text(PILOT.read_text().replace("timeout_s = 300.0\n", ""))
+    code = main(["session", "--protocol", str(bad), "--participant", "P01", "--robot", "sim",
+                 "--out", str(tmp_path / "s")])
+    assert code == 2 and "[task] is missing key 'timeout_s'" in _one_line_error(capsys)
+
+
+def test_simulated_participant_needs_sim_devices(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["session", "--protocol", str(PILOT), "--participant", "P01", "--robot", "dds",
+                 "--simulate-participant", "--out", str(tmp_path / "s")])
+    assert code == 2 and "--simulate-participant needs --robot sim" in _one_line_error(capsys)
+
+
+def test_demo_out_is_never_replaced_silently(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(StorageError, match="already exists and is not empty"):
+        prepare_out(out, force=False)
+    with pytest.raises(StorageError, match="not a simulated study"):
+        prepare_out(out, force=True)
+    (out / "dataset_description.json").write_text(json.dumps({"simulated": False}))
+    with pytest.raises(StorageError, match="not a simulated study"):
+        prepare_out(out, force=True)
+    assert (out / "notes.txt").read_text() == "mine"
+    (out / "dataset_description.json").write_text(json.dumps({"simulated": True}))
+    prepare_out(out, force=True)
+    assert not out.exists()
+    prepare_out(out, force=False)  # absent: fine
+
+
+def test_demo_rejects_zero_participants(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["demo", "--participants", "0", "--out", str(tmp_path / "d")]) == 2
+    assert "--participants 0: expected an integer >= 1" in _one_line_error(capsys)
