@@ -185,7 +185,8 @@ class LiveEnvironment:
 
         def dead() -> list[Any]:
             sensor = sensor_box.get("sensor")
-            return list(getattr(sensor, "dead_taxels", lambda: [])())
+            dead = getattr(sensor, "dead_taxels", [])  # a property of the serial sensor
+            return list(dead() if callable(dead) else dead)
 
         with CalibrationScreen(fullscreen=self.fullscreen) as screen:
             try:
