@@ -69,3 +69,16 @@ def test_demo_out_is_never_replaced_silently(tmp_path: Path) -> None:
 def test_demo_rejects_zero_participants(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["demo", "--participants", "0", "--out", str(tmp_path / "d")]) == 2
     assert "--participants 0: expected an integer >= 1" in _one_line_error(capsys)
+
+
+def test_new_session_refuses_existing_participant(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from study.protocol import load_protocol
+    from study.registry import StudyFolder
+
+    study = StudyFolder.open_or_create(tmp_path / "s", load_protocol(PILOT), simulated=True)
+    study.register("P01", simulated=True)
+    before = (tmp_path / "s" / "participants.tsv").read_bytes()
+    code = main(["session", "--protocol", str(PILOT), "--participant", "P01", "--robot", "sim",
+                 "--simulate-participant", "--out", str(tmp_path / "s")])
+    assert code == 2 and "participant 'P01' already exists" in _one_line_error(capsys)
+    assert (tmp_path / "s" / "participants.tsv").read_bytes() == before

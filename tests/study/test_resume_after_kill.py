@@ -114,15 +114,3 @@ def test_kill9_mid_condition_then_resume(tmp_path: Path) -> None:
         assert is_complete(out / "sub-P01" / f"cond-{cond}" / f"sub-P01_cond-{cond}_bag")
     kinds = [e["kind"] for e in read_events(out / "sub-P01" / "sub-P01_events.jsonl")]
     assert "resume" in kinds and kinds.count("ratings") == len(order)
-
-
-def test_new_session_refuses_existing_participant(tmp_path: Path) -> None:
-    protocol = small_protocol(tmp_path, 'conditions = ["tactile"]')
-    out = tmp_path / "study"
-    first = subprocess.run(_session_cmd(protocol, out, "--pace", "0"), capture_output=True, text=True,
-                           cwd=tmp_path, timeout=240)
-    assert first.returncode == 0, first.stderr
-    again = subprocess.run(_session_cmd(protocol, out, "--pace", "0"), capture_output=True, text=True,
-                           cwd=tmp_path, timeout=60)
-    assert again.returncode == 2
-    assert "participant 'P01' already exists" in again.stderr and again.stderr.count("\n") == 1
