@@ -30,6 +30,7 @@ from interfaces.types import Intent, OdometrySample, Velocity
 from interfaces.voice.recognizer import (
     DEFAULT_MIN_CONFIDENCE_MOVE,
     DEFAULT_MIN_CONFIDENCE_STOP,
+    DEFAULT_MIN_MARGIN_MOVE,
     Recognition,
     SphinxCommandRecognizer,
     parse_command,
@@ -44,7 +45,7 @@ log = logging.getLogger(__name__)
 ENGINES = ("sphinx", "google", "whisper", "vosk")
 _POSITIVE = ("max_linear", "max_angular", "turn_angle_deg", "turn_rate", "turn_timeout_s", "speed_step",
              "phrase_time_limit_s", "ambient_calibration_s")
-_FINITE = ("min_confidence_move", "min_confidence_stop", "turn_tolerance_deg")
+_FINITE = ("min_confidence_move", "min_confidence_stop", "min_margin_move", "turn_tolerance_deg")
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,7 +71,7 @@ class VoiceConfig:
     engine : str
         Recogniser for the microphone: ``sphinx`` (offline, default) or one of
         SpeechRecognition's online engines (:data:`ENGINES`).
-    min_confidence_move, min_confidence_stop : float
+    min_confidence_move, min_confidence_stop, min_margin_move : float
         Rejection thresholds of the offline recogniser (see
         :mod:`interfaces.voice.recognizer`).
     phrase_time_limit_s : float
@@ -93,6 +94,7 @@ class VoiceConfig:
     engine: str = "sphinx"
     min_confidence_move: float = DEFAULT_MIN_CONFIDENCE_MOVE
     min_confidence_stop: float = DEFAULT_MIN_CONFIDENCE_STOP
+    min_margin_move: float = DEFAULT_MIN_MARGIN_MOVE
     phrase_time_limit_s: float = 3.0
     ambient_calibration_s: float = 1.0
     microphone_index: int | None = None
@@ -295,6 +297,7 @@ class VoiceController:
                 SphinxCommandRecognizer(
                     min_confidence_move=self.config.min_confidence_move,
                     min_confidence_stop=self.config.min_confidence_stop,
+                    min_margin_move=self.config.min_margin_move,
                 )
                 if self.config.engine == "sphinx"
                 else OnlineRecognizer(self.config.engine)

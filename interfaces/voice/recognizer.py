@@ -19,6 +19,14 @@ scores are comparable. An utterance is accepted only above a threshold,
 separately for moving commands and for ``stop`` (a false ``stop`` is safe, a
 missed one is not, so ``stop`` is accepted more readily).
 
+A moving command must also beat every *other* command: the grammar pass's
+n-best list gives each command's best path score, and the winner's lead over
+the runner-up, per speech frame, must reach ``min_margin_move``. This rejects
+utterances the grammar cannot tell apart, such as a "turn left" whose "left"
+scores almost as well as "right" (a turn the wrong way) and out-of-grammar
+phrases that share only "turn" with two commands. A command with no rival in
+the n-best list has an infinite margin.
+
 The decoder is used directly rather than through SpeechRecognition's
 ``recognize_sphinx(grammar=...)``, which writes a ``.fsg`` next to the grammar
 and fails on its second call when that file is left over.
@@ -44,6 +52,7 @@ __all__ = [
     "COMMAND_PHRASES",
     "DEFAULT_MIN_CONFIDENCE_MOVE",
     "DEFAULT_MIN_CONFIDENCE_STOP",
+    "DEFAULT_MIN_MARGIN_MOVE",
     "Recognition",
     "SphinxCommandRecognizer",
     "parse_command",
@@ -62,6 +71,10 @@ COMMAND_PHRASES: dict[str, Intent] = {
 #: the strictest thresholds that keep >= 95 % of its commands.
 DEFAULT_MIN_CONFIDENCE_MOVE = -30.0
 DEFAULT_MIN_CONFIDENCE_STOP = -40.0
+#: Chosen on the same development set: the least lead over the runner-up command
+#: (per speech frame) that halves its turn-left/turn-right confusions.
+DEFAULT_MIN_MARGIN_MOVE = 1.0
+_NBEST = 20  # n-best entries read for the runner-up command
 SAMPLE_RATE_HZ = 16000
 _FRAME_S = 0.01
 _MAX_SPEECH_S = 3.0  # a command is short; longer speech is not one
@@ -102,6 +115,10 @@ class Recognition:
         The phone loop's transcript (for the log; '' for other engines).
     latency_s : float
         Wall time spent recognising, s.
+    margin : float or None
+        Lead of the grammar's best command over the runner-up command, per
+        speech frame (inf when no other command is in the n-best list); None
+        for engines that give none.
     """
 
     text: str
@@ -109,6 +126,7 @@ class Recognition:
     confidence: float | None
     phones: str = ""
     latency_s: float = 0.0
+    margin: float | None = None
 
 
 def read_wav_pcm16(path: str | os.PathLike[str]) -> bytes:
@@ -143,6 +161,9 @@ class SphinxCommandRecognizer:
         Least confidence to accept ``turn_left``, ``turn_right``, ``speed_up``.
     min_confidence_stop : float
         Least confidence to accept ``stop``.
+    min_margin_move : float
+        Least lead over the runner-up command (per speech frame) to accept
+        ``turn_left``, ``turn_right``, ``speed_up``.
     model_dir : path or None
         A pocketsphinx model folder with ``en-us/`` (acoustic model),
         ``cmudict-en-us.dict`` and ``en-us-phone.lm.bin``; default the one in
@@ -158,13 +179,16 @@ class SphinxCommandRecognizer:
         *,
         min_confidence_move: float = DEFAULT_MIN_CONFIDENCE_MOVE,
         min_confidence_stop: float = DEFAULT_MIN_CONFIDENCE_STOP,
+        min_margin_move: float = DEFAULT_MIN_MARGIN_MOVE,
         model_dir: str | os.PathLike[str] | None = None,
     ) -> None:
-        for name, value in (("min_confidence_move", min_confidence_move), ("min_confidence_stop", min_confidence_stop)):
+        for name, value in (("min_confidence_move", min_confidence_move), ("min_confidence_stop", min_confidence_stop),
+                            ("min_margin_move", min_margin_move)):
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
                 raise ValueError(f"{name} = {value!r}: expected a finite number")
         self.min_confidence_move = float(min_confidence_move)
         self.min_confidence_stop = float(min_confidence_stop)
+        self.min_margin_move = float(min_margin_move)
         self._lock = threading.Lock()
         self._decoder = self._make_decoder(model_dir)
         self._logmath = self._decoder.get_logmath()
@@ -193,6 +217,7 @@ class SphinxCommandRecognizer:
         return decoder
 
     def _decode(self, search: str, pcm: bytes) -> tuple[str, int | None, list[Any]]:
+        """Decode with one search: (hypothesis, path score in log units, word segments)."""
         d = self._decoder
         d.reinit_feat()  # fresh noise estimate: each utterance decodes the same whatever came before
         d.activate_search(search)
@@ -204,22 +229,39 @@ class SphinxCommandRecognizer:
             return "", None, []
         return hyp.hypstr.strip(), int(self._logmath.log(hyp.score)), list(d.seg() or [])
 
+    def _command_scores(self) -> dict[str, float]:
+        """Best n-best path score of each complete command phrase, from the last grammar decode."""
+        scores: dict[str, float] = {}
+        for _, hyp in zip(range(_NBEST), self._decoder.nbest()):
+            if hyp is None or hyp.score <= 0:  # the iterator can end on an empty entry
+                break
+            phrase = hyp.hypstr.strip()
+            if phrase in COMMAND_PHRASES:
+                scores[phrase] = max(scores.get(phrase, -math.inf), self._logmath.log(hyp.score))
+        return scores
+
     def recognize_pcm(self, pcm: bytes) -> Recognition:
         """Recognise one utterance: 16 kHz mono 16-bit little-endian PCM."""
         t0 = time.perf_counter()
         with self._lock:
             text, g_score, segs = self._decode("commands", pcm)
+            rivals = self._command_scores() if text in COMMAND_PHRASES else {}
             phones, p_score, _ = self._decode("phones", pcm)
         speech = sum(s.end_frame - s.start_frame + 1 for s in segs if not s.word.startswith(("<", "[", "+")))
         command = COMMAND_PHRASES.get(text)
-        confidence = -math.inf
+        confidence = margin = -math.inf
         if command is not None and g_score is not None and p_score is not None and speech > 0:
             if g_score > _UNDERFLOW and p_score > _UNDERFLOW and speech * _FRAME_S <= _MAX_SPEECH_S:
                 confidence = (g_score - p_score) / speech
-        threshold = self.min_confidence_stop if command is Intent.STOP else self.min_confidence_move
-        accepted = command if confidence >= threshold else None
-        result = Recognition(text, accepted, confidence, phones, time.perf_counter() - t0)
-        log.debug("heard %r (phones %r): confidence %.1f -> %s", text, phones, confidence, accepted)
+                best = rivals.pop(text, g_score)
+                margin = (best - max(rivals.values())) / speech if rivals else math.inf
+        if command is Intent.STOP:
+            accepted = command if confidence >= self.min_confidence_stop else None
+        else:
+            ok = confidence >= self.min_confidence_move and margin >= self.min_margin_move
+            accepted = command if ok else None
+        result = Recognition(text, accepted, confidence, phones, time.perf_counter() - t0, margin)
+        log.debug("heard %r (phones %r): confidence %.1f, margin %.1f -> %s", text, phones, confidence, margin, accepted)
         return result
 
     def recognize_audio(self, audio: Any) -> Recognition:
