@@ -7,7 +7,8 @@ pyserial's ``serial_for_url`` opens the port, so a device path
 at which its last byte was read, tared (baseline subtracted, per-taxel scale)
 and returned. A port that disappears raises :class:`SensorDisconnectedError`
 and a port that delivers no valid frame for ``timeout_s``
-raises :class:`SensorTimeoutError` (default 0.15 s): reads never block longer.
+raises :class:`SensorTimeoutError` (default 0.12 s): reads never block longer
+(plus one 20 ms poll).
 """
 
 from __future__ import annotations
@@ -115,7 +116,7 @@ class SerialTactileSensor:
         Framing (see :mod:`interfaces.tactile.wire`); "auto" detects it.
     timeout_s : float
         No valid frame for this long raises :class:`SensorTimeoutError`, s
-        (0.15 s: 7 frame periods at 50 Hz, so silence is reported within 200 ms).
+        (0.12 s: 6 frame periods at 50 Hz, so silence is reported within 200 ms).
     tare : Tare, optional
         Baseline and scale; default: zero baseline, counts / 4095.
     clock : Clock, optional
@@ -133,7 +134,7 @@ class SerialTactileSensor:
         *,
         baudrate: int = 115200,
         wire: str = "auto",
-        timeout_s: float = 0.15,
+        timeout_s: float = 0.12,
         tare: Tare | None = None,
         clock: Clock | None = None,
         min_response_counts: float = 50.0,
@@ -200,25 +201,24 @@ class SerialTactileSensor:
         deadline = self._clock.now() + self.timeout_s
         received = 0
         while not self._pending:
-            remaining = deadline - self._clock.now()
-            if remaining <= 0:
+            # Read before judging the deadline: after this thread was held up, the bytes
+            # already waiting count; only a port that delivers no valid frame times out.
+            try:
+                data = self._port.read(max(1, self._port.in_waiting))
+            except (self._serial_exception, OSError) as exc:
+                raise SensorDisconnectedError(f"tactile sensor port {self.url!r} disconnected: {exc}") from exc
+            if data:
+                received += len(data)
+                now = self._clock.now()
+                for frame in self._decoder.feed(data):
+                    # Frames completed by one read share its arrival time; 1 us apart keeps stamps increasing.
+                    self._last_t = max(now, self._last_t + 1e-6)
+                    self._pending.append((self._last_t, frame))
+            if not self._pending and self._clock.now() >= deadline:
                 raise SensorTimeoutError(
                     f"no valid tactile frame from {self.url!r} for {self.timeout_s:g} s "
                     f"({received} bytes received; {self.stats})"
                 )
-            try:
-                waiting = self._port.in_waiting
-                data = self._port.read(max(1, waiting))
-            except (self._serial_exception, OSError) as exc:
-                raise SensorDisconnectedError(f"tactile sensor port {self.url!r} disconnected: {exc}") from exc
-            if not data:
-                continue
-            received += len(data)
-            now = self._clock.now()
-            for frame in self._decoder.feed(data):
-                # Frames completed by one read share its arrival time; 1 us apart keeps stamps increasing.
-                self._last_t = max(now, self._last_t + 1e-6)
-                self._pending.append((self._last_t, frame))
         t, frame = self._pending.popleft()
         counts = frame.values.astype(float)
         if self._cmin is None or self._cmax is None:

@@ -122,7 +122,7 @@ def test_silent_port_raises_timeout_within_200_ms(pty_port: Pty) -> None:
         sensor.read_frame()
         last = time.monotonic()
         writer.join(timeout=2)
-        with pytest.raises(SensorTimeoutError, match=r"no valid tactile frame .* for 0\.15 s"):
+        with pytest.raises(SensorTimeoutError, match=r"no valid tactile frame .* for 0\.12 s"):
             sensor.read_frame()
         assert time.monotonic() - last < 0.2
 
