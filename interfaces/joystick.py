@@ -23,6 +23,7 @@ from typing import Any
 
 from interfaces.errors import JoystickError
 from interfaces.events import EventSink, null_sink
+from interfaces.sdl_events import get_events
 from interfaces.types import Velocity
 
 __all__ = ["RESPONSES", "JoystickConfig", "JoystickController", "axes_to_velocity"]
@@ -265,7 +266,7 @@ class JoystickController:
     def _check_connection(self, now: float) -> None:
         pg = self._pg
         removed = added = False
-        for event in pg.event.get([pg.JOYDEVICEREMOVED, pg.JOYDEVICEADDED]):
+        for event in get_events([pg.JOYDEVICEREMOVED, pg.JOYDEVICEADDED]):
             if event.type == pg.JOYDEVICEREMOVED and event.instance_id == self._instance_id:
                 removed = True
             elif event.type == pg.JOYDEVICEADDED:

@@ -20,6 +20,7 @@ from typing import Any, NamedTuple, Self
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from interfaces.sdl_events import get_events
 from interfaces.types import INTENT_LABELS
 from study.ui import draw
 
@@ -241,7 +242,7 @@ class CalibrationScreen:
             raise ValueError(f"calibration stage {stage!r}: expected one of {STAGES}")
         surface = self._ensure()
         actions: list[str] = []
-        for event in pygame.event.get():
+        for event in get_events():
             if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
                 actions.append("abort")
             elif event.type == pygame.KEYDOWN and event.key == pygame.K_SPACE:
@@ -334,7 +335,7 @@ class CalibrationScreen:
         import pygame
 
         page = prompt_layout(len(state.labels), self._ensure().get_size())
-        for event in pygame.event.get():
+        for event in get_events():
             if event.type == pygame.QUIT:
                 state.press("escape")
             elif event.type == pygame.KEYDOWN:

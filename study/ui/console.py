@@ -31,6 +31,7 @@ from typing import Any, NamedTuple, Self
 import numpy as np
 from numpy.typing import NDArray
 
+from interfaces.sdl_events import get_events
 from study.live import LiveSnapshot
 from study.ui import draw
 from study.ui.room_map import MapTransform, footprint_corners, room_view
@@ -166,7 +167,7 @@ class Console:
 
         self.open()  # cheap when the window is already ours; takes it back after another screen
         events: list[ConsoleEvent] = []
-        for event in pygame.event.get():
+        for event in get_events():
             if event.type == pygame.QUIT:
                 events += [ConsoleEvent("estop", None, "window"), ConsoleEvent("abort", None, "window")]
             elif event.type == pygame.KEYDOWN:

@@ -22,8 +22,16 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
 
+from interfaces.sdl_events import get_events
 from study.ui import draw
-from study.ui.ratings import QuestionnaireItem, QuestionnaireState, RatingError, hit, import_ratings_csv, layout
+from study.ui.ratings import (
+    QuestionnaireItem,
+    QuestionnaireState,
+    RatingError,
+    hit,
+    import_ratings_csv,
+    layout,
+)
 
 __all__ = [
     "QuestionnaireAborted",
@@ -136,7 +144,7 @@ class QuestionnaireWindow:
 
         if self._surface is None:
             self.open()
-        for event in pygame.event.get():
+        for event in get_events():
             if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
                 self.aborted = True
                 break
