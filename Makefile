@@ -21,7 +21,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/tacnav demo
+	$(BIN)/tacnav demo --force
 
 evaluate: $(STAMP)
 	$(BIN)/tacnav evaluate --quick
