@@ -9,7 +9,9 @@ too (the checksum detects corruption and edits; the allow-list is what keeps
 a hostile file from running code).
 
 To let a new classifier type be saved, add its dotted name to
-:data:`ALLOWED_TYPES` (one line).
+:data:`ALLOWED_TYPES` (one line). Every factory method but the CNNs can be
+saved; a torch network is not a type skops can load safely, so ``cnn`` and
+``cnn-circular`` models are refused by name (retrain them instead).
 """
 
 from __future__ import annotations
@@ -32,11 +34,15 @@ log = logging.getLogger(__name__)
 
 #: Types beyond skops' defaults that a Tac-Nav classifier file may hold.
 ALLOWED_TYPES: tuple[str, ...] = (
+    "interfaces.tactile.baselines.CovarianceRidge",
+    "interfaces.tactile.baselines.TaxelSeries",
     "interfaces.tactile.cksvm.CylindricalKernelSVC",
     "interfaces.tactile.cksvm.CylindricalKernelSearchCV",
     "interfaces.tactile.features.FeatureExtractor",
     "interfaces.tactile.features.Flattener",
     "interfaces.tactile.features.MapStandardizer",
+    "pyriemann.classification.MDM",
+    "pyriemann.estimation.Covariances",
     "sklearn.metrics._scorer._PassthroughScorer",
     "sklearn.model_selection._split.StratifiedKFold",
 )

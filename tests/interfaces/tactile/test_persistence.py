@@ -50,6 +50,17 @@ def test_round_trip(method: str, data: tuple[np.ndarray, np.ndarray], tmp_path: 
     np.testing.assert_allclose(loaded.decision_function(X[1::2]), model.decision_function(X[1::2]))
 
 
+@pytest.mark.parametrize("method", ["mlp", "mdcm"])
+def test_round_trip_of_the_baselines(method: str, data: tuple[np.ndarray, np.ndarray], tmp_path: Path) -> None:
+    from threadpoolctl import threadpool_limits
+
+    X, y = data
+    with threadpool_limits(1):  # small matrices: threads only contend
+        model = make_intent_classifier(method, random_state=0).fit(X[::4], y[::4])
+        loaded = load_classifier(save_classifier(model, tmp_path / f"{method}.skops"))
+        np.testing.assert_array_equal(loaded.predict(X[1::4]), model.predict(X[1::4]))
+
+
 def test_never_overwrites(ck_svm, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     path = save_classifier(ck_svm, tmp_path / "m.skops")
     with pytest.raises(FileExistsError, match=r"m\.skops' exists; not overwriting it"):
