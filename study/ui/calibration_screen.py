@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from pathlib import Path
-from types import TracebackType
-from typing import Any, NamedTuple, Self
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from interfaces.sdl_events import get_events
 from interfaces.types import INTENT_LABELS
 from study.ui import draw
+from study.ui.window import Window
 
 __all__ = [
     "DEFAULT_INSTRUCTIONS",
@@ -161,7 +160,7 @@ def prompt_layout(n: int, size: tuple[int, int]) -> dict[str, Any]:
     }
 
 
-class CalibrationScreen:
+class CalibrationScreen(Window):
     """Big-text calibration prompts for the participant, and the experimenter's accept prompt.
 
     Parameters
@@ -195,14 +194,6 @@ class CalibrationScreen:
         self.title = title
         self._surface: Any = None
         self._created = False
-
-    def open(self) -> Self:
-        """Open (or take over) the window."""
-        self._surface, self._created = draw.open_window(self.size, fullscreen=self.fullscreen, title=self.title)
-        return self
-
-    def _ensure(self) -> Any:
-        return self.open()._surface  # cheap when the window is already ours
 
     def show_prompt(
         self,
@@ -399,22 +390,3 @@ class CalibrationScreen:
                 clock.tick(fps)
         return state.decision
 
-    def save_screenshot(self, path: str | Path) -> Path:
-        """Write the last drawn frame to ``path`` (PNG)."""
-        return draw.save_surface(self._ensure(), path)
-
-    def close(self) -> None:
-        """Close the window if this screen opened it."""
-        import pygame
-
-        if self._created:
-            pygame.display.quit()
-        self._surface = None
-
-    def __enter__(self) -> Self:
-        return self.open()
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()

@@ -24,9 +24,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
-from types import TracebackType
-from typing import Any, NamedTuple, Self
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,6 +33,7 @@ from interfaces.sdl_events import get_events
 from study.live import LiveSnapshot
 from study.ui import draw
 from study.ui.room_map import MapTransform, footprint_corners, room_view
+from study.ui.window import Window
 
 __all__ = ["DEFAULT_PHASE_KEYS", "Console", "ConsoleEvent"]
 
@@ -77,7 +76,7 @@ def _colormap(name: str = "viridis") -> NDArray[np.uint8]:
     return (colormaps[name](np.linspace(0.0, 1.0, 256))[:, :3] * 255).astype(np.uint8)
 
 
-class Console:
+class Console(Window):
     """The experimenter's live window.
 
     Parameters
@@ -145,11 +144,6 @@ class Console:
         self._surface: Any = None
         self._created = False
 
-    def open(self) -> Self:
-        """Open (or take over) the window."""
-        self._surface, self._created = draw.open_window(self.size, fullscreen=self.fullscreen, title=self.title)
-        return self
-
     def update(self, snapshot: LiveSnapshot) -> list[ConsoleEvent]:
         """Draw ``snapshot`` and return the experimenter's key events since the last call.
 
@@ -182,28 +176,6 @@ class Console:
                 self.on_event(console_event)
         self.draw(snapshot)
         return events
-
-    def save_screenshot(self, path: str | Path) -> Path:
-        """Write the last drawn frame to ``path`` (PNG)."""
-        if self._surface is None:
-            self.open()
-        return draw.save_surface(self._surface, path)
-
-    def close(self) -> None:
-        """Close the window if this console opened it."""
-        import pygame
-
-        if self._created:
-            pygame.display.quit()
-        self._surface = None
-
-    def __enter__(self) -> Self:
-        return self.open()
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
 
     # -- drawing ---------------------------------------------------------------
 

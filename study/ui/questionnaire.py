@@ -18,8 +18,6 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Mapping, Sequence
-from pathlib import Path
-from types import TracebackType
 from typing import Any, Self
 
 from interfaces.sdl_events import get_events
@@ -32,6 +30,7 @@ from study.ui.ratings import (
     import_ratings_csv,
     layout,
 )
+from study.ui.window import Window
 
 __all__ = [
     "QuestionnaireAborted",
@@ -71,7 +70,7 @@ def key_name(event: Any) -> str | None:
     return text if len(text) == 1 and text.isdigit() else None
 
 
-class QuestionnaireWindow:
+class QuestionnaireWindow(Window):
     """The questionnaire in a pygame window.
 
     Parameters
@@ -132,9 +131,7 @@ class QuestionnaireWindow:
 
     def open(self) -> Self:
         """Open (or take over) the window and draw the first page."""
-        self._surface, self._created = draw.open_window(
-            self.size, fullscreen=self.fullscreen, title=self.title
-        )
+        super().open()
         self.draw()
         return self
 
@@ -272,27 +269,6 @@ class QuestionnaireWindow:
         submit = page["targets"][-1]
         draw.draw_button(surface, submit.rect, "Done", size=int(base * 1.4), fill=draw.GOOD)
 
-    def save_screenshot(self, path: str | Path) -> Path:
-        """Write the current page to ``path`` (PNG)."""
-        if self._surface is None:
-            self.open()
-        return draw.save_surface(self._surface, path)
-
-    def close(self) -> None:
-        """Close the window if this questionnaire opened it."""
-        import pygame
-
-        if self._created:
-            pygame.display.quit()
-        self._surface = None
-
-    def __enter__(self) -> Self:
-        return self.open()
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
 
 
 def run_questionnaire(
