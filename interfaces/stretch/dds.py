@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import logging
 import math
-import threading
 import time
 from types import ModuleType
 from typing import Any
@@ -226,17 +225,6 @@ class DdsLink(LiveLink):
         self.navigation_mode = bool(success)
         log.log(logging.INFO if success else logging.WARNING, "navigation mode: %s (%s)", success, message)
         return self.navigation_mode
-
-    def _on_restored(self) -> None:
-        # A restarted driver starts in position mode again: ask once more, off this thread.
-        if self._switch_requested:
-            threading.Thread(target=self._renavigate, name="navigation-mode", daemon=True).start()
-
-    def _renavigate(self) -> None:
-        try:
-            self.switch_to_navigation_mode()
-        except Exception as exc:  # the link may be closing under us
-            log.warning("could not ask for navigation mode again: %s", exc)
 
     def hint(self) -> str:
         mode = {None: "not requested", True: "switched", False: "NOT confirmed"}[self.navigation_mode]

@@ -110,8 +110,23 @@ class LiveLink:
         """What the user should check when no odometry comes (subclasses name their setup)."""
         return "check that the robot's driver is running and publishing /odom"
 
+    _switch_requested: bool = False  # set by a subclass that asked for navigation mode at start
+
+    def switch_to_navigation_mode(self, timeout: float = 2.0) -> bool:
+        """Ask the driver for navigation mode; True if it switched (subclasses that can, override)."""
+        return False
+
     def _on_restored(self) -> None:
-        """Called when odometry is back after a loss (e.g. re-request navigation mode)."""
+        """Odometry is back after a loss: a restarted driver starts in position
+        mode again, so ask once more (off the monitor's thread)."""
+        if self._switch_requested:
+            threading.Thread(target=self._renavigate, name="navigation-mode", daemon=True).start()
+
+    def _renavigate(self) -> None:
+        try:
+            self.switch_to_navigation_mode()
+        except Exception as exc:  # the link may be closing under us
+            log.warning("could not ask for navigation mode again: %s", exc)
 
     def _begin(self) -> None:
         """Start the odometry timers and the 20 Hz publisher thread."""

@@ -133,17 +133,6 @@ class Ros2Link(LiveLink):
         finally:
             self._node.destroy_client(client)
 
-    def _on_restored(self) -> None:
-        # A restarted driver starts in position mode again: ask once more, off this thread.
-        if self._switch_requested:
-            threading.Thread(target=self._renavigate, name="navigation-mode", daemon=True).start()
-
-    def _renavigate(self) -> None:
-        try:
-            self.switch_to_navigation_mode()
-        except Exception as exc:  # the link may be closing under us
-            log.warning("could not ask for navigation mode again: %s", exc)
-
     def hint(self) -> str:
         mode = {None: "not requested", True: "switched", False: "NOT confirmed"}[self.navigation_mode]
         return (
