@@ -95,7 +95,7 @@ def test_trigger_carries_the_rmw_cyclonedds_request_header() -> None:
         get_types_from_msg("uint64 client_id\nint64 sequence_number\nuint8 structure_needs_at_least_one_member", "t/msg/Req")
         | get_types_from_msg("uint64 client_id\nint64 sequence_number\nbool success\nstring message", "t/msg/Res")
     )
-    Req, Res = store.types["t/msg/Req"], store.types["t/msg/Res"]
+    Req = store.types["t/msg/Req"]
     data = wire(msg.TriggerRequest(client_id=0x0102030405060708, sequence_number=3))
     assert data[4:12] == (0x0102030405060708).to_bytes(8, "little")
     assert data == store.serialize_cdr(
