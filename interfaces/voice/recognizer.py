@@ -261,7 +261,8 @@ class SphinxCommandRecognizer:
             ok = confidence >= self.min_confidence_move and margin >= self.min_margin_move
             accepted = command if ok else None
         result = Recognition(text, accepted, confidence, phones, time.perf_counter() - t0, margin)
-        log.debug("heard %r (phones %r): confidence %.1f, margin %.1f -> %s", text, phones, confidence, margin, accepted)
+        log.debug("heard %r (phones %r): confidence %.1f, margin %.1f -> %s",
+                  text, phones, confidence, margin, accepted)
         return result
 
     def recognize_audio(self, audio: Any) -> Recognition:

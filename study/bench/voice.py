@@ -2,13 +2,14 @@
 
 Figures: commands recognised correctly (goal >= 95 %), out-of-grammar phrases
 accepted as a command (goal <= 1 in 8) and as a *moving* command, the
-confusions, and the recognition latency per utterance (median, p90; wall
+confusions (and commands accepted as the wrong command), and the recognition latency per utterance (median, p90; wall
 time of both decoding passes, audio already in memory).
 """
 
 from __future__ import annotations
 
 import csv
+import math
 import statistics
 import time
 from collections import Counter
@@ -42,8 +43,8 @@ def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: An
     confusions: Counter[str] = Counter()
     oog_accepted: list[str] = []
     latencies, factors = [], []
-    n_cmd = n_ok = n_oog = n_moving = 0
-    scored: list[tuple[str, str | None, float]] = []  # expected, grammar's command, confidence
+    n_cmd = n_ok = n_confused = n_oog = n_moving = 0
+    scored: list[tuple[str, str | None, float, float]] = []  # expected, grammar's command, confidence, margin
     for row in rows:
         pcm = read_wav_pcm16(folder / row["file"])
         result = recognizer.recognize_pcm(pcm)
@@ -51,12 +52,15 @@ def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: An
         factors.append(result.latency_s / (len(pcm) / 2 / 16000))
         got = result.command.value if result.command is not None else None
         heard_cmd = parse_command(result.text)
-        scored.append((row["expected"], heard_cmd.value if heard_cmd else None, float(result.confidence)))
+        margin = float(result.margin) if result.margin is not None else -math.inf
+        scored.append((row["expected"], heard_cmd.value if heard_cmd else None, float(result.confidence), margin))
         if row["expected"]:
             n_cmd += 1
             n_ok += got == row["expected"]
+            n_confused += got is not None and got != row["expected"]
             if got != row["expected"]:
-                heard = f"rejected, heard {result.text!r} at {result.confidence:.1f}" if got is None else got
+                why = f"rejected, heard {result.text!r} at {result.confidence:.1f}, margin {margin:.1f}"
+                heard = why if got is None else got
                 confusions[f"{row['expected']} -> {heard} ({row['voice']}, {row['speed_wpm']} wpm)"] += 1
         else:
             n_oog += 1
@@ -67,6 +71,7 @@ def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: An
         "commands_total": n_cmd,
         "commands_correct": n_ok,
         "commands_correct_pct": round(100.0 * n_ok / n_cmd, 1) if n_cmd else None,
+        "commands_confused": n_confused,
         "command_errors": dict(sorted(confusions.items())),
         "oog_total": n_oog,
         "oog_accepted": len(oog_accepted),
@@ -78,21 +83,28 @@ def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: An
         "recognizer_load_s": round(load_s, 2),
         "min_confidence_move": recognizer.min_confidence_move,
         "min_confidence_stop": recognizer.min_confidence_stop,
-        "move_threshold_sweep": _sweep(scored, recognizer.min_confidence_stop),
+        "min_margin_move": recognizer.min_margin_move,
+        "move_threshold_sweep": _sweep(scored, recognizer.min_confidence_stop, recognizer.min_margin_move),
+        "no_margin_sweep": _sweep(scored, recognizer.min_confidence_stop, -math.inf),
     }
 
 
-def _sweep(scored: list[tuple[str, str | None, float]], stop_threshold: float) -> dict[str, dict[str, int]]:
-    """Counts at other ``min_confidence_move`` values, from the recorded confidences."""
+def _sweep(
+    scored: list[tuple[str, str | None, float, float]], stop_threshold: float, min_margin: float
+) -> dict[str, dict[str, int]]:
+    """Counts at other ``min_confidence_move`` values (margin check at ``min_margin``), recounted."""
     out = {}
     for t in SWEEP:
-        def accepted(cmd: str | None, conf: float) -> bool:
-            return cmd is not None and conf >= (stop_threshold if cmd == "stop" else t)
+        def accepted(cmd: str | None, conf: float, margin: float) -> bool:
+            if cmd == "stop":
+                return conf >= stop_threshold
+            return cmd is not None and conf >= t and margin >= min_margin
 
         out[f"{t:g}"] = {
-            "commands_correct": sum(e == c and accepted(c, v) for e, c, v in scored if e),
-            "oog_accepted": sum(accepted(c, v) for e, c, v in scored if not e),
-            "oog_accepted_moving": sum(c != "stop" and accepted(c, v) for e, c, v in scored if not e),
+            "commands_correct": sum(e == c and accepted(c, v, m) for e, c, v, m in scored if e),
+            "commands_confused": sum(e != c and accepted(c, v, m) for e, c, v, m in scored if e),
+            "oog_accepted": sum(accepted(c, v, m) for e, c, v, m in scored if not e),
+            "oog_accepted_moving": sum(c != "stop" and accepted(c, v, m) for e, c, v, m in scored if not e),
         }
     return out
 

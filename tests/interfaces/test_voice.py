@@ -51,6 +51,7 @@ def test_protocol_section_maps_to_the_config() -> None:
         ({"speed_step": 0}, r"speed_step = 0: expected a number > 0"),
         ({"engine": "siri"}, r"engine = 'siri': expected one of \['sphinx', 'google', 'whisper', 'vosk'\]"),
         ({"min_confidence_move": float("nan")}, r"min_confidence_move = nan: expected a finite number"),
+        ({"min_margin_move": "1"}, r"min_margin_move = '1': expected a finite number"),
         ({"speed_step": 0.2}, r"speed_step = 0\.2: expected at most max_linear = 0\.14"),
         ({"turn_rate": True}, r"turn_rate = True: expected a number > 0"),
         ({"controller": "joystick"}, r"controller = 'joystick': expected 'voice'"),
@@ -217,6 +218,25 @@ def test_out_of_grammar_speech_scores_below_commands(recognizer) -> None:
     assert command.command is Intent.TURN_RIGHT
     assert other.command is None and other.text.startswith("turn")  # the grammar alone would have turned
     assert other.confidence < recognizer.min_confidence_move < command.confidence
+
+
+def test_margin_rejects_a_turn_the_confidence_alone_would_accept(recognizer) -> None:
+    """"turn on the light": "turn" fits, and "left" fits its rest hardly better than "right"."""
+    result = recognizer.recognize_file(FIXTURES / "oog_turn_on_the_light_en-gb-x-rp-m3.wav")
+    assert result.text == "turn left" and result.confidence >= recognizer.min_confidence_move
+    assert result.margin < recognizer.min_margin_move and result.command is None
+
+
+def test_a_clear_command_has_a_wide_margin(recognizer) -> None:
+    result = recognizer.recognize_file(FIXTURES / "cmd_turn_left_en-gb-x-rp-m3_140.wav")
+    assert result.command is Intent.TURN_LEFT and result.margin >= 3 * recognizer.min_margin_move
+
+
+def test_bad_margin_is_named() -> None:
+    from interfaces.voice import SphinxCommandRecognizer
+
+    with pytest.raises(ValueError, match=r"min_margin_move = inf: expected a finite number"):
+        SphinxCommandRecognizer(min_margin_move=math.inf)
 
 
 def test_microphone_callback_path_with_audio_data(recognizer) -> None:
