@@ -250,11 +250,11 @@ class SphinxCommandRecognizer:
         speech = sum(s.end_frame - s.start_frame + 1 for s in segs if not s.word.startswith(("<", "[", "+")))
         command = COMMAND_PHRASES.get(text)
         confidence = margin = -math.inf
-        if command is not None and g_score is not None and p_score is not None and speech > 0:
-            if g_score > _UNDERFLOW and p_score > _UNDERFLOW and speech * _FRAME_S <= _MAX_SPEECH_S:
-                confidence = (g_score - p_score) / speech
-                best = rivals.pop(text, g_score)
-                margin = (best - max(rivals.values())) / speech if rivals else math.inf
+        scored = command is not None and g_score is not None and p_score is not None and speech > 0
+        if scored and g_score > _UNDERFLOW and p_score > _UNDERFLOW and speech * _FRAME_S <= _MAX_SPEECH_S:
+            confidence = (g_score - p_score) / speech
+            best = rivals.pop(text, g_score)
+            margin = (best - max(rivals.values())) / speech if rivals else math.inf
         if command is Intent.STOP:
             accepted = command if confidence >= self.min_confidence_stop else None
         else:

@@ -95,7 +95,7 @@ def _sweep(
     """Counts at other ``min_confidence_move`` values (margin check at ``min_margin``), recounted."""
     out = {}
     for t in SWEEP:
-        def accepted(cmd: str | None, conf: float, margin: float) -> bool:
+        def accepted(cmd: str | None, conf: float, margin: float, t: float = t) -> bool:
             if cmd == "stop":
                 return conf >= stop_threshold
             return cmd is not None and conf >= t and margin >= min_margin

@@ -37,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
 
         config = load_protocol(args.protocol).controller_config("voice")
     recognizer = SphinxCommandRecognizer(
-        min_confidence_move=config.min_confidence_move, min_confidence_stop=config.min_confidence_stop
+        min_confidence_move=config.min_confidence_move, min_confidence_stop=config.min_confidence_stop,
+        min_margin_move=config.min_margin_move,
     )
     result = recognizer.recognize_file(args.file)
     if result.command is not None:
@@ -46,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"heard {result.text!r} (phones {result.phones!r}), confidence {result.confidence:.1f} "
             f"(accept moving >= {config.min_confidence_move:g}, stop >= {config.min_confidence_stop:g}), "
+            f"margin {result.margin:.1f} (moving needs >= {config.min_margin_move:g}), "
             f"{1000 * result.latency_s:.0f} ms",
             file=sys.stderr,
         )
