@@ -18,9 +18,10 @@ import logging
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
+from interfaces.config_table import check_table_keys
 from interfaces.errors import JoystickError
 from interfaces.events import EventSink, null_sink
 from interfaces.sdl_events import get_events
@@ -87,12 +88,7 @@ class JoystickConfig:
         ValueError
             Naming the bad key and value and what was expected.
         """
-        if not isinstance(d, Mapping):
-            raise ValueError(f"joystick config must be a table, got {d!r}")
-        names = [f.name for f in fields(cls)]
-        unknown = sorted(set(d) - set(names))
-        if unknown:
-            raise ValueError(f"unknown key {unknown[0]!r} in the joystick config; expected keys from {names}")
+        check_table_keys(d, cls, "joystick config")
         for key, value in d.items():
             if key in ("forward_speed", "turn_rate", "max_linear", "max_angular"):
                 _check(key, value, isinstance(value, int | float) and math.isfinite(value) and value > 0, "a number > 0")

@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-from interfaces.tactile.output_filter import OUTPUT_FILTERS, OutputFilter, make_output_filter
+from interfaces.config_table import check_table_keys
+from interfaces.tactile.output_filter import (
+    OUTPUT_FILTERS,
+    OutputFilter,
+    make_output_filter,
+)
 
 __all__ = ["TactileConfig"]
 
@@ -82,12 +87,7 @@ class TactileConfig:
         Missing keys take the defaults. Raises ``ValueError`` naming the bad
         key and value and what was expected.
         """
-        if not isinstance(d, Mapping):
-            raise ValueError(f"tactile config must be a table, got {d!r}")
-        names = [f.name for f in fields(cls)]
-        unknown = sorted(set(d) - set(names))
-        if unknown:
-            raise ValueError(f"unknown key {unknown[0]!r} in the tactile config; expected keys from {names}")
+        check_table_keys(d, cls, "tactile config")
         kwargs: dict[str, Any] = {}
         for key, value in d.items():
             if key in cls._POSITIVE:

@@ -20,10 +20,11 @@ import logging
 import math
 import threading
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 from interfaces.clock import Clock, MonotonicClock
+from interfaces.config_table import check_table_keys
 from interfaces.errors import RecognizerError
 from interfaces.events import EventSink, null_sink
 from interfaces.types import Intent, OdometrySample, Velocity
@@ -109,12 +110,7 @@ class VoiceConfig:
         ValueError
             Naming the bad key and value and what was expected.
         """
-        if not isinstance(d, Mapping):
-            raise ValueError(f"voice config must be a table, got {d!r}")
-        names = [f.name for f in fields(cls)]
-        unknown = sorted(set(d) - set(names))
-        if unknown:
-            raise ValueError(f"unknown key {unknown[0]!r} in the voice config; expected keys from {names}")
+        check_table_keys(d, cls, "voice config")
         kwargs: dict[str, Any] = {}
         for key, value in d.items():
             number = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
