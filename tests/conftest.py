@@ -8,6 +8,10 @@ inherits the environment) uses the project's loopback profile.
 from __future__ import annotations
 
 import os
+import selectors
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -29,3 +33,45 @@ def dds_domain() -> int:
     Derived from the process id so parallel runs on one machine do not meet.
     """
     return 100 + os.getpid() % 100
+
+
+def start_fake_stretch(domain: int, *extra: str, timeout: float = 20.0) -> subprocess.Popen[str]:
+    """Start ``tacnav fake-stretch`` on ``domain`` and wait (bounded) for its ready line."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "study.cli", "fake-stretch", "--domain", str(domain), *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ),  # carries CYCLONEDDS_URI (loopback profile) from tests/conftest.py
+    )
+    assert proc.stdout is not None
+    with selectors.DefaultSelector() as sel:
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        if not sel.select(timeout):
+            proc.kill()
+            raise AssertionError(f"fake-stretch printed nothing within {timeout} s")
+    line = proc.stdout.readline()
+    if "ready" not in line:
+        proc.kill()
+        raise AssertionError(f"fake-stretch did not start: {line!r} {proc.stderr.read() if proc.stderr else ''}")
+    return proc
+
+
+@pytest.fixture
+def fake_stretch(dds_domain: int) -> Iterator[Callable[..., subprocess.Popen[str]]]:
+    """Factory: ``fake_stretch(*args)`` starts a stand-in on this run's domain; all are killed after."""
+    procs: list[subprocess.Popen[str]] = []
+
+    def start(*extra: str, timeout: float = 20.0) -> subprocess.Popen[str]:
+        proc = start_fake_stretch(dds_domain, *extra, timeout=timeout)
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(timeout=10)
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()

@@ -44,41 +44,24 @@ def test_console_keys_drive_a_live_joystick_trial(tmp_path: Path) -> None:
     assert (tmp_path / "console.png").stat().st_size > 1000
 
 
-def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, dds_domain: int) -> None:
+def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, fake_stretch, dds_domain: int) -> None:  # noqa: ANN001
     """Real DDS traffic on loopback: `tacnav fake-stretch` in a subprocess, the live env's dds link."""
-    import os
-    import selectors
-    import subprocess
-    import sys
-
     from interfaces.sdl_virtual import VirtualJoystick
 
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "study.cli", "fake-stretch", "--domain", str(dds_domain), "--mode", "navigation"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ),
-    )
-    try:
-        assert proc.stdout is not None
-        with selectors.DefaultSelector() as sel:
-            sel.register(proc.stdout, selectors.EVENT_READ)
-            assert sel.select(30), "fake-stretch printed nothing within 30 s"
-        assert "ready" in proc.stdout.readline()
-        protocol = load_protocol(PILOT)
-        env = LiveEnvironment(protocol, robot="dds", sensor="sim", domain=dds_domain)
-        with VirtualJoystick(n_axes=2) as stick:
-            stick.set_axis(1, -1.0)  # forward, 0.1 m/s
-            rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", env.session_clock()), BagRecorder(tmp_path / "bag"),
-                                TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
-            parts = env.trial("joystick", rec, {})
-            setup = TrialSetup("P01", "joystick", parts.controller, parts.link, parts.clock,
-                               room=None, console=None, timeout_s=3.0)
-            with parts.link:
-                out = run_trial(setup, rec)
-            parts.cleanup()
-            rec.close()
-    finally:
-        proc.kill()
-        proc.wait(timeout=10)
+    fake_stretch("--mode", "navigation", timeout=30.0)
+    protocol = load_protocol(PILOT)
+    env = LiveEnvironment(protocol, robot="dds", sensor="sim", domain=dds_domain)
+    with VirtualJoystick(n_axes=2) as stick:
+        stick.set_axis(1, -1.0)  # forward, 0.1 m/s
+        rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", env.session_clock()), BagRecorder(tmp_path / "bag"),
+                            TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
+        parts = env.trial("joystick", rec, {})
+        setup = TrialSetup("P01", "joystick", parts.controller, parts.link, parts.clock,
+                           room=None, console=None, timeout_s=3.0)
+        with parts.link:
+            out = run_trial(setup, rec)
+        parts.cleanup()
+        rec.close()
     assert out.reason == "timeout"
     import csv
 
