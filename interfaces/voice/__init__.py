@@ -5,6 +5,7 @@ pocketsphinx are imported when a recogniser is built or a file is read.
 """
 
 from interfaces.voice.controller import ENGINES, OnlineRecognizer, VoiceConfig, VoiceController
+from interfaces.voice.enrolment import EnrolmentSample, VoiceEnrolment, fit_enrolment
 from interfaces.voice.recognizer import (
     COMMAND_PHRASES,
     Recognition,
@@ -16,11 +17,14 @@ from interfaces.voice.recognizer import (
 __all__ = [
     "COMMAND_PHRASES",
     "ENGINES",
+    "EnrolmentSample",
     "OnlineRecognizer",
     "Recognition",
     "SphinxCommandRecognizer",
     "VoiceConfig",
     "VoiceController",
+    "VoiceEnrolment",
+    "fit_enrolment",
     "parse_command",
     "read_wav_pcm16",
 ]

@@ -43,10 +43,13 @@ import time
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from interfaces.errors import RecognizerError
 from interfaces.types import Intent
+
+if TYPE_CHECKING:
+    from interfaces.voice.enrolment import VoiceEnrolment
 
 __all__ = [
     "COMMAND_PHRASES",
@@ -164,6 +167,11 @@ class SphinxCommandRecognizer:
     min_margin_move : float
         Least lead over the runner-up command (per speech frame) to accept
         ``turn_left``, ``turn_right``, ``speed_up``.
+    enrolment : VoiceEnrolment or None
+        A participant's fitted thresholds (:mod:`interfaces.voice.enrolment`):
+        its ``min_confidence_move`` replaces the one given, and a command in
+        its ``confused`` set needs a margin of at least
+        :data:`~interfaces.voice.enrolment.CONFUSED_MIN_MARGIN`.
     model_dir : path or None
         A pocketsphinx model folder with ``en-us/`` (acoustic model),
         ``cmudict-en-us.dict`` and ``en-us-phone.lm.bin``; default the one in
@@ -180,6 +188,7 @@ class SphinxCommandRecognizer:
         min_confidence_move: float = DEFAULT_MIN_CONFIDENCE_MOVE,
         min_confidence_stop: float = DEFAULT_MIN_CONFIDENCE_STOP,
         min_margin_move: float = DEFAULT_MIN_MARGIN_MOVE,
+        enrolment: VoiceEnrolment | None = None,
         model_dir: str | os.PathLike[str] | None = None,
     ) -> None:
         for name, value in (("min_confidence_move", min_confidence_move), ("min_confidence_stop", min_confidence_stop),
@@ -189,9 +198,24 @@ class SphinxCommandRecognizer:
         self.min_confidence_move = float(min_confidence_move)
         self.min_confidence_stop = float(min_confidence_stop)
         self.min_margin_move = float(min_margin_move)
+        self.enrolment: VoiceEnrolment | None = None
+        self._confused: frozenset[Intent] = frozenset()
+        self._min_margin_confused = self.min_margin_move
         self._lock = threading.Lock()
         self._decoder = self._make_decoder(model_dir)
         self._logmath = self._decoder.get_logmath()
+        if enrolment is not None:
+            self.apply_enrolment(enrolment)
+
+    def apply_enrolment(self, enrolment: VoiceEnrolment) -> None:
+        """Use a participant's fitted thresholds from now on (see the class's ``enrolment``)."""
+        from interfaces.voice.enrolment import CONFUSED_MIN_MARGIN
+
+        with self._lock:
+            self.enrolment = enrolment
+            self.min_confidence_move = enrolment.min_confidence_move
+            self._confused = enrolment.confused
+            self._min_margin_confused = max(self.min_margin_move, CONFUSED_MIN_MARGIN)
 
     @staticmethod
     def _make_decoder(model_dir: str | os.PathLike[str] | None) -> Any:
@@ -258,7 +282,8 @@ class SphinxCommandRecognizer:
         if command is Intent.STOP:
             accepted = command if confidence >= self.min_confidence_stop else None
         else:
-            ok = confidence >= self.min_confidence_move and margin >= self.min_margin_move
+            need = self._min_margin_confused if command in self._confused else self.min_margin_move
+            ok = confidence >= self.min_confidence_move and margin >= need
             accepted = command if ok else None
         result = Recognition(text, accepted, confidence, phones, time.perf_counter() - t0, margin)
         log.debug("heard %r (phones %r): confidence %.1f, margin %.1f -> %s",

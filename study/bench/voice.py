@@ -1,6 +1,9 @@
 """Voice benchmark: offline recognition of the committed WAV fixtures.
 
-Figures: commands recognised correctly (goal >= 95 %), out-of-grammar phrases
+Each file is recognised twice: with the protocol's fixed thresholds, and with
+its voice's enrolment (``enrolment/``: each command said twice by the same
+voice at other speeds and pitches, fitted by :func:`interfaces.voice.fit_enrolment`),
+as a session's voice condition does. Figures for each: commands recognised correctly (goal >= 95 %), out-of-grammar phrases
 accepted as a command (goal <= 1 in 8) and as a *moving* command, the
 confusions (and commands accepted as the wrong command), and the recognition latency per utterance (median, p90; wall
 time of both decoding passes, audio already in memory).
@@ -20,6 +23,18 @@ SWEEP = (-40.0, -35.0, -30.0, -25.0, -20.5, -15.0)
 FIXTURES = Path(__file__).resolve().parents[2] / "tests" / "fixtures" / "voice"
 
 
+def enrol_voices(recognizer: Any, folder: Path = FIXTURES / "enrolment") -> dict[str, Any]:
+    """Each voice's :class:`~interfaces.voice.VoiceEnrolment`, from an ``enrolment/`` folder's files."""
+    from interfaces.types import Intent
+    from interfaces.voice import fit_enrolment
+
+    by_voice: dict[str, list[tuple[Intent, Any]]] = {}
+    for row in load_manifest(folder):
+        result = recognizer.recognize_file(folder / row["file"])
+        by_voice.setdefault(row["voice"], []).append((Intent(row["prompted"]), result))
+    return {voice: fit_enrolment(results) for voice, results in by_voice.items()}
+
+
 def load_manifest(folder: Path = FIXTURES) -> list[dict[str, str]]:
     """The fixture manifest rows (file, expected, text, voice, speed_wpm)."""
     path = folder / "manifest.csv"
@@ -33,8 +48,15 @@ def _p90(values: list[float]) -> float:
     return statistics.quantiles(values, n=10, method="inclusive")[-1] if len(values) > 1 else values[0]
 
 
-def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: Any = None) -> dict[str, Any]:
-    """Recognise every row's file and score it against its expected command."""
+def evaluate(
+    rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: Any = None,
+    enrolments: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Recognise every row's file and score it against its expected command.
+
+    With ``enrolments`` (voice -> VoiceEnrolment), each file is recognised with
+    its voice's enrolment applied; the threshold sweeps then do not apply.
+    """
     from interfaces.voice import SphinxCommandRecognizer, parse_command, read_wav_pcm16
 
     t0 = time.perf_counter()
@@ -46,6 +68,8 @@ def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: An
     n_cmd = n_ok = n_confused = n_oog = n_moving = 0
     scored: list[tuple[str, str | None, float, float]] = []  # expected, grammar's command, confidence, margin
     for row in rows:
+        if enrolments is not None:
+            recognizer.apply_enrolment(enrolments[row["voice"]])
         pcm = read_wav_pcm16(folder / row["file"])
         result = recognizer.recognize_pcm(pcm)
         latencies.append(result.latency_s)
@@ -67,7 +91,7 @@ def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: An
             if got is not None:
                 oog_accepted.append(f"{row['text']!r} -> {got} at {result.confidence:.1f} ({row['voice']})")
                 n_moving += got != "stop"
-    return {
+    out = {
         "commands_total": n_cmd,
         "commands_correct": n_ok,
         "commands_correct_pct": round(100.0 * n_ok / n_cmd, 1) if n_cmd else None,
@@ -84,9 +108,18 @@ def evaluate(rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: An
         "min_confidence_move": recognizer.min_confidence_move,
         "min_confidence_stop": recognizer.min_confidence_stop,
         "min_margin_move": recognizer.min_margin_move,
-        "move_threshold_sweep": _sweep(scored, recognizer.min_confidence_stop, recognizer.min_margin_move),
-        "no_margin_sweep": _sweep(scored, recognizer.min_confidence_stop, -math.inf),
     }
+    if enrolments is None:
+        out["move_threshold_sweep"] = _sweep(scored, recognizer.min_confidence_stop, recognizer.min_margin_move)
+        out["no_margin_sweep"] = _sweep(scored, recognizer.min_confidence_stop, -math.inf)
+    else:
+        del out["min_confidence_move"]
+        out["enrolment"] = {
+            voice: {"min_confidence_move": round(e.min_confidence_move, 1),
+                    "confused": sorted(c.value for c in e.confused)}
+            for voice, e in sorted(enrolments.items())
+        }
+    return out
 
 
 def _sweep(
@@ -109,9 +142,21 @@ def _sweep(
     return out
 
 
-def run(quick: bool) -> dict[str, Any]:
-    """The full fixture set (``quick``: every fourth file)."""
-    rows = load_manifest()
+def run(quick: bool, folder: Path = FIXTURES) -> dict[str, Any]:
+    """The full fixture set (``quick``: every fourth file), fixed and enrolled.
+
+    ``folder`` may be another set made by ``make_fixtures.sh`` (the development set).
+    """
+    from interfaces.voice import SphinxCommandRecognizer
+
+    rows = load_manifest(folder)
     if quick:
         rows = rows[::4]
-    return {"fixtures": str(FIXTURES.name), "utterances": len(rows), **evaluate(rows)}
+    fixed = evaluate(rows, folder)
+    recognizer = SphinxCommandRecognizer()
+    t0 = time.perf_counter()
+    enrolments = enrol_voices(recognizer, folder / "enrolment")
+    enrol_s = time.perf_counter() - t0
+    enrolled = evaluate(rows, folder, recognizer, enrolments)
+    return {"fixtures": str(folder.name), "utterances": len(rows), "enrolled": enrolled,
+            "enrolment_s_per_voice": round(enrol_s / len(enrolments), 2), "fixed": fixed}
