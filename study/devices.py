@@ -60,9 +60,10 @@ def make_sim_voice(protocol: Any, condition: str, clock: Clock, sink: Any, link:
     return controller, say
 
 
-def live_voice(protocol: Any, condition: str, clock: Clock, sink: Any, link: Any) -> Any:
-    """The voice controller listening to the microphone."""
+def live_voice(protocol: Any, condition: str, clock: Clock, sink: Any, link: Any, *, enrolment: Any = None) -> Any:
+    """The voice controller listening to the microphone (with the participant's enrolment, if any)."""
     from interfaces.voice import VoiceController
 
     config = protocol.controller_config(condition)
-    return VoiceController(config, events=sink, odometry=link.latest_odometry, clock=clock, microphone=True)
+    return VoiceController(config, events=sink, odometry=link.latest_odometry, clock=clock, microphone=True,
+                           enrolment=enrolment)

@@ -30,7 +30,7 @@ from study.calibration import CalibrationResult, run_calibration
 from study.errors import RatingError
 from study.registry import StudyFolder
 from study.runner import TrialParts
-from study.storage import atomic_write
+from study.storage import atomic_write, to_json
 
 __all__ = ["LiveEnvironment", "ThreadedFeed"]
 
@@ -238,15 +238,70 @@ class LiveEnvironment:
         if kind == "joystick":
             controller = devices.live_joystick(self.protocol, condition, self._clock, sink)
         else:
-            controller = devices.live_voice(self.protocol, condition, self._clock, sink, link)
+            enrolment = self._voice_enrolment(condition, calibration, sink)
+            controller = devices.live_voice(self.protocol, condition, self._clock, sink, link, enrolment=enrolment)
         return TrialParts(controller, link, self._clock, console=console, cleanup=console.close)
+
+    def _voice_enrolment(self, condition: str, calibration: Mapping[str, Any], sink: Any) -> Any:
+        """The participant's voice enrolment: the saved one, or recorded now (prompts at the terminal).
+
+        None when the protocol turns enrolment off or the engine is not the
+        offline one. A failed enrolment (too few commands heard as prompted) is
+        reported and asked for again; what it heard is logged either way.
+        """
+        import json
+
+        from interfaces.errors import RecognizerError
+        from interfaces.voice import (
+            SphinxCommandRecognizer,
+            VoiceEnrolment,
+            microphone_capture,
+            record_enrolment,
+        )
+
+        config = self.protocol.controller_config(condition)
+        if config.engine != "sphinx" or config.enrolment_repeats == 0:
+            return None
+        path = calibration.get("paths", {}).get("voice_enrolment")
+        if path is not None and Path(path).exists():
+            enrolment = VoiceEnrolment.from_dict(json.loads(Path(path).read_text()))
+            log.info("reusing the saved voice enrolment %s", path)
+        else:
+            recognizer = SphinxCommandRecognizer(
+                min_confidence_move=config.min_confidence_move, min_confidence_stop=config.min_confidence_stop,
+                min_margin_move=config.min_margin_move,
+            )
+
+            def prompt(command: Intent, take: int, repeats: int) -> None:
+                phrase = command.value.replace("_", " ")
+                self.ask(f"Voice enrolment: the participant says {phrase!r} ({take} of {repeats}). "
+                         "Press Enter, then let them speak ")
+
+            while True:
+                with microphone_capture(config) as capture:
+                    try:
+                        enrolment = record_enrolment(recognizer, capture, prompt, repeats=config.enrolment_repeats)
+                        break
+                    except RecognizerError as exc:
+                        sink("fault", reason="voice_enrolment_failed", detail=str(exc))
+                        log.error("%s", exc)
+                        self.ask("Press Enter to redo the voice enrolment ")
+            if path is not None:
+                atomic_write(Path(path), to_json(enrolment.to_dict()) + "\n")
+        sink("voice_enrolment", min_confidence_move=enrolment.min_confidence_move,
+             confused=sorted(c.value for c in enrolment.confused), samples=len(enrolment.samples))
+        return enrolment
 
     def brief(self, condition: str, index: int, total: int) -> None:
         self.ask(f"Condition {index} of {total}: {condition}. Brief the participant, place the robot at the start, "
                  "then press Enter to start the trial ")
 
     def questionnaire(self, condition: str, outcome: Mapping[str, Any]) -> dict[str, int]:
-        from study.ui.questionnaire import QuestionnaireAborted, import_ratings_csv, run_questionnaire
+        from study.ui.questionnaire import (
+            QuestionnaireAborted,
+            import_ratings_csv,
+            run_questionnaire,
+        )
 
         q = self.protocol.questionnaire
         try:

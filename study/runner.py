@@ -124,6 +124,7 @@ def _calibration_files(layout: StudyLayout, pid: str) -> dict[str, Path]:
         "windows": layout.calib_file(pid, "windows.npz"),
         "model": layout.calib_file(pid, "model.skops"),
         "report": layout.calib_file(pid, "report.json"),
+        "voice_enrolment": layout.calib_file(pid, "voice-enrolment.json"),
     }
 
 
@@ -218,7 +219,7 @@ def run_participant(
                 notify("running", cond)
                 if calibration is None and protocol.condition(cond)["controller"] == "tactile":
                     calibration = _load_calibration(calib_paths)
-                outcome = _run_condition(study, pid, cond, env, calibration or {})
+                outcome = _run_condition(study, pid, cond, env, calibration or {"paths": calib_paths})
                 session.send("end_trial", reason=outcome.reason)
             elif state is State.QUESTIONNAIRE:
                 cond = model.current

@@ -4,8 +4,19 @@
 pocketsphinx are imported when a recogniser is built or a file is read.
 """
 
-from interfaces.voice.controller import ENGINES, OnlineRecognizer, VoiceConfig, VoiceController
-from interfaces.voice.enrolment import EnrolmentSample, VoiceEnrolment, fit_enrolment
+from interfaces.voice.controller import (
+    ENGINES,
+    OnlineRecognizer,
+    VoiceConfig,
+    VoiceController,
+    microphone_capture,
+)
+from interfaces.voice.enrolment import (
+    EnrolmentSample,
+    VoiceEnrolment,
+    fit_enrolment,
+    record_enrolment,
+)
 from interfaces.voice.recognizer import (
     COMMAND_PHRASES,
     Recognition,
@@ -25,6 +36,8 @@ __all__ = [
     "VoiceController",
     "VoiceEnrolment",
     "fit_enrolment",
+    "microphone_capture",
     "parse_command",
     "read_wav_pcm16",
+    "record_enrolment",
 ]

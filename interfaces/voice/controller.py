@@ -19,7 +19,8 @@ from __future__ import annotations
 import logging
 import math
 import threading
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,6 +29,7 @@ from interfaces.config_table import check_table_keys
 from interfaces.errors import RecognizerError
 from interfaces.events import EventSink, null_sink
 from interfaces.types import Intent, OdometrySample, Velocity
+from interfaces.voice.enrolment import VoiceEnrolment
 from interfaces.voice.recognizer import (
     DEFAULT_MIN_CONFIDENCE_MOVE,
     DEFAULT_MIN_CONFIDENCE_STOP,
@@ -37,7 +39,7 @@ from interfaces.voice.recognizer import (
     parse_command,
 )
 
-__all__ = ["ENGINES", "OnlineRecognizer", "VoiceConfig", "VoiceController"]
+__all__ = ["ENGINES", "OnlineRecognizer", "VoiceConfig", "VoiceController", "microphone_capture"]
 
 log = logging.getLogger(__name__)
 
@@ -77,6 +79,10 @@ class VoiceConfig:
         :mod:`interfaces.voice.recognizer`).
     phrase_time_limit_s : float
         Longest phrase the microphone listener records, s.
+    enrolment_repeats : int
+        Times the participant says each command in the voice enrolment before
+        the trial (:mod:`interfaces.voice.enrolment`); 0 keeps the fixed
+        thresholds. Only the offline ``sphinx`` engine is enrolled.
     ambient_calibration_s : float
         Ambient-noise calibration before listening, s.
     microphone_index : int or None
@@ -99,6 +105,7 @@ class VoiceConfig:
     phrase_time_limit_s: float = 3.0
     ambient_calibration_s: float = 1.0
     microphone_index: int | None = None
+    enrolment_repeats: int = 2
     controller: str = "voice"
 
     @classmethod
@@ -126,6 +133,10 @@ class VoiceConfig:
                 raise ValueError(f"engine = {value!r}: expected one of {list(ENGINES)}")
             elif key == "microphone_index" and value is not None and not (isinstance(value, int) and value >= 0):
                 raise ValueError(f"microphone_index = {value!r}: expected a device index >= 0")
+            elif key == "enrolment_repeats" and not (
+                isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 10
+            ):
+                raise ValueError(f"enrolment_repeats = {value!r}: expected a whole number 0..10")
             elif key == "controller" and value != "voice":
                 raise ValueError(f"controller = {value!r}: expected 'voice'")
             kwargs[key] = value
@@ -171,6 +182,30 @@ class OnlineRecognizer:
         return Recognition(text, parse_command(text), None, "", time.perf_counter() - t0)
 
 
+@contextmanager
+def microphone_capture(config: VoiceConfig) -> Iterator[Callable[[], Any]]:
+    """The microphone, calibrated to the room's noise: yields ``capture() -> AudioData``, one phrase per call.
+
+    Raises
+    ------
+    RecognizerError
+        If PyAudio or an input device is missing.
+    """
+    import speech_recognition as sr
+
+    listener = sr.Recognizer()
+    try:
+        mic = sr.Microphone(device_index=config.microphone_index, sample_rate=16000)
+        source = mic.__enter__()
+    except (AttributeError, OSError) as exc:  # AttributeError: PyAudio missing
+        raise RecognizerError(f"cannot open the microphone (needs PyAudio and an input device): {exc}") from exc
+    try:
+        listener.adjust_for_ambient_noise(source, duration=config.ambient_calibration_s)
+        yield lambda: listener.listen(source, phrase_time_limit=config.phrase_time_limit_s)
+    finally:
+        mic.__exit__(None, None, None)
+
+
 def _wrap(angle: float) -> float:
     """Angle wrapped to (-pi, pi], rad."""
     return math.atan2(math.sin(angle), math.cos(angle))
@@ -205,6 +240,8 @@ class VoiceController:
     recognizer : object or None
         Anything with ``recognize_audio(AudioData) -> Recognition``; default
         built from ``config.engine`` at :meth:`start`.
+    enrolment : VoiceEnrolment or None
+        The participant's fitted thresholds, for the default offline recogniser.
     """
 
     def __init__(
@@ -216,8 +253,10 @@ class VoiceController:
         clock: Clock | None = None,
         microphone: bool = False,
         recognizer: Any = None,
+        enrolment: VoiceEnrolment | None = None,
     ) -> None:
         self.config = config
+        self.enrolment = enrolment
         self.odometry = odometry
         self.events = events
         self.clock = clock or MonotonicClock()
@@ -294,6 +333,7 @@ class VoiceController:
                     min_confidence_move=self.config.min_confidence_move,
                     min_confidence_stop=self.config.min_confidence_stop,
                     min_margin_move=self.config.min_margin_move,
+                    enrolment=self.enrolment,
                 )
                 if self.config.engine == "sphinx"
                 else OnlineRecognizer(self.config.engine)

@@ -26,7 +26,7 @@ than the committed fixtures, ``make_fixtures.sh --dev``); see
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,6 +43,7 @@ __all__ = [
     "EnrolmentSample",
     "VoiceEnrolment",
     "fit_enrolment",
+    "record_enrolment",
 ]
 
 #: Below the lowest enrolment confidence, per frame (pocketsphinx log units).
@@ -184,3 +185,40 @@ def fit_enrolment(results: Iterable[tuple[Intent, Recognition]]) -> VoiceEnrolme
         if (heard := parse_command(s.heard)) in _MOVING and heard is not s.prompted
     )
     return VoiceEnrolment(threshold, confused, tuple(samples))
+
+
+def record_enrolment(
+    recognizer: Any,
+    capture: Callable[[], Any],
+    prompt: Callable[[Intent, int, int], None],
+    *,
+    repeats: int = 2,
+) -> VoiceEnrolment:
+    """Prompt for each command ``repeats`` times, recognise what is said, and fit.
+
+    Parameters
+    ----------
+    recognizer : SphinxCommandRecognizer
+        Used with its current thresholds (they do not change the confidences).
+    capture : callable
+        Returns the next utterance as a SpeechRecognition ``AudioData``
+        (:func:`interfaces.voice.controller.microphone_capture` in a session).
+    prompt : callable
+        ``prompt(command, take, repeats)`` asks the participant to say the
+        command; it returns when they are about to speak.
+    repeats : int
+        Takes per command (>= 1).
+
+    Raises
+    ------
+    RecognizerError
+        See :func:`fit_enrolment`.
+    """
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
+        raise ValueError(f"repeats = {repeats!r}: expected a whole number >= 1")
+    results = []
+    for command in _PROMPTED:
+        for take in range(1, repeats + 1):
+            prompt(command, take, repeats)
+            results.append((command, recognizer.recognize_audio(capture())))
+    return fit_enrolment(results)

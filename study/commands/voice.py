@@ -1,8 +1,13 @@
-"""``tacnav voice recognize FILE.wav``: recognise one voice command offline.
+"""``tacnav voice recognize FILE.wav`` and ``tacnav voice enrol``: offline voice commands.
 
-Prints ``turn_left``, ``turn_right``, ``speed_up`` or ``stop``, or nothing when
+``recognize`` prints ``turn_left``, ``turn_right``, ``speed_up`` or ``stop``, or nothing when
 the utterance is not one of the commands (rejected), and exits 0 either way.
 A missing or unreadable file is a one-line error (exit 2, from ``tacnav``).
+``recognize --enrolment FILE.json`` uses a participant's enrolment.
+
+``enrol --out FILE.json turn_left=a.wav turn_left=b.wav ...`` fits an
+enrolment from recordings of a participant saying each command
+(:mod:`interfaces.voice.enrolment`) and writes it as JSON.
 """
 
 from __future__ import annotations
@@ -10,8 +15,9 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
-HELP = "voice commands: `recognize FILE.wav` prints the recognised command, or nothing"
+HELP = "voice commands: `recognize FILE.wav` prints the recognised command, or nothing; `enrol` fits a participant"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,12 +29,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="take the rejection thresholds from this protocol's [conditions.voice] (default: built-in)",
     )
     rec.add_argument(
+        "--enrolment", type=Path, default=None,
+        help="a participant's enrolment (from `tacnav voice enrol` or a session's calib/voice-enrolment.json)",
+    )
+    rec.add_argument(
         "--explain", action="store_true",
         help="also write what was heard, the confidence and the thresholds to stderr",
     )
 
 
-def run(args: argparse.Namespace) -> int:
+    enr = sub.add_parser("enrol", help="fit a participant's enrolment from WAVs of each command")
+    enr.add_argument("takes", nargs="+", metavar="COMMAND=FILE.wav",
+                     help="a command (turn_left, turn_right, speed_up, stop) and a recording of it being said")
+    enr.add_argument("--out", type=Path, required=True, help="where to write the enrolment JSON")
+    enr.add_argument("--protocol", type=Path, default=None, help="as for recognize")
+
+
+def _recognizer(args: argparse.Namespace) -> tuple[Any, Any]:
     from interfaces.voice import SphinxCommandRecognizer, VoiceConfig
 
     config = VoiceConfig()
@@ -40,13 +57,57 @@ def run(args: argparse.Namespace) -> int:
         min_confidence_move=config.min_confidence_move, min_confidence_stop=config.min_confidence_stop,
         min_margin_move=config.min_margin_move,
     )
+    return config, recognizer
+
+
+def _enrol(args: argparse.Namespace) -> int:
+    from interfaces.types import Intent
+    from interfaces.voice import fit_enrolment
+    from study.storage import atomic_write, to_json
+
+    takes = []
+    for take in args.takes:
+        name, sep, file = take.partition("=")
+        try:
+            command = Intent(name)
+        except ValueError:
+            command = None
+        if not sep or not file or command is None or command is Intent.NEUTRAL:
+            raise ValueError(f"{take!r}: expected COMMAND=FILE.wav with COMMAND one of turn_left, turn_right, "
+                             "speed_up, stop")
+        takes.append((command, Path(file)))
+    _, recognizer = _recognizer(args)
+    enrolment = fit_enrolment((command, recognizer.recognize_file(file)) for command, file in takes)
+    atomic_write(args.out, to_json(enrolment.to_dict()) + "\n")
+    confused = ", ".join(sorted(c.value for c in enrolment.confused)) or "none"
+    print(f"moving commands accepted at confidence >= {enrolment.min_confidence_move:.1f}; "
+          f"confusable: {confused}; wrote {args.out}")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.voice_command == "enrol":
+        return _enrol(args)
+    config, recognizer = _recognizer(args)
+    if args.enrolment is not None:
+        import json
+
+        from interfaces.voice import VoiceEnrolment
+
+        try:
+            data = json.loads(args.enrolment.read_text())
+        except FileNotFoundError:
+            raise FileNotFoundError(f"enrolment file {str(args.enrolment)!r} not found") from None
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{str(args.enrolment)!r} is not an enrolment JSON file: {exc}") from exc
+        recognizer.apply_enrolment(VoiceEnrolment.from_dict(data))
     result = recognizer.recognize_file(args.file)
     if result.command is not None:
         print(result.command.value)
     if args.explain:
         print(
             f"heard {result.text!r} (phones {result.phones!r}), confidence {result.confidence:.1f} "
-            f"(accept moving >= {config.min_confidence_move:g}, stop >= {config.min_confidence_stop:g}), "
+            f"(accept moving >= {recognizer.min_confidence_move:g}, stop >= {config.min_confidence_stop:g}), "
             f"margin {result.margin:.1f} (moving needs >= {config.min_margin_move:g}), "
             f"{1000 * result.latency_s:.0f} ms",
             file=sys.stderr,

@@ -71,3 +71,43 @@ def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, fake_stretch, 
     assert [e["axes"] for e in events if e["kind"] == "input"][-1] == [-1.0, 0.0], events
     moved = [float(r["x"]) for r in rows if r["x"]]
     assert moved and moved[-1] > 0.1, events  # odometry from the other process: it drove forward
+
+
+def test_voice_trial_enrols_the_participant_once_and_reuses_it(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The microphone is the one stand-in (no sound card here): it plays WAV fixtures, first a failed take."""
+    import contextlib
+    import csv
+
+    import speech_recognition as sr
+
+    import interfaces.voice
+    from interfaces.events import EventRecorder
+
+    fixtures = PILOT.parents[1] / "tests" / "fixtures" / "voice"
+    with (fixtures / "enrolment" / "manifest.csv").open(newline="") as f:
+        takes = [fixtures / "enrolment" / r["file"] for r in csv.DictReader(f) if r["voice"] == "en-029+m4"]
+    failed = [fixtures / "oog_hello_there_en-us.wav"] * 8  # heard as no command: the enrolment must be redone
+    played = iter(failed + takes)
+
+    def capture() -> sr.AudioData:
+        with sr.AudioFile(str(next(played))) as source:
+            return sr.Recognizer().record(source)
+
+    monkeypatch.setattr(interfaces.voice, "microphone_capture", lambda config: contextlib.nullcontext(capture))
+    asked: list[str] = []
+    env = LiveEnvironment(load_protocol(PILOT), robot="sim", sensor="sim", ask=lambda q: asked.append(q) or "")
+    saved = tmp_path / "calib" / "voice-enrolment.json"
+    saved.parent.mkdir()
+    sink = EventRecorder()
+    parts = env.trial("voice", sink, {"paths": {"voice_enrolment": saved}})
+    parts.cleanup()
+    assert parts.controller.enrolment is not None and parts.controller.enrolment.min_confidence_move == -40.0
+    assert saved.exists() and next(played, None) is None
+    assert sum("Voice enrolment" in q for q in asked) == 16 and sum("redo" in q for q in asked) == 1
+    kinds = [e[0] for e in sink.events]
+    assert kinds.count("fault") == 1 and kinds.count("voice_enrolment") == 1
+
+    asked.clear()
+    again = env.trial("voice", EventRecorder(), {"paths": {"voice_enrolment": saved}})
+    again.cleanup()
+    assert asked == [] and again.controller.enrolment == parts.controller.enrolment
