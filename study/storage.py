@@ -364,7 +364,7 @@ class StudyLayout:
         return self.sub(pid) / "calib"
 
     def calib_file(self, pid: str, what: str) -> Path:
-        """``what`` in {"windows.npz", "model.skops", "report.json"}."""
+        """``what`` in {"windows.npz", "model.skops", "report.json", "tare.npz", "voice-enrolment.json"}."""
         return self.calib_dir(pid) / f"sub-{pid}_calib-{what}"
 
     def cond_dir(self, pid: str, condition: str) -> Path:
