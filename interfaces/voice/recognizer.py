@@ -217,6 +217,10 @@ class SphinxCommandRecognizer:
             self._confused = enrolment.confused
             self._min_margin_confused = max(self.min_margin_move, CONFUSED_MIN_MARGIN)
 
+    def min_margin_for(self, command: Intent | None) -> float:
+        """Least margin (per speech frame) a moving command needs: larger for one the enrolment found confusable."""
+        return self._min_margin_confused if command in self._confused else self.min_margin_move
+
     @staticmethod
     def _make_decoder(model_dir: str | os.PathLike[str] | None) -> Any:
         try:
@@ -282,8 +286,7 @@ class SphinxCommandRecognizer:
         if command is Intent.STOP:
             accepted = command if confidence >= self.min_confidence_stop else None
         else:
-            need = self._min_margin_confused if command in self._confused else self.min_margin_move
-            ok = confidence >= self.min_confidence_move and margin >= need
+            ok = confidence >= self.min_confidence_move and margin >= self.min_margin_for(command)
             accepted = command if ok else None
         result = Recognition(text, accepted, confidence, phones, time.perf_counter() - t0, margin)
         log.debug("heard %r (phones %r): confidence %.1f, margin %.1f -> %s",

@@ -101,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
         except json.JSONDecodeError as exc:
             raise ValueError(f"{str(args.enrolment)!r} is not an enrolment JSON file: {exc}") from exc
         recognizer.apply_enrolment(VoiceEnrolment.from_dict(data))
+    from interfaces.voice import parse_command
+
     result = recognizer.recognize_file(args.file)
     if result.command is not None:
         print(result.command.value)
@@ -108,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"heard {result.text!r} (phones {result.phones!r}), confidence {result.confidence:.1f} "
             f"(accept moving >= {recognizer.min_confidence_move:g}, stop >= {config.min_confidence_stop:g}), "
-            f"margin {result.margin:.1f} (moving needs >= {config.min_margin_move:g}), "
+            f"margin {result.margin:.1f} (moving needs >= {recognizer.min_margin_for(parse_command(result.text)):g}), "
             f"{1000 * result.latency_s:.0f} ms",
             file=sys.stderr,
         )
