@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from interfaces.types import INTENT_LABELS, Intent, TactileFrame, TactileSource
 from study.errors import CalibrationError, StorageError
 from study.protocol import CalibrationSpec
-from study.storage import atomic_write, make_dirs
+from study.storage import atomic_write, make_dirs, to_json
 
 __all__ = [
     "CalibrationResult",
@@ -43,8 +43,10 @@ __all__ = [
     "HeadlessCalibrationUI",
     "RecordSlot",
     "capture_windows",
+    "load_voice_enrolment",
     "prompt_timeline",
     "run_calibration",
+    "save_voice_enrolment",
     "train_and_report",
 ]
 
@@ -302,6 +304,32 @@ def load_model(path: Path) -> Any:
     """Load a calibration model saved by :func:`save_model`."""
     _, load = _persistence()
     return load(path)
+
+
+def save_voice_enrolment(enrolment: Any, path: Path) -> None:
+    """Write a participant's :class:`~interfaces.voice.VoiceEnrolment` as JSON (atomic)."""
+    atomic_write(path, to_json(enrolment.to_dict()) + "\n")
+
+
+def load_voice_enrolment(path: Path) -> Any:
+    """Read an enrolment written by :func:`save_voice_enrolment` (or ``tacnav voice enrol``).
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file.
+    ValueError
+        If it is not an enrolment JSON file (the message names the bad field).
+    """
+    from interfaces.voice import VoiceEnrolment
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"enrolment file {str(path)!r} not found") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{str(path)!r} is not an enrolment JSON file: {exc}") from exc
+    return VoiceEnrolment.from_dict(data)
 
 
 def run_calibration(

@@ -30,7 +30,7 @@ from study.calibration import CalibrationResult, run_calibration
 from study.errors import RatingError
 from study.registry import StudyFolder
 from study.runner import TrialParts
-from study.storage import atomic_write, to_json
+from study.storage import atomic_write
 
 __all__ = ["LiveEnvironment", "ThreadedFeed"]
 
@@ -249,28 +249,23 @@ class LiveEnvironment:
         offline one. A failed enrolment (too few commands heard as prompted) is
         reported and asked for again; what it heard is logged either way.
         """
-        import json
-
         from interfaces.errors import RecognizerError
         from interfaces.voice import (
-            SphinxCommandRecognizer,
-            VoiceEnrolment,
             microphone_capture,
+            offline_recognizer,
             record_enrolment,
         )
+        from study.calibration import load_voice_enrolment, save_voice_enrolment
 
         config = self.protocol.controller_config(condition)
         if config.engine != "sphinx" or config.enrolment_repeats == 0:
             return None
         path = calibration.get("paths", {}).get("voice_enrolment")
         if path is not None and Path(path).exists():
-            enrolment = VoiceEnrolment.from_dict(json.loads(Path(path).read_text()))
+            enrolment = load_voice_enrolment(Path(path))
             log.info("reusing the saved voice enrolment %s", path)
         else:
-            recognizer = SphinxCommandRecognizer(
-                min_confidence_move=config.min_confidence_move, min_confidence_stop=config.min_confidence_stop,
-                min_margin_move=config.min_margin_move,
-            )
+            recognizer = offline_recognizer(config)
 
             def prompt(command: Intent, take: int, repeats: int) -> None:
                 phrase = command.value.replace("_", " ")
@@ -287,7 +282,7 @@ class LiveEnvironment:
                         log.error("%s", exc)
                         self.ask("Press Enter to redo the voice enrolment ")
             if path is not None:
-                atomic_write(Path(path), to_json(enrolment.to_dict()) + "\n")
+                save_voice_enrolment(enrolment, Path(path))
         sink("voice_enrolment", min_confidence_move=enrolment.min_confidence_move,
              confused=sorted(c.value for c in enrolment.confused), samples=len(enrolment.samples))
         return enrolment

@@ -10,6 +10,7 @@ from interfaces.voice.controller import (
     VoiceConfig,
     VoiceController,
     microphone_capture,
+    offline_recognizer,
 )
 from interfaces.voice.enrolment import (
     EnrolmentSample,
@@ -37,6 +38,7 @@ __all__ = [
     "VoiceEnrolment",
     "fit_enrolment",
     "microphone_capture",
+    "offline_recognizer",
     "parse_command",
     "read_wav_pcm16",
     "record_enrolment",

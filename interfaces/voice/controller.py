@@ -39,7 +39,7 @@ from interfaces.voice.recognizer import (
     parse_command,
 )
 
-__all__ = ["ENGINES", "OnlineRecognizer", "VoiceConfig", "VoiceController", "microphone_capture"]
+__all__ = ["ENGINES", "OnlineRecognizer", "VoiceConfig", "VoiceController", "microphone_capture", "offline_recognizer"]
 
 log = logging.getLogger(__name__)
 
@@ -182,9 +182,16 @@ class OnlineRecognizer:
         return Recognition(text, parse_command(text), None, "", time.perf_counter() - t0)
 
 
-@contextmanager
-def microphone_capture(config: VoiceConfig) -> Iterator[Callable[[], Any]]:
-    """The microphone, calibrated to the room's noise: yields ``capture() -> AudioData``, one phrase per call.
+def offline_recognizer(config: VoiceConfig, enrolment: VoiceEnrolment | None = None) -> SphinxCommandRecognizer:
+    """The offline recogniser with the config's thresholds (and a participant's enrolment, if given)."""
+    return SphinxCommandRecognizer(
+        min_confidence_move=config.min_confidence_move, min_confidence_stop=config.min_confidence_stop,
+        min_margin_move=config.min_margin_move, enrolment=enrolment,
+    )
+
+
+def _calibrated_microphone(config: VoiceConfig) -> tuple[Any, Any]:
+    """(Microphone, Recognizer): the recogniser's energy threshold calibrated to the room's noise.
 
     Raises
     ------
@@ -196,14 +203,25 @@ def microphone_capture(config: VoiceConfig) -> Iterator[Callable[[], Any]]:
     listener = sr.Recognizer()
     try:
         mic = sr.Microphone(device_index=config.microphone_index, sample_rate=16000)
-        source = mic.__enter__()
+        with mic as source:
+            listener.adjust_for_ambient_noise(source, duration=config.ambient_calibration_s)
     except (AttributeError, OSError) as exc:  # AttributeError: PyAudio missing
         raise RecognizerError(f"cannot open the microphone (needs PyAudio and an input device): {exc}") from exc
-    try:
-        listener.adjust_for_ambient_noise(source, duration=config.ambient_calibration_s)
+    return mic, listener
+
+
+@contextmanager
+def microphone_capture(config: VoiceConfig) -> Iterator[Callable[[], Any]]:
+    """The microphone, calibrated to the room's noise: yields ``capture() -> AudioData``, one phrase per call.
+
+    Raises
+    ------
+    RecognizerError
+        If PyAudio or an input device is missing.
+    """
+    mic, listener = _calibrated_microphone(config)
+    with mic as source:
         yield lambda: listener.listen(source, phrase_time_limit=config.phrase_time_limit_s)
-    finally:
-        mic.__exit__(None, None, None)
 
 
 def _wrap(angle: float) -> float:
@@ -329,24 +347,11 @@ class VoiceController:
             return
         if self.recognizer is None:
             self.recognizer = (
-                SphinxCommandRecognizer(
-                    min_confidence_move=self.config.min_confidence_move,
-                    min_confidence_stop=self.config.min_confidence_stop,
-                    min_margin_move=self.config.min_margin_move,
-                    enrolment=self.enrolment,
-                )
+                offline_recognizer(self.config, self.enrolment)
                 if self.config.engine == "sphinx"
                 else OnlineRecognizer(self.config.engine)
             )
-        import speech_recognition as sr
-
-        try:
-            mic = sr.Microphone(device_index=self.config.microphone_index, sample_rate=16000)
-            listener = sr.Recognizer()
-            with mic as source:
-                listener.adjust_for_ambient_noise(source, duration=self.config.ambient_calibration_s)
-        except (AttributeError, OSError) as exc:  # AttributeError: PyAudio missing
-            raise RecognizerError(f"cannot open the microphone (needs PyAudio and an input device): {exc}") from exc
+        mic, listener = _calibrated_microphone(self.config)
         log.info("voice: listening (energy threshold %.0f after calibration)", listener.energy_threshold)
         self._stop_listening = listener.listen_in_background(
             mic, self._on_audio, phrase_time_limit=self.config.phrase_time_limit_s

@@ -199,8 +199,6 @@ class SphinxCommandRecognizer:
         self.min_confidence_stop = float(min_confidence_stop)
         self.min_margin_move = float(min_margin_move)
         self.enrolment: VoiceEnrolment | None = None
-        self._confused: frozenset[Intent] = frozenset()
-        self._min_margin_confused = self.min_margin_move
         self._lock = threading.Lock()
         self._decoder = self._make_decoder(model_dir)
         self._logmath = self._decoder.get_logmath()
@@ -209,17 +207,17 @@ class SphinxCommandRecognizer:
 
     def apply_enrolment(self, enrolment: VoiceEnrolment) -> None:
         """Use a participant's fitted thresholds from now on (see the class's ``enrolment``)."""
-        from interfaces.voice.enrolment import CONFUSED_MIN_MARGIN
-
         with self._lock:
             self.enrolment = enrolment
             self.min_confidence_move = enrolment.min_confidence_move
-            self._confused = enrolment.confused
-            self._min_margin_confused = max(self.min_margin_move, CONFUSED_MIN_MARGIN)
 
     def min_margin_for(self, command: Intent | None) -> float:
         """Least margin (per speech frame) a moving command needs: larger for one the enrolment found confusable."""
-        return self._min_margin_confused if command in self._confused else self.min_margin_move
+        if self.enrolment is None or command not in self.enrolment.confused:
+            return self.min_margin_move
+        from interfaces.voice import enrolment  # imports this module: not at the top
+
+        return max(self.min_margin_move, enrolment.CONFUSED_MIN_MARGIN)
 
     @staticmethod
     def _make_decoder(model_dir: str | os.PathLike[str] | None) -> Any:

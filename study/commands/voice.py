@@ -46,24 +46,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _recognizer(args: argparse.Namespace) -> tuple[Any, Any]:
-    from interfaces.voice import SphinxCommandRecognizer, VoiceConfig
+    from interfaces.voice import VoiceConfig, offline_recognizer
 
     config = VoiceConfig()
     if args.protocol is not None:
         from study.protocol import load_protocol
 
         config = load_protocol(args.protocol).controller_config("voice")
-    recognizer = SphinxCommandRecognizer(
-        min_confidence_move=config.min_confidence_move, min_confidence_stop=config.min_confidence_stop,
-        min_margin_move=config.min_margin_move,
-    )
-    return config, recognizer
+    return config, offline_recognizer(config)
 
 
 def _enrol(args: argparse.Namespace) -> int:
     from interfaces.types import Intent
     from interfaces.voice import fit_enrolment
-    from study.storage import atomic_write, to_json
+    from study.calibration import save_voice_enrolment
 
     takes = []
     for take in args.takes:
@@ -78,7 +74,7 @@ def _enrol(args: argparse.Namespace) -> int:
         takes.append((command, Path(file)))
     _, recognizer = _recognizer(args)
     enrolment = fit_enrolment((command, recognizer.recognize_file(file)) for command, file in takes)
-    atomic_write(args.out, to_json(enrolment.to_dict()) + "\n")
+    save_voice_enrolment(enrolment, args.out)
     confused = ", ".join(sorted(c.value for c in enrolment.confused)) or "none"
     print(f"moving commands accepted at confidence >= {enrolment.min_confidence_move:.1f}; "
           f"confusable: {confused}; wrote {args.out}")
@@ -88,21 +84,13 @@ def _enrol(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     if args.voice_command == "enrol":
         return _enrol(args)
-    config, recognizer = _recognizer(args)
-    if args.enrolment is not None:
-        import json
-
-        from interfaces.voice import VoiceEnrolment
-
-        try:
-            data = json.loads(args.enrolment.read_text())
-        except FileNotFoundError:
-            raise FileNotFoundError(f"enrolment file {str(args.enrolment)!r} not found") from None
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{str(args.enrolment)!r} is not an enrolment JSON file: {exc}") from exc
-        recognizer.apply_enrolment(VoiceEnrolment.from_dict(data))
     from interfaces.voice import parse_command
 
+    config, recognizer = _recognizer(args)
+    if args.enrolment is not None:
+        from study.calibration import load_voice_enrolment
+
+        recognizer.apply_enrolment(load_voice_enrolment(args.enrolment))
     result = recognizer.recognize_file(args.file)
     if result.command is not None:
         print(result.command.value)
