@@ -9,6 +9,11 @@ asymptotic chi-square p of the Friedman test is reported alongside.
 With n participants, the smallest two-sided p a Wilcoxon signed-rank test can
 give is 2 / 2**n, so after Holm over m pairs no pair can go below
 ``m * 2 / 2**n``: :func:`min_holm_p`. For m = 3 that is above 0.05 for n < 7.
+
+A test that cannot be computed (too few participants, every pair tied, every
+value missing, fewer than three conditions) is not an error: its result has
+NaN numbers and a ``note`` that starts with ``"not computable: "`` and says
+why, so a pilot's first participants still get a whole report.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -25,6 +30,8 @@ from scipy import stats
 
 __all__ = [
     "EXACT_LIMIT",
+    "MIN_NONZERO_PAIRS",
+    "NOT_COMPUTABLE",
     "FriedmanResult",
     "WilcoxonResult",
     "friedman",
@@ -37,6 +44,10 @@ __all__ = [
 EXACT_LIMIT = 300_000
 """Largest number of permutations enumerated exactly; above it, Monte Carlo."""
 _MONTE_CARLO = 100_000
+MIN_NONZERO_PAIRS = 2
+"""Fewest non-zero differences a Wilcoxon test is computed on (with one, p is 1 whatever the data)."""
+NOT_COMPUTABLE = "not computable: "
+"""Prefix of the ``note`` of a test that could not be computed."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +74,9 @@ class FriedmanResult:
         ``"exact"`` or ``"monte-carlo"``.
     kendall_w : float
         Kendall's coefficient of concordance, Q / (n (k - 1)), 0..1.
+    note : str
+        Empty when computed; else ``"not computable: <why>"`` (and the
+        numbers are NaN, ``p_method`` is ``"none"``).
     """
 
     metric: str
@@ -74,6 +88,12 @@ class FriedmanResult:
     p_exact: float
     p_method: str
     kendall_w: float
+    note: str = ""
+
+    @property
+    def computable(self) -> bool:
+        """Whether the test was computed (else ``note`` says why not)."""
+        return not self.note.startswith(NOT_COMPUTABLE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,13 +113,18 @@ class WilcoxonResult:
     p_exact : float
         Two-sided permutation p over the 2**n_nonzero sign flips.
     p_holm : float
-        ``p_exact`` after Holm's correction over the pairs of this metric.
+        ``p_exact`` after Holm's correction over the pairs of this metric (a
+        pair that is not computable counts as p = 1 in the family, so the
+        family stays the planned pairs; its own ``p_holm`` is NaN).
     p_method : str
         ``"exact"`` or ``"monte-carlo"``.
     rank_biserial : float
         Matched-pairs rank-biserial correlation, -1..1, positive when a > b.
     median_difference : float
-        Median of a - b.
+        Median of a - b (NaN without a complete pair).
+    note : str
+        Empty when computed; else ``"not computable: <why>"`` (statistic, p
+        and rank-biserial NaN, ``p_method`` ``"none"``).
     """
 
     metric: str
@@ -113,6 +138,12 @@ class WilcoxonResult:
     p_method: str
     rank_biserial: float
     median_difference: float
+    note: str = ""
+
+    @property
+    def computable(self) -> bool:
+        """Whether the test was computed (else ``note`` says why not)."""
+        return not self.note.startswith(NOT_COMPUTABLE)
 
 
 def min_wilcoxon_p(n: int) -> float:
@@ -135,6 +166,35 @@ def _complete(wide: pd.DataFrame) -> pd.DataFrame:
     return wide.dropna(axis=0, how="any")
 
 
+def _participants(n: int) -> str:
+    return f"{n} participant" if n == 1 else f"{n} participants"
+
+
+def _friedman_blocker(data: np.ndarray) -> str:
+    """Why a Friedman test cannot be computed on ``data`` (n, k), or ``""``."""
+    n, k = data.shape
+    if k < 3:
+        return f"the Friedman test needs 3 or more conditions, this metric has {k}"
+    if n == 0:
+        return "no participant has a value in every condition"
+    if n == 1:
+        return "1 participant with a value in every condition (at least 2 needed)"
+    if np.all(data == data[:, :1]):
+        return f"each of the {_participants(n)} gave the same value in every condition"
+    return ""
+
+
+def _wilcoxon_blocker(n: int, n_nonzero: int) -> str:
+    """Why a Wilcoxon test on ``n`` pairs, ``n_nonzero`` of them non-zero, cannot be computed, or ``""``."""
+    if n == 0:
+        return "no participant has a value in both conditions"
+    if n_nonzero == 0:
+        return "the only pair is tied" if n == 1 else f"all {n} pairs are tied (no non-zero difference)"
+    if n_nonzero < MIN_NONZERO_PAIRS:
+        return f"{n_nonzero} pair with a non-zero difference (of {n}; at least {MIN_NONZERO_PAIRS} needed)"
+    return ""
+
+
 def friedman(wide: pd.DataFrame, metric: str = "") -> FriedmanResult:
     """Friedman test with Kendall's W on a participants x conditions table.
 
@@ -145,12 +205,20 @@ def friedman(wide: pd.DataFrame, metric: str = "") -> FriedmanResult:
         missing value are dropped.
     metric : str
         Name carried into the result.
+
+    Returns
+    -------
+    FriedmanResult
+        With NaN numbers and a ``"not computable: ..."`` note when fewer than
+        two participants have complete data, fewer than three conditions
+        exist, or every participant's values are all equal.
     """
     data = _complete(wide).to_numpy(dtype=float)
     n, k = data.shape
     nan = float("nan")
-    if n < 2 or k < 3 or np.all(data == data[:, :1]):
-        return FriedmanResult(metric, n, k, nan, k - 1, nan, nan, "none", nan)
+    blocker = _friedman_blocker(data)
+    if blocker:
+        return FriedmanResult(metric, n, k, nan, k - 1, nan, nan, "none", nan, note=NOT_COMPUTABLE + blocker)
     samples = tuple(data.T)
     chi2 = stats.friedmanchisquare(*samples)
     permutations = math.factorial(k) ** n
@@ -183,6 +251,26 @@ def friedman(wide: pd.DataFrame, metric: str = "") -> FriedmanResult:
     )
 
 
+def _wilcoxon_pair(x: np.ndarray, y: np.ndarray, metric: str, a: str, b: str) -> WilcoxonResult:
+    """One signed-rank test on complete pairs ``x``, ``y`` (shape (n,)), before Holm."""
+    d = x - y
+    n, n_nonzero = int(d.size), int(np.count_nonzero(d))
+    nan = float("nan")
+    median = float(np.median(d)) if n else nan
+    blocker = _wilcoxon_blocker(n, n_nonzero)
+    if blocker:
+        return WilcoxonResult(metric, a, b, n, n_nonzero, nan, nan, nan, "none", nan, median,
+                              note=NOT_COMPUTABLE + blocker)
+    # scipy flips the signs of all n pairs (zero differences included), so
+    # exact enumeration needs n_resamples >= 2**n, not 2**n_nonzero.
+    exact = 2**n <= EXACT_LIMIT
+    method = stats.PermutationMethod(n_resamples=2**n if exact else _MONTE_CARLO, rng=np.random.default_rng(0))
+    res = stats.wilcoxon(x, y, zero_method="wilcox", alternative="two-sided", method=method)
+    rbc = float(pg.wilcoxon(x, y)["RBC"].iloc[0])
+    return WilcoxonResult(metric, a, b, n, n_nonzero, float(res.statistic), float(res.pvalue), nan,
+                          "exact" if exact else "monte-carlo", rbc, median)
+
+
 def pairwise_wilcoxon(
     wide: pd.DataFrame, metric: str = "", pairs: Sequence[tuple[str, str]] | None = None
 ) -> list[WilcoxonResult]:
@@ -196,52 +284,27 @@ def pairwise_wilcoxon(
         Name carried into the results.
     pairs : sequence of (str, str), optional
         Column pairs (a, b); default all pairs in column order.
+
+    Returns
+    -------
+    list of WilcoxonResult
+        One per pair. A pair with fewer than :data:`MIN_NONZERO_PAIRS`
+        non-zero differences is not computable (NaN p, a note saying why) and
+        counts as p = 1 in Holm's family, which stays the planned pairs.
     """
     if pairs is None:
         pairs = list(itertools.combinations(list(wide.columns), 2))
-    raw: list[dict[str, object]] = []
+    results = []
     for a, b in pairs:
         both = wide[[a, b]].dropna()
-        x = both[a].to_numpy(dtype=float)
-        y = both[b].to_numpy(dtype=float)
-        d = x - y
-        n_nonzero = int(np.count_nonzero(d))
-        row: dict[str, object] = {
-            "a": a, "b": b, "n": int(d.size), "n_nonzero": n_nonzero,
-            "median_difference": float(np.median(d)) if d.size else float("nan"),
-        }
-        if n_nonzero == 0:
-            row.update(statistic=float("nan"), p=1.0, method="none", rbc=0.0)
-        else:
-            # scipy flips the signs of all n pairs (zero differences included), so
-            # exact enumeration needs n_resamples >= 2**n, not 2**n_nonzero.
-            exact = 2 ** int(d.size) <= EXACT_LIMIT
-            method = stats.PermutationMethod(
-                n_resamples=2 ** int(d.size) if exact else _MONTE_CARLO, rng=np.random.default_rng(0)
-            )
-            res = stats.wilcoxon(x, y, zero_method="wilcox", alternative="two-sided", method=method)
-            rbc = float(pg.wilcoxon(x, y)["RBC"].iloc[0])
-            row.update(statistic=float(res.statistic), p=float(res.pvalue),
-                       method="exact" if exact else "monte-carlo", rbc=rbc)
-        raw.append(row)
-    if not raw:
+        results.append(_wilcoxon_pair(both[a].to_numpy(dtype=float), both[b].to_numpy(dtype=float), metric, a, b))
+    if not results:
         return []
-    _, p_holm = pg.multicomp([float(r["p"]) for r in raw], method="holm")  # type: ignore[arg-type]
+    family = [r.p_exact if r.computable else 1.0 for r in results]
+    _, p_holm = pg.multicomp(family, method="holm")
     return [
-        WilcoxonResult(
-            metric=metric,
-            a=str(r["a"]),
-            b=str(r["b"]),
-            n=int(r["n"]),  # type: ignore[call-overload]
-            n_nonzero=int(r["n_nonzero"]),  # type: ignore[call-overload]
-            statistic=float(r["statistic"]),  # type: ignore[arg-type]
-            p_exact=float(r["p"]),  # type: ignore[arg-type]
-            p_holm=float(min(1.0, ph)),
-            p_method=str(r["method"]),
-            rank_biserial=float(r["rbc"]),  # type: ignore[arg-type]
-            median_difference=float(r["median_difference"]),  # type: ignore[arg-type]
-        )
-        for r, ph in zip(raw, p_holm, strict=True)
+        replace(r, p_holm=float(min(1.0, ph)) if r.computable else float("nan"))
+        for r, ph in zip(results, p_holm, strict=True)
     ]
 
 
@@ -253,21 +316,26 @@ def within_subject_tests(
     conditions: Sequence[str],
     subject: str = "participant_id",
     condition: str = "condition",
+    metrics: Sequence[str] | None = None,
 ) -> tuple[list[FriedmanResult], list[WilcoxonResult]]:
     """Friedman and pairwise Wilcoxon tests for every metric of a long table.
 
     Parameters
     ----------
     long : DataFrame
-        One row per (subject, condition, metric) with the ``value`` column.
+        One row per (subject, condition, metric) with the ``value`` column
+        (NaN: missing).
     value, metric, subject, condition : str
         Column names.
     conditions : sequence of str
         Condition order (columns of the tests; pairs in this order).
+    metrics : sequence of str, optional
+        The metrics to test, in this order; a metric with no rows gets
+        not-computable results rather than none. Default: those in ``long``.
     """
     friedmans: list[FriedmanResult] = []
     wilcoxons: list[WilcoxonResult] = []
-    for name in pd.unique(long[metric]):
+    for name in pd.unique(long[metric]) if metrics is None else metrics:
         part = long[long[metric] == name]
         wide = part.pivot_table(index=subject, columns=condition, values=value, aggfunc="first")
         wide = wide.reindex(columns=list(conditions))

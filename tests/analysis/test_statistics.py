@@ -93,11 +93,59 @@ def test_min_holm_p_is_reached():
     assert min(ps) > 0.05
 
 
-def test_no_variation_gives_nan_not_an_error():
+def test_no_variation_is_not_computable_not_an_error():
     wide = pd.DataFrame([[5, 5, 5]] * 4, columns=["a", "b", "c"])
     res = friedman(wide)
-    assert math.isnan(res.statistic) and res.p_method == "none"
-    assert all(r.p_exact == 1.0 for r in pairwise_wilcoxon(wide))
+    assert math.isnan(res.statistic) and res.p_method == "none" and not res.computable
+    assert res.note == "not computable: each of the 4 participants gave the same value in every condition"
+    pairs = pairwise_wilcoxon(wide)
+    assert all(math.isnan(r.p_exact) and math.isnan(r.p_holm) and not r.computable for r in pairs)
+    assert {r.note for r in pairs} == {"not computable: all 4 pairs are tied (no non-zero difference)"}
+    assert all(r.median_difference == 0.0 for r in pairs)
+
+
+def test_one_participant_is_not_computable():
+    wide = pd.DataFrame([[6, 4, 2]], columns=["a", "b", "c"], index=["sub-P01"])
+    res = friedman(wide)
+    assert res.note == "not computable: 1 participant with a value in every condition (at least 2 needed)"
+    assert math.isnan(res.p_exact) and math.isnan(res.kendall_w) and res.n == 1
+    pairs = {(r.a, r.b): r for r in pairwise_wilcoxon(wide)}
+    assert pairs[("a", "b")].note == (
+        "not computable: 1 pair with a non-zero difference (of 1; at least 2 needed)"
+    )
+    assert pairs[("a", "c")].median_difference == 4.0 and math.isnan(pairs[("a", "c")].statistic)
+
+
+def test_a_pair_that_is_not_computable_stays_in_holm_as_p_one():
+    # a - b: 2, 3, 4 -> exact p = 2/8 = 0.25; b - c: -2, -3, -5 -> 0.25;
+    # a - c: 0, 0, -1 -> one non-zero difference: not computable, p = 1 in the family.
+    # Holm over 3: sorted 0.25, 0.25, 1 -> 3 * 0.25 = 0.75, max(0.75, 2 * 0.25) = 0.75
+    # (dropping the untestable pair would give 2 * 0.25 = 0.5).
+    wide = pd.DataFrame({"a": [5, 6, 7], "b": [3, 3, 3], "c": [5, 6, 8]})
+    res = {(r.a, r.b): r for r in pairwise_wilcoxon(wide)}
+    assert res[("a", "b")].p_exact == pytest.approx(0.25) and res[("a", "b")].p_holm == pytest.approx(0.75)
+    assert res[("b", "c")].p_holm == pytest.approx(0.75) and res[("b", "c")].note == ""
+    ac = res[("a", "c")]
+    assert (ac.n, ac.n_nonzero, ac.p_method) == (3, 1, "none")
+    assert ac.note == "not computable: 1 pair with a non-zero difference (of 3; at least 2 needed)"
+    assert math.isnan(ac.p_holm) and math.isnan(ac.rank_biserial)
+    # Friedman on the same rows, by hand: ranks (2.5,1,2.5) (2.5,1,2.5) (2,1,3), R = 7, 3, 8;
+    # Q0 = 12/36 * (49 + 9 + 64) - 36 = 4.6667; C = 1 - 12/72; Q = 5.6; W = 5.6 / 6
+    f = friedman(wide)
+    assert f.statistic == pytest.approx(5.6) and f.kendall_w == pytest.approx(5.6 / 6) and f.note == ""
+
+
+def test_missing_metric_and_two_conditions_are_not_computable():
+    long = pd.DataFrame({"participant_id": ["p1", "p1"], "condition": ["a", "b"], "metric": ["m", "m"],
+                         "value": [float("nan"), float("nan")]})
+    f, w = within_subject_tests(long, value="value", metric="metric", conditions=["a", "b", "c"],
+                                metrics=["m", "absent"])
+    assert [r.metric for r in f] == ["m", "absent"]
+    assert {r.note for r in f} == {"not computable: no participant has a value in every condition"}
+    assert {r.note for r in w} == {"not computable: no participant has a value in both conditions"}
+    assert len(w) == 6 and all(math.isnan(r.median_difference) for r in w)
+    two = friedman(pd.DataFrame({"a": [1, 2, 3], "b": [2, 3, 5]}))
+    assert two.note == "not computable: the Friedman test needs 3 or more conditions, this metric has 2"
 
 
 def test_within_subject_tests_uses_complete_cases():
