@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -42,7 +43,8 @@ __all__ = [
 ]
 
 EXACT_LIMIT = 300_000
-"""Largest number of permutations enumerated exactly; above it, Monte Carlo."""
+"""Largest number of sign flips (Wilcoxon) or distinct rank-sum vectors (Friedman)
+counted exactly; above it, Monte Carlo."""
 _MONTE_CARLO = 100_000
 MIN_NONZERO_PAIRS = 2
 """Fewest non-zero differences a Wilcoxon test is computed on (with one, p is 1 whatever the data)."""
@@ -195,6 +197,59 @@ def _wilcoxon_blocker(n: int, n_nonzero: int) -> str:
     return ""
 
 
+def _exact_friedman_p(data: np.ndarray) -> float | None:
+    """Exact permutation p of the Friedman statistic, or None when too many states.
+
+    Under the null each participant's k values are equally likely in any of
+    the k! orders, and Q is an increasing function of S = sum_j R_j**2, the
+    rank sums R_j (the tie correction is the same in every relabelling). The
+    distribution of the rank-sum vector over all (k!)**n relabellings is the
+    n-fold convolution of each participant's k! rank orders, so it is counted
+    exactly without enumerating the relabellings. Ranks are doubled (midranks
+    are multiples of 1/2), so S and the comparison with the observed S are
+    integer: the same p as ``scipy.stats.permutation_test``'s full enumeration.
+
+    Parameters
+    ----------
+    data : ndarray of shape (n, k)
+        Complete cases, participants x conditions.
+    """
+    ranks = np.rint(2 * stats.rankdata(data, axis=1)).astype(int)
+    observed = int(np.sum(ranks.sum(axis=0) ** 2))
+    counts: Counter[tuple[int, ...]] = Counter({(0,) * data.shape[1]: 1})
+    for row in ranks:
+        orders = Counter(itertools.permutations(row.tolist()))
+        step: Counter[tuple[int, ...]] = Counter()
+        for sums, count in counts.items():
+            for order, multiplicity in orders.items():
+                step[tuple(a + b for a, b in zip(sums, order, strict=True))] += count * multiplicity
+        if len(step) > EXACT_LIMIT:
+            return None
+        counts = step
+    total = math.factorial(data.shape[1]) ** data.shape[0]
+    extreme = sum(count for sums, count in counts.items() if sum(r * r for r in sums) >= observed)
+    return extreme / total
+
+
+def _monte_carlo_friedman_p(data: np.ndarray) -> float:
+    """Monte Carlo permutation p of the Friedman statistic (``_MONTE_CARLO`` relabellings)."""
+
+    def statistic(*s: np.ndarray, axis: int = -1) -> np.ndarray:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.nan_to_num(stats.friedmanchisquare(*s, axis=axis).statistic, nan=0.0)
+
+    perm = stats.permutation_test(
+        tuple(data.T),
+        statistic,
+        permutation_type="samples",
+        vectorized=True,
+        n_resamples=_MONTE_CARLO,
+        alternative="greater",
+        rng=np.random.default_rng(0),
+    )
+    return float(perm.pvalue)
+
+
 def friedman(wide: pd.DataFrame, metric: str = "") -> FriedmanResult:
     """Friedman test with Kendall's W on a participants x conditions table.
 
@@ -219,24 +274,11 @@ def friedman(wide: pd.DataFrame, metric: str = "") -> FriedmanResult:
     blocker = _friedman_blocker(data)
     if blocker:
         return FriedmanResult(metric, n, k, nan, k - 1, nan, nan, "none", nan, note=NOT_COMPUTABLE + blocker)
-    samples = tuple(data.T)
-    chi2 = stats.friedmanchisquare(*samples)
-    permutations = math.factorial(k) ** n
-    exact = permutations <= EXACT_LIMIT
-
-    def statistic(*s: np.ndarray, axis: int = -1) -> np.ndarray:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.nan_to_num(stats.friedmanchisquare(*s, axis=axis).statistic, nan=0.0)
-
-    perm = stats.permutation_test(
-        samples,
-        statistic,
-        permutation_type="samples",
-        vectorized=True,
-        n_resamples=np.inf if exact else _MONTE_CARLO,
-        alternative="greater",
-        rng=np.random.default_rng(0),
-    )
+    chi2 = stats.friedmanchisquare(*data.T)
+    p_exact = _exact_friedman_p(data)
+    exact = p_exact is not None
+    if p_exact is None:
+        p_exact = _monte_carlo_friedman_p(data)
     q = float(chi2.statistic)
     return FriedmanResult(
         metric=metric,
@@ -245,7 +287,7 @@ def friedman(wide: pd.DataFrame, metric: str = "") -> FriedmanResult:
         statistic=q,
         df=k - 1,
         p_asymptotic=float(chi2.pvalue),
-        p_exact=float(perm.pvalue),
+        p_exact=p_exact,
         p_method="exact" if exact else "monte-carlo",
         kendall_w=q / (n * (k - 1)),
     )

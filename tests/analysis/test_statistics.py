@@ -56,6 +56,29 @@ def test_exact_friedman_p_of_a_perfect_ordering():
     assert res.p_exact == pytest.approx(6 / 1296)
 
 
+def _enumerated_friedman_p(data: np.ndarray) -> float:
+    """The exact p by brute force: scipy's permutation_test over all (k!)**n relabellings."""
+    from scipy import stats
+
+    def statistic(*s, axis=-1):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.nan_to_num(stats.friedmanchisquare(*s, axis=axis).statistic, nan=0.0)
+
+    return stats.permutation_test(tuple(data.T), statistic, permutation_type="samples", vectorized=True,
+                                  n_resamples=np.inf, alternative="greater").pvalue
+
+
+@pytest.mark.parametrize(("n", "k", "high", "seed"), [(2, 3, 3, 1), (3, 3, 2, 2), (5, 3, 3, 3), (6, 3, 10, 4),
+                                                       (4, 4, 2, 5), (2, 5, 3, 6)])
+def test_exact_friedman_p_equals_full_enumeration(n, k, high, seed):
+    # small integer ratings: many ties within and across participants
+    data = np.random.default_rng(seed).integers(1, high + 1, (n, k)).astype(float)
+    data[0, :2] = [1.0, 2.0]  # at least one participant varies
+    res = friedman(pd.DataFrame(data))
+    assert res.p_method == "exact"
+    assert res.p_exact == pytest.approx(_enumerated_friedman_p(data), abs=1e-12)
+
+
 def test_wilcoxon_exact_and_holm_by_hand():
     res = {(r.a, r.b): r for r in pairwise_wilcoxon(MENTAL, metric="mental")}
     vt = res[("voice", "tactile")]
