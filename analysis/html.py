@@ -12,7 +12,8 @@ import base64
 import html
 import math
 import platform
-from collections.abc import Iterable, Sequence
+from collections import Counter
+from collections.abc import Sequence
 from importlib import metadata
 from typing import TYPE_CHECKING
 
@@ -20,7 +21,7 @@ import pandas as pd
 
 from analysis.plots import CONDITION_LABELS
 from analysis.ratings import rating_items
-from analysis.statistics import min_holm_p
+from analysis.statistics import NOT_COMPUTABLE, FriedmanResult, WilcoxonResult, min_holm_p
 from analysis.task_metrics import METRICS
 
 if TYPE_CHECKING:
@@ -46,6 +47,7 @@ code{font-size:.9em;word-break:break-all}
 table{border-collapse:collapse;margin:.5em 0 1em;font-size:.85em}
 th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
+table.tests td:last-child,table.tests th:last-child{text-align:left}
 figure{margin:1em 0}figure img{max-width:100%;max-height:80vh;border:1px solid #ddd}
 figcaption{font-size:.9em;color:#555}
 details{margin:.5em 0 1em}pre{white-space:pre-wrap;margin:0}summary{cursor:pointer;font-weight:600}
@@ -77,8 +79,8 @@ def _p(value: float) -> str:
     return f"{value:.4f}" if value >= 0.0001 else f"{value:.2e}"
 
 
-def _table(frame: pd.DataFrame) -> str:
-    return frame.to_html(index=False, escape=True, na_rep="\N{EN DASH}", border=0)
+def _table(frame: pd.DataFrame, classes: str | None = None) -> str:
+    return frame.to_html(index=False, escape=True, na_rep="\N{EN DASH}", border=0, classes=classes)
 
 
 def _figure(fig: FigureFile) -> str:
@@ -88,34 +90,67 @@ def _figure(fig: FigureFile) -> str:
             f"<figcaption>{_e(fig.title)} (figures/{_e(files)})</figcaption></figure>")
 
 
+def _mean_std(mean: float, std: float, n: int, digits: int = 2) -> str:
+    """``"6.00 \N{PLUS-MINUS SIGN} 1.41 (n=2)"``; without an SD for one value, ``"no data"`` for none."""
+    if n == 0:
+        return "no data (n=0)"
+    if n == 1:
+        return f"{_num(mean, digits)} (n=1, no SD)"
+    return f"{_num(mean, digits)} \N{PLUS-MINUS SIGN} {_num(std, digits)} (n={n})"
+
+
 def _mean_std_table(summary: pd.DataFrame, row_key: str, row_label: Sequence[str], conditions: Sequence[str]) -> pd.DataFrame:
     rows = []
     for key, label in zip(dict.fromkeys(summary[row_key]), row_label, strict=True):
         row = {"": label}
         for c in conditions:
             s = summary[(summary[row_key] == key) & (summary["condition"] == c)].iloc[0]
-            row[_cond(c)] = f"{_num(s['mean'])} \N{PLUS-MINUS SIGN} {_num(s['std'])} (n={s['n']})"
+            row[_cond(c)] = _mean_std(s["mean"], s["std"], int(s["n"]))
         rows.append(row)
     return pd.DataFrame(rows)
 
 
-def _friedman_table(results: Iterable[object], labels: dict[str, str]) -> pd.DataFrame:
-    return pd.DataFrame([{
+def _with_notes(rows: list[dict[str, object]], results: Sequence[FriedmanResult | WilcoxonResult]) -> pd.DataFrame:
+    """The rows, plus a ``note`` column saying why a test is not computable (when any is not)."""
+    frame = pd.DataFrame(rows)
+    if any(not r.computable for r in results):
+        frame["note"] = [r.note for r in results]
+    return frame
+
+
+def _friedman_table(results: Sequence[FriedmanResult], labels: dict[str, str]) -> pd.DataFrame:
+    return _with_notes([{
         "metric": labels.get(r.metric, r.metric), "n": r.n,
         "Friedman \N{GREEK SMALL LETTER CHI}\N{SUPERSCRIPT TWO}": _num(r.statistic, 3), "df": r.df,
         "p (\N{GREEK SMALL LETTER CHI}\N{SUPERSCRIPT TWO})": _p(r.p_asymptotic),
         "p (exact)": _p(r.p_exact) + ("" if r.p_method in ("exact", "none") else " (Monte Carlo)"),
         "Kendall's W": _num(r.kendall_w, 3),
-    } for r in results])  # type: ignore[attr-defined]
+    } for r in results], results)
 
 
-def _wilcoxon_table(results: Iterable[object], labels: dict[str, str]) -> pd.DataFrame:
-    return pd.DataFrame([{
+def _wilcoxon_table(results: Sequence[WilcoxonResult], labels: dict[str, str]) -> pd.DataFrame:
+    return _with_notes([{
         "metric": labels.get(r.metric, r.metric), "pair (a vs b)": f"{_cond(r.a)} vs {_cond(r.b)}",
         "n (non-zero)": f"{r.n} ({r.n_nonzero})", "W": _num(r.statistic, 1),
         "p (exact)": _p(r.p_exact), "p (Holm)": _p(r.p_holm),
         "rank-biserial r": _num(r.rank_biserial, 3), "median a \N{MINUS SIGN} b": _num(r.median_difference),
-    } for r in results])  # type: ignore[attr-defined]
+    } for r in results], results)
+
+
+def _tests_table(results: Sequence[FriedmanResult] | Sequence[WilcoxonResult], table: pd.DataFrame, what: str) -> str:
+    """The table of a family of tests; when none is computable, say why in one line and fold the table."""
+    classes = "tests" if "note" in table else None  # the note column reads left-aligned
+    if not results or any(r.computable for r in results):
+        return _table(table, classes)
+    reasons = Counter(r.note.removeprefix(NOT_COMPUTABLE) for r in results)
+    why = "; ".join(f"{count} of {len(results)}: {_e(reason)}" for reason, count in reasons.items())
+    return (f'<p class="notes"><strong>No {what} can be computed</strong>: {why}. The descriptive statistics '
+            f"above and the per-participant values below are all there is to read.</p>"
+            f"<details><summary>The {what} table (every row not computable)</summary>{_table(table, classes)}</details>")
+
+
+def _participants(n: int) -> str:
+    return f"{n} participant" if n == 1 else f"{n} participants"
 
 
 def _n_needed(pairs: int, alpha: float = 0.05) -> int:
@@ -131,6 +166,13 @@ def _caveat(result: Analysis) -> str:
     k = len(result.conditions)
     pairs = k * (k - 1) // 2
     floor = result.min_holm_p
+    if n < 2:
+        who = "no participant" if n == 0 else "only 1 participant"
+        return (f'<p class="caveat"><strong>{who.capitalize()} has complete within-subject data</strong> (ratings '
+                f"in all {k} conditions): no within-subject test can be computed, and this report shows "
+                f"descriptive statistics only. At least {_n_needed(pairs)} participants (with no tied pairs) are "
+                f"needed for any pairwise Wilcoxon test to reach p &lt; 0.05 after Holm's correction over "
+                f"{pairs} pairs.</p>")
     if floor > 0.05:
         verdict = (f"<strong>no pairwise Wilcoxon test can reach p &lt; 0.05 after Holm's correction over "
                    f"{pairs} pairs</strong>: the smallest p any pair can have is 2 / 2<sup>{n}</sup> = "
@@ -143,6 +185,11 @@ def _caveat(result: Analysis) -> str:
                    f"2 / 2<sup>{n}</sup> = {_p(floor)}, so significance at 0.05 is possible.")
     return (f'<p class="caveat">With <strong>n = {n}</strong> participants (complete within-subject data), '
             f"{verdict} Tied pairs (zero differences) are dropped, which raises the smallest reachable p further.</p>")
+
+
+def _section_caveat(result: Analysis, wilcoxons: Sequence[WilcoxonResult]) -> str:
+    """The caveat beside a block of tests, unless none of its pairwise tests is computable (said there)."""
+    return _caveat(result) if any(r.computable for r in wilcoxons) else ""
 
 
 def _first_screen(result: Analysis) -> str:
@@ -221,11 +268,13 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
         + _table(summary)
         + "<h3>Within-subject tests</h3><p>Friedman test per metric (tie-corrected \N{GREEK SMALL LETTER CHI}"
           "\N{SUPERSCRIPT TWO}; exact p from all within-participant relabellings), Kendall's W.</p>"
-        + _table(_friedman_table(result.friedman["ratings"], labels))
-        + _caveat(result)
+        + _tests_table(result.friedman["ratings"], _friedman_table(result.friedman["ratings"], labels),
+                       "Friedman test")
+        + _section_caveat(result, result.wilcoxon["ratings"])
         + "<p>Pairwise Wilcoxon signed-rank tests (exact p from all sign flips; zero differences dropped), "
           "Holm-corrected within each metric; matched-pairs rank-biserial correlation (positive: a scores higher).</p>"
-        + _table(_wilcoxon_table(result.wilcoxon["ratings"], labels))
+        + _tests_table(result.wilcoxon["ratings"], _wilcoxon_table(result.wilcoxon["ratings"], labels),
+                       "Wilcoxon test")
         + "<h3>Per participant</h3><p>Raw rating as given; for \N{DAGGER} items raw \N{RIGHTWARDS ARROW} "
           "inverted score. Raw TLX = mean of the five TLX items' raw ratings (no inversion).</p>"
         + _table(per)
@@ -256,9 +305,9 @@ def _task_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
         + _table(table)
         + (_figure(figures["task_metrics"]) if "task_metrics" in figures else "")
         + "<h3>Within-subject tests</h3>"
-        + _table(_friedman_table(result.friedman["task"], labels))
-        + _caveat(result)
-        + _table(_wilcoxon_table(result.wilcoxon["task"], labels))
+        + _tests_table(result.friedman["task"], _friedman_table(result.friedman["task"], labels), "Friedman test")
+        + _section_caveat(result, result.wilcoxon["task"])
+        + _tests_table(result.wilcoxon["task"], _wilcoxon_table(result.wilcoxon["task"], labels), "Wilcoxon test")
         + "<h3>Trajectories</h3>"
         + (_figure(figures["trajectories"]) if "trajectories" in figures else "")
         + "<details open><summary>Per run (tables/task_metrics_per_run.csv; source: bag, or the trajectory "
@@ -290,8 +339,8 @@ def _classification_section(result: Analysis, figures: dict[str, FigureFile]) ->
     return (
         "<h2>Intent classification</h2>"
         f"<p>{_e(c.method)} accuracy per participant (source: {_e(c.source)}): mean "
-        f"<strong>{c.mean_accuracy:.4f} \N{PLUS-MINUS SIGN} {_num(c.std_accuracy, 4)}</strong> over "
-        f"{len(per)} participants (the real-world row of the paper's Table I when the data is real"
+        f"<strong>{_mean_std(c.mean_accuracy, c.std_accuracy, len(per), 4)}</strong> over "
+        f"{_participants(len(per))} (the real-world row of the paper's Table I when the data is real"
         f"{_paper_reference(c.method)}).{extra}</p>"
         + _table(per)
         + (_figure(figures["confusion"]) if "confusion" in figures else "")

@@ -21,7 +21,7 @@ from matplotlib.lines import Line2D
 from analysis import plots
 from analysis.classification import ClassificationSummary, summarize_classification
 from analysis.loading import Study, load_study
-from analysis.ratings import oriented_ratings, raw_tlx, summarize_ratings
+from analysis.ratings import oriented_ratings, rating_items, raw_tlx, summarize_ratings
 from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
 from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
 
@@ -114,7 +114,9 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         ],
         ignore_index=True,
     )
-    f_ratings, w_ratings = within_subject_tests(tests_long, value="value", metric="metric", conditions=conditions)
+    rating_metrics = [i.key for i in rating_items(study.protocol)] + ["raw_tlx"]
+    f_ratings, w_ratings = within_subject_tests(tests_long, value="value", metric="metric", conditions=conditions,
+                                                metrics=rating_metrics)
     tables["ratings_friedman"] = _results_frame(f_ratings)
     tables["ratings_wilcoxon"] = _results_frame(w_ratings)
     per_cond = scored.groupby("participant_id")["condition"].nunique()
@@ -139,7 +141,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     task_long = metrics.melt(id_vars=["participant_id", "condition"], value_vars=list(PLOTTED_METRICS),
                              var_name="metric", value_name="value")
     task_long["value"] = task_long["value"].astype(float)
-    f_task, w_task = within_subject_tests(task_long, value="value", metric="metric", conditions=conditions)
+    f_task, w_task = within_subject_tests(task_long, value="value", metric="metric", conditions=conditions,
+                                          metrics=PLOTTED_METRICS)
     tables["task_friedman"] = _results_frame(f_task)
     tables["task_wilcoxon"] = _results_frame(w_task)
 
@@ -210,7 +213,8 @@ def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
         fig = Figure(figsize=(4.8, 4.2), layout="constrained")
         c = result.classification
         plots.confusion_matrix_plot(fig.subplots(), c.confusion, c.labels,
-                                    title=f"{c.method}, summed over {len(c.per_participant)} participants")
+                                    title=f"{c.method}, summed over {len(c.per_participant)} participant"
+                                    + ("" if len(c.per_participant) == 1 else "s"))
         figures.append(_save(fig, "confusion", "Aggregated confusion matrix", out))
     return figures
 

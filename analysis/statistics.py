@@ -193,7 +193,7 @@ def _wilcoxon_blocker(n: int, n_nonzero: int) -> str:
     if n_nonzero == 0:
         return "the only pair is tied" if n == 1 else f"all {n} pairs are tied (no non-zero difference)"
     if n_nonzero < MIN_NONZERO_PAIRS:
-        return f"{n_nonzero} pair with a non-zero difference (of {n}; at least {MIN_NONZERO_PAIRS} needed)"
+        return f"{n_nonzero} pair with a non-zero difference, of {n} (at least {MIN_NONZERO_PAIRS} needed)"
     return ""
 
 

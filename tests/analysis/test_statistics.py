@@ -134,7 +134,7 @@ def test_one_participant_is_not_computable():
     assert math.isnan(res.p_exact) and math.isnan(res.kendall_w) and res.n == 1
     pairs = {(r.a, r.b): r for r in pairwise_wilcoxon(wide)}
     assert pairs[("a", "b")].note == (
-        "not computable: 1 pair with a non-zero difference (of 1; at least 2 needed)"
+        "not computable: 1 pair with a non-zero difference, of 1 (at least 2 needed)"
     )
     assert pairs[("a", "c")].median_difference == 4.0 and math.isnan(pairs[("a", "c")].statistic)
 
@@ -150,7 +150,7 @@ def test_a_pair_that_is_not_computable_stays_in_holm_as_p_one():
     assert res[("b", "c")].p_holm == pytest.approx(0.75) and res[("b", "c")].note == ""
     ac = res[("a", "c")]
     assert (ac.n, ac.n_nonzero, ac.p_method) == (3, 1, "none")
-    assert ac.note == "not computable: 1 pair with a non-zero difference (of 3; at least 2 needed)"
+    assert ac.note == "not computable: 1 pair with a non-zero difference, of 3 (at least 2 needed)"
     assert math.isnan(ac.p_holm) and math.isnan(ac.rank_biserial)
     # Friedman on the same rows, by hand: ranks (2.5,1,2.5) (2.5,1,2.5) (2,1,3), R = 7, 3, 8;
     # Q0 = 12/36 * (49 + 9 + 64) - 36 = 4.6667; C = 1 - 12/72; Q = 5.6; W = 5.6 / 6
