@@ -9,7 +9,10 @@ runs inside ``fit``, on those training windows only) and scored on the 20 %.
 
 - A participant's accuracy is the mean over seeds.
 - A method's score on a dataset is the mean and the sample standard deviation
-  (``ddof=1``; 0 for one participant) of those per-participant accuracies.
+  (``ddof=1``; NaN for one participant) of those per-participant accuracies.
+- A recorded participant with too few windows of some intent for the split
+  is left out, with the reason, by :func:`splittable` (a study may have been
+  run with a small ``samples_per_intent``); the others are still evaluated.
 - The aggregated confusion matrix sums the test-set confusion matrices of every
   participant and seed (rows true intent, columns predicted, labels 0..4), like
   the paper's Fig. 4 (which sums over participants).
@@ -48,6 +51,8 @@ __all__ = [
     "evaluate_participants",
     "load_calibration_sets",
     "per_class_metrics",
+    "split_problem",
+    "splittable",
 ]
 
 log = logging.getLogger(__name__)
@@ -120,9 +125,9 @@ class MethodScore:
 
     @property
     def std(self) -> float:
-        """Sample std (ddof=1) of the per-participant accuracies; 0 for one participant."""
+        """Sample std (ddof=1) of the per-participant accuracies; NaN for one participant (no spread to estimate)."""
         acc = self.per_participant
-        return float(acc.std(ddof=1)) if acc.size > 1 else 0.0
+        return float(acc.std(ddof=1)) if acc.size > 1 else float("nan")
 
 
 @dataclass(frozen=True)
@@ -219,20 +224,53 @@ def per_class_metrics(confusion: NDArray[np.integer]) -> pd.DataFrame:
     return frame
 
 
+def split_problem(X: NDArray[np.floating], y: NDArray[np.integer], test_size: float = 0.2) -> str:
+    """Why a participant's windows cannot be split for the evaluation, or ``""``.
+
+    The stratified split needs at least one test window and three training
+    windows (for the cross-validation inside ``fit``) of every intent present.
+    """
+    labels, counts = np.unique(np.asarray(y), return_counts=True)
+    if labels.size == 0:
+        return "no windows"
+    if counts.min() * test_size < 1 or counts.min() * (1 - test_size) < 3:
+        return (f"{counts.min()} windows of intent {int(labels[counts.argmin()])} "
+                f"are too few for a stratified {1 - test_size:.0%}/{test_size:.0%} split with CV inside")
+    return ""
+
+
+def splittable(participants: Participants, test_size: float = 0.2) -> tuple[dict[str, tuple[NDArray[np.floating], NDArray[np.integer]]], dict[str, str]]:
+    """The participants whose windows can be split, and why each other one cannot.
+
+    Returns
+    -------
+    kept : dict of str to (X, y)
+        In the input order.
+    excluded : dict of str to str
+        Participant id -> :func:`split_problem`'s reason.
+    """
+    kept, excluded = {}, {}
+    for pid, (X, y) in participants.items():
+        problem = split_problem(X, y, test_size)
+        if problem:
+            excluded[pid] = problem
+        else:
+            kept[pid] = (X, y)
+    return kept, excluded
+
+
 def _check_participant(pid: str, X: NDArray[np.floating], y: NDArray[np.integer], test_size: float) -> None:
     X, y = np.asarray(X), np.asarray(y)
     if X.ndim != 4 or y.shape != (len(X),):
         raise ValueError(
             f"participant {pid!r}: expected X (n, T, rows, cols) and y (n,), got {X.shape!r} and {y.shape!r}"
         )
-    labels, counts = np.unique(y, return_counts=True)
+    labels = np.unique(y)
     if not set(labels.tolist()) <= set(range(_N_CLASSES)):
         raise ValueError(f"participant {pid!r}: labels {labels.tolist()!r} are not all in 0..4")
-    if counts.min() * test_size < 1 or counts.min() * (1 - test_size) < 3:
-        raise ValueError(
-            f"participant {pid!r}: {counts.min()} windows of intent {int(labels[counts.argmin()])} "
-            f"are too few for a stratified {1 - test_size:.0%}/{test_size:.0%} split with CV inside"
-        )
+    problem = split_problem(X, y, test_size)
+    if problem:
+        raise ValueError(f"participant {pid!r}: {problem}")
 
 
 def evaluate_participants(

@@ -45,9 +45,14 @@ _KIND_LABELS = {"synthetic": "SYNTHETIC", "real-world": "real-world", "unknown":
 
 
 def format_cell(mean: float, std: float, digits: int = 4) -> str:
-    """``"0.9708 ± 0.0188"`` (4 decimals by default, as in Table I); an empty cell for NaN."""
+    """``"0.9708 ± 0.0188"`` (4 decimals by default, as in Table I); an empty cell for NaN.
+
+    Without a standard deviation (one participant) the cell says so: ``"0.9583 (n=1, no SD)"``.
+    """
     if not np.isfinite(mean):
         return ""
+    if not np.isfinite(std):
+        return f"{mean:.{digits}f} (n=1, no SD)"
     return f"{mean:.{digits}f} ± {std:.{digits}f}"
 
 
@@ -68,11 +73,12 @@ def confusion_file_stem(dataset: str, method: str) -> str:
     return f"confusion_{slug}_{method}"
 
 
-def markdown_table(csv_path: str | Path) -> str:
+def markdown_table(csv_path: str | Path, notes: Sequence[str] = ()) -> str:
     """Table I's layout (rows datasets, columns methods) from ``classification.csv``.
 
     Our rows come from the CSV; the paper's two rows (labelled as the paper's)
     follow for reference, with an empty cell for methods the paper did not run.
+    ``notes`` (e.g. participants left out) are listed under the tables.
     """
     table = pd.read_csv(csv_path)
     methods = method_order(table["method"].tolist())
@@ -112,7 +118,8 @@ def markdown_table(csv_path: str | Path) -> str:
         "The paper's rows are quoted from its Table I for reference.",
         "",
     ]
-    return "\n".join(intro + lines + times) + "\n"
+    tail = ["", "Notes:", ""] + [f"- {note}" for note in notes] if notes else []
+    return "\n".join(intro + lines + times + tail) + "\n"
 
 
 def plot_confusion(ax: Axes, score: MethodScore) -> Axes:
@@ -130,7 +137,7 @@ def plot_confusion(ax: Axes, score: MethodScore) -> Axes:
     return ax
 
 
-def write_report(result: EvaluationResult, out_dir: str | Path) -> dict[str, Path]:
+def write_report(result: EvaluationResult, out_dir: str | Path, *, notes: Sequence[str] = ()) -> dict[str, Path]:
     """Write ``classification.csv``, ``classification.md`` and every confusion PNG + CSV.
 
     Parameters
@@ -138,6 +145,8 @@ def write_report(result: EvaluationResult, out_dir: str | Path) -> dict[str, Pat
     result : EvaluationResult
     out_dir : str or Path
         Created if missing. Existing files of the same names are replaced.
+    notes : sequence of str
+        Listed under the Markdown tables (participants left out, and why).
 
     Returns
     -------
@@ -154,7 +163,7 @@ def write_report(result: EvaluationResult, out_dir: str | Path) -> dict[str, Pat
     result.table().to_csv(csv_path, index=False, float_format="%.6f")
     written["csv"] = csv_path
     md_path = out / "classification.md"
-    md_path.write_text(markdown_table(csv_path), encoding="utf-8")
+    md_path.write_text(markdown_table(csv_path, notes), encoding="utf-8")
     written["markdown"] = md_path
     for score in result.scores:
         stem = confusion_file_stem(score.dataset, score.method)

@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
     from sklearn.exceptions import ConvergenceWarning
 
-    from analysis.evaluation import evaluate_participants, load_calibration_sets
+    from analysis.evaluation import evaluate_participants, load_calibration_sets, splittable
     from analysis.evaluation_report import write_report
     from interfaces.tactile.factory import methods as known_methods
     from interfaces.tactile.skin import DEFAULT_SKIN, grip_dataset, paper_dataset
@@ -104,9 +104,17 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         make = paper_dataset if name == "simulated" else grip_dataset
         jobs.append((name, "synthetic", {f"sim-{i:02d}": make(i) for i in range(1, n_participants + 1)}))
+    excluded: dict[str, str] = {}
     if args.data is not None:
         recorded = load_calibration_sets(args.data)
-        jobs.append((f"recorded:{recorded.source.resolve().name}", recorded.kind, recorded.participants))
+        kept, excluded = splittable(recorded.participants)
+        for pid, reason in excluded.items():
+            out.print(f"{args.data}: {pid} not evaluated: {reason}", markup=False, soft_wrap=True)
+        if kept:
+            jobs.append((f"recorded:{recorded.source.resolve().name}", recorded.kind, kept))
+        elif not jobs:
+            raise ValueError(f"nothing to evaluate: no participant of {args.data} has enough calibration "
+                             f"windows for the split ({len(excluded)} left out, see above)")
     if not jobs:
         raise ValueError("nothing to evaluate: give --datasets simulated/grip or --data DIR")
 
@@ -128,10 +136,12 @@ def run(args: argparse.Namespace) -> int:
             result = part if result is None else result + part
     assert result is not None
     elapsed = time.perf_counter() - started
-    written = write_report(result, args.out)
+    notes = [f"{pid} of {args.data} not evaluated: {reason}" for pid, reason in excluded.items()]
+    written = write_report(result, args.out, notes=notes)
     settings = {
         "methods": methods, "seeds": seeds, "test_size": result.test_size,
         "datasets": [{"name": d, "kind": k, "participants": list(p)} for d, k, p in jobs],
+        "excluded_participants": excluded,
         "quick": bool(args.quick), "wall_seconds": round(elapsed, 2),
         "skin_params": dataclasses.asdict(DEFAULT_SKIN),
     }

@@ -57,6 +57,56 @@ def test_evaluate_recorded_study(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert (out / "confusion_recorded-pilot_rbf-svm.png").is_file()
 
 
+def _recorded_study(root: Path, per_intent: dict[str, int]) -> Path:
+    """A real-world study folder with each participant's calibration windows (``per_intent`` windows each)."""
+    root.mkdir()
+    (root / "dataset_description.json").write_text(json.dumps({"name": root.name, "simulated": False}))
+    for i, (pid, n) in enumerate(per_intent.items()):
+        calib = root / pid / "calib"
+        calib.mkdir(parents=True)
+        X, y = grip_dataset(20 + i, params=dataclasses.replace(DEFAULT_SKIN, n_per_intent=n))
+        np.savez(calib / f"{pid}_calib-windows.npz", X=X.astype(np.float32), y=y)
+    return root
+
+
+def test_evaluate_one_recorded_participant(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    study = _recorded_study(tmp_path / "pilot", {"sub-P01": 15})
+    out = tmp_path / "eval"
+    assert main(["evaluate", "--datasets", "--data", str(study), "--methods", "rbf-svm", "--seeds", "1",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    csv = pd.read_csv(out / "classification.csv")
+    assert csv["n_participants"].tolist() == [1] and csv["std"].isna().all()  # no spread from one participant
+    assert f"{csv['mean'].iloc[0]:.3f} (n=1, no SD)" in printed and "± 0.000" not in printed
+    assert f"{csv['mean'].iloc[0]:.4f} (n=1, no SD)" in (out / "classification.md").read_text()
+
+
+def test_evaluate_leaves_out_a_participant_with_too_few_windows(tmp_path: Path,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    # 4 windows per intent: 20 % of 4 is under one test window
+    study = _recorded_study(tmp_path / "pilot", {"sub-P01": 15, "sub-P02": 4})
+    out = tmp_path / "eval"
+    assert main(["evaluate", "--datasets", "--data", str(study), "--methods", "rbf-svm", "--seeds", "1",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out.replace("\n", "")
+    reason = "4 windows of intent 0 are too few for a stratified 80%/20% split with CV inside"
+    assert f"sub-P02 not evaluated: {reason}" in printed
+    csv = pd.read_csv(out / "classification.csv")
+    assert csv["n_participants"].tolist() == [1] and csv["per_participant"].iloc[0].startswith("sub-P01=")
+    assert json.loads((out / "evaluation-settings.json").read_text())["excluded_participants"] == {"sub-P02": reason}
+    assert f"sub-P02 of {study} not evaluated: {reason}" in (out / "classification.md").read_text()
+
+
+def test_evaluate_refuses_when_no_participant_can_be_split(tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    study = _recorded_study(tmp_path / "pilot", {"sub-P01": 3})
+    assert main(["evaluate", "--datasets", "--data", str(study), "--methods", "rbf-svm",
+                 "--out", str(tmp_path / "eval")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tacnav evaluate: error: nothing to evaluate: no participant of ")
+    assert "has enough calibration windows for the split (1 left out, see above)" in err
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
