@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +43,9 @@ class ClassificationSummary:
         The classifier (``"ck-svm"`` unless the protocol says otherwise).
     source : str
         ``"calibration reports"``, or a description of the offline evaluation.
+    excluded : dict of str to str
+        Participants with windows left out of the offline evaluation, and why
+        (too few windows of an intent for the split).
     """
 
     per_participant: pd.DataFrame
@@ -50,6 +53,7 @@ class ClassificationSummary:
     labels: list[str]
     method: str
     source: str
+    excluded: dict[str, str] = field(default_factory=dict)
 
     @property
     def mean_accuracy(self) -> float:
@@ -113,14 +117,25 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
     stratified 80/20 split per seed, the classifier's own search inside ``fit``).
     The calibration-time accuracy from each report is kept beside it in
     ``calibration_cv_accuracy``. None when no participant has windows.
+    Participants whose windows are too few for the split are left out
+    (``excluded`` says why); when that is everyone, the calibration reports
+    are used instead.
     """
-    from analysis.evaluation import evaluate_participants, load_calibration_sets
+    from analysis.evaluation import evaluate_participants, load_calibration_sets, splittable
 
     if not any((study.root / pid / "calib" / f"{pid}_calib-windows.npz").exists() for pid in study.participant_ids):
         return None
     sets = load_calibration_sets(study.root)
+    kept, excluded = splittable(sets.participants, test_size)
+    for pid, reason in excluded.items():
+        log.warning("%s: calibration windows not evaluated offline: %s", pid, reason)
+    if not kept:
+        reports = from_reports(study)
+        return None if reports is None else replace(
+            reports, source="calibration reports (no participant's windows allow the offline split)",
+            excluded=excluded)
     method = str(study.protocol.get("calibration", {}).get("method", "ck-svm"))
-    result = evaluate_participants(sets.participants, [method], list(seeds), dataset=study.root.name,
+    result = evaluate_participants(kept, [method], list(seeds), dataset=study.root.name,
                                    kind=sets.kind, test_size=test_size)
     score = result.score(study.root.name, method)
     reports = from_reports(study)
@@ -135,7 +150,8 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
     })
     source = (f"offline evaluation of the recorded calibration windows (analysis.evaluation: stratified "
               f"{1 - test_size:.0%}/{test_size:.0%} split, seeds {list(seeds)}, test-set confusion summed)")
-    return ClassificationSummary(per, score.confusion.astype(np.int64), [i.value for i in INTENT_LABELS], method, source)
+    return ClassificationSummary(per, score.confusion.astype(np.int64), [i.value for i in INTENT_LABELS], method, source,
+                                 excluded)
 
 
 def summarize_classification(study: Study, *, evaluate: bool = True) -> ClassificationSummary | None:

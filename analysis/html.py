@@ -322,6 +322,13 @@ def _paper_reference(method: str) -> str:
     return "" if ref is None else f"; the paper reports {ref[0]:.4f} \N{PLUS-MINUS SIGN} {ref[1]:.4f}"
 
 
+def _excluded(excluded: dict[str, str]) -> str:
+    if not excluded:
+        return ""
+    items = "".join(f"<li>{_e(pid)}: {_e(reason)}</li>" for pid, reason in excluded.items())
+    return f'<div class="notes"><strong>Not evaluated offline</strong> (their calibration windows):<ul>{items}</ul></div>'
+
+
 def _classification_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     c = result.classification
     if c is None:
@@ -343,6 +350,7 @@ def _classification_section(result: Analysis, figures: dict[str, FigureFile]) ->
         f"{_participants(len(per))} (the real-world row of the paper's Table I when the data is real"
         f"{_paper_reference(c.method)}).{extra}</p>"
         + _table(per)
+        + _excluded(c.excluded)
         + (_figure(figures["confusion"]) if "confusion" in figures else "")
         + "<p>Tables: tables/classification_per_participant.csv, classification_confusion.csv.</p>"
     )

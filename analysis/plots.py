@@ -119,6 +119,12 @@ def task_metric_plot(
         One row per run: participant_id, condition and the ``metric`` column.
     """
     conditions = [c for c in conditions if c in set(metrics["condition"])]
+    ax.set_title(label or metric, fontsize=10)
+    if not conditions:  # no finished run at all: an empty panel that says so
+        ax.text(0.5, 0.5, "no finished run", ha="center", va="center", transform=ax.transAxes, color="grey")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        return ax
     wide = metrics.pivot_table(index="participant_id", columns="condition", values=metric, aggfunc="first")
     wide = wide.reindex(columns=conditions)
     data = [wide[c].dropna().to_numpy(dtype=float) for c in conditions]
@@ -137,7 +143,6 @@ def task_metric_plot(
         ax.scatter(positions[j] + jitter, values, s=18, color=_color(conditions[j], j),
                    edgecolor="black", linewidth=0.5, zorder=3)
     ax.set_xticks(positions, [_label(c) for c in conditions])
-    ax.set_title(label or metric, fontsize=10)
     if unit:
         ax.set_ylabel(unit)
     ax.grid(axis="y", alpha=0.3)

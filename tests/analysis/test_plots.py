@@ -63,6 +63,15 @@ def test_task_metric_plot(study):
     _png(fig)
 
 
+def test_task_metric_plot_without_a_finished_run(study):
+    room = Room.from_mapping(study.protocol)
+    empty = task_metrics(study, room).iloc[:0]
+    fig = Figure()
+    ax = plots.task_metric_plot(fig.subplots(), empty, "time_total_s", label="Completion time", unit="s")
+    assert [t.get_text() for t in ax.texts] == ["no finished run"] and ax.get_title() == "Completion time"
+    _png(fig)
+
+
 def test_trajectory_panels(study):
     room = Room.from_mapping(study.protocol)
     traces = load_traces(study, room)
