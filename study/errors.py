@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 __all__ = [
     "CalibrationError",
     "ParticipantError",
@@ -18,7 +20,17 @@ class StudyError(RuntimeError):
 
 
 class ProtocolError(ValueError):
-    """A protocol file is missing a key or holds a value of the wrong kind."""
+    """A protocol file is missing a key, has an unknown one, or holds a value it must not.
+
+    Attributes
+    ----------
+    problems : tuple of str
+        Every problem found, one line each (the message names the first).
+    """
+
+    def __init__(self, message: str, *, problems: Sequence[str] = ()) -> None:
+        super().__init__(message)
+        self.problems: tuple[str, ...] = tuple(problems) or (message,)
 
 
 class ParticipantError(ValueError):

@@ -1,35 +1,64 @@
-"""Load and validate a study protocol file (``protocols/*.toml``) once.
+"""Load and validate a study protocol file (``protocols/*.toml``) once; fail closed.
 
-:func:`load_protocol` parses the TOML, checks every section the study layer
-uses, and returns a frozen :class:`Protocol`. An error names the file, the key
-and what was expected. The controller sections are mapped to the device
-layer's config dataclasses (``TactileConfig.from_mapping`` and friends) by
-:meth:`Protocol.controller_config`.
+:func:`load_protocol` parses the TOML, checks every table and returns a frozen
+:class:`Protocol`; any problem raises :class:`~study.errors.ProtocolError`
+naming the file, the table, the key and what was expected (its ``problems``
+lists them all). :func:`inspect_protocol` does the same without raising and
+also returns every resolved value, defaults marked (``tacnav protocol check``).
+
+Who checks which table:
+
+- the study layer's own tables (``[study]``, ``[calibration]``, ``[task]``,
+  ``[questionnaire]``, ``[safety]``, ``[room]``) are the dataclasses below,
+  read declaratively (:mod:`study.protocol_schema`: one field per key);
+- each ``[conditions.<name>]`` is read by its controller's config dataclass in
+  the device layer (``TactileConfig.from_mapping`` and friends), so a key is
+  allowed exactly when that config has a field of its name;
+- ``[robot]`` by :class:`~interfaces.stretch.kinematics.BaseParams`;
+- the rules across tables (speeds within ``[robot]``, ``[robot]`` within the
+  Stretch 3's own limits, watchdog and republish timing) by
+  :mod:`study.protocol_rules`.
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib
-import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from interfaces.types import Intent
+from interfaces.config_table import did_you_mean
+from interfaces.stretch.kinematics import BaseParams
 from study.errors import ProtocolError
+from study.protocol_schema import Context, Resolved, resolve
+from study.protocol_tables import (
+    TABLES,
+    CalibrationSpec,
+    QuestionnaireItem,
+    QuestionnaireSpec,
+    RoomSpec,
+    SafetySpec,
+    StudySpec,
+    TaskSpec,
+)
 
 __all__ = [
     "CONTROLLERS",
+    "TABLES",
     "CalibrationSpec",
     "Protocol",
+    "ProtocolReport",
     "QuestionnaireItem",
     "QuestionnaireSpec",
+    "RoomSpec",
+    "SafetySpec",
     "StudySpec",
     "TaskSpec",
+    "inspect_protocol",
     "load_protocol",
 ]
 
@@ -39,174 +68,10 @@ CONTROLLERS: dict[str, tuple[str, str]] = {
     "joystick": ("interfaces.joystick", "JoystickConfig"),
     "voice": ("interfaces.voice", "VoiceConfig"),
 }
-_PHASES = ("start", "reached_table", "picked_bottle", "returned")
+_OTHER_TABLES = ("conditions", "robot")
 
 
-class _Section:
-    """Typed getters over one TOML table; errors name file, key and expectation."""
-
-    def __init__(self, file: Path, name: str, table: Any) -> None:
-        self.file, self.name = file, name
-        if not isinstance(table, Mapping):
-            raise ProtocolError(f"{file}: [{name}] is {table!r}: expected a table")
-        self.table = table
-
-    def fail(self, key: str, value: Any, expected: str) -> ProtocolError:
-        return ProtocolError(f"{self.file}: [{self.name}].{key} = {value!r}: expected {expected}")
-
-    def get(self, key: str, expected: str, default: Any = ...) -> Any:
-        if key not in self.table:
-            if default is not ...:
-                return default
-            raise ProtocolError(f"{self.file}: [{self.name}] is missing key {key!r} (expected {expected})")
-        return self.table[key]
-
-    def number(self, key: str, *, minimum: float = 0.0, strict: bool = True, default: Any = ...) -> float:
-        what = f"a number {'>' if strict else '>='} {minimum:g}"
-        value = self.get(key, what, default)
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise self.fail(key, value, what)
-        if value < minimum or (strict and value == minimum):
-            raise self.fail(key, value, what)
-        return float(value)
-
-    def integer(self, key: str, *, minimum: int = 1, default: Any = ...) -> int:
-        what = f"an integer >= {minimum}"
-        value = self.get(key, what, default)
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise self.fail(key, value, what)
-        return value
-
-    def string(self, key: str, *, choices: tuple[str, ...] | None = None, default: Any = ...) -> str:
-        what = f"one of {list(choices)}" if choices else "a non-empty string"
-        value = self.get(key, what, default)
-        if not isinstance(value, str) or not value or (choices and value not in choices):
-            raise self.fail(key, value, what)
-        return value
-
-    def strings(self, key: str, *, choices: tuple[str, ...] | None = None, unique: bool = True) -> tuple[str, ...]:
-        what = "a list of distinct strings" + (f" from {list(choices)}" if choices else "")
-        value = self.get(key, what)
-        if (
-            not isinstance(value, list)
-            or not value
-            or not all(isinstance(v, str) and v for v in value)
-            or (choices and not set(value) <= set(choices))
-            or (unique and len(set(value)) != len(value))
-        ):
-            raise self.fail(key, value, what)
-        return tuple(value)
-
-    def points(self, key: str, *, default: Any = ...) -> tuple[tuple[float, float], ...]:
-        what = "a list of [x, y] pairs of numbers, m"
-        value = self.get(key, what, default)
-        ok = isinstance(value, list) and all(
-            isinstance(p, list)
-            and len(p) == 2
-            and all(isinstance(c, int | float) and not isinstance(c, bool) and math.isfinite(c) for c in p)
-            for p in value
-        )
-        if not ok:
-            raise self.fail(key, value, what)
-        return tuple((float(p[0]), float(p[1])) for p in value)
-
-    def sub(self, key: str) -> _Section:
-        return _Section(self.file, f"{self.name}.{key}", self.get(key, "a table"))
-
-
-@dataclass(frozen=True, slots=True)
-class StudySpec:
-    """``[study]``: name, the conditions and how they are ordered."""
-
-    name: str
-    description: str
-    conditions: tuple[str, ...]
-    counterbalancing: str
-    control_rate_hz: float
-
-
-@dataclass(frozen=True, slots=True)
-class CalibrationSpec:
-    """``[calibration]``: what is prompted and captured before the conditions.
-
-    ``window_samples`` (= round(window_s * sample_rate_hz), 45 in the pilot) is
-    the resampled length of every window the classifier is trained on.
-    """
-
-    intents: tuple[Intent, ...]
-    samples_per_intent: int
-    window_s: float
-    sample_rate_hz: float
-    countdown_s: float
-    rest_between_samples_s: float
-    method: str
-    cv_folds: int
-
-    @property
-    def window_samples(self) -> int:
-        return round(self.window_s * self.sample_rate_hz)
-
-    @property
-    def n_windows(self) -> int:
-        return self.samples_per_intent * len(self.intents)
-
-
-@dataclass(frozen=True, slots=True)
-class TaskSpec:
-    """``[task]``: the navigation task's phases, timeout and route (m)."""
-
-    phases: tuple[str, ...]
-    timeout_s: float
-    pickup_s: float
-    route_out: tuple[tuple[float, float], ...]
-    route_back: tuple[tuple[float, float], ...]
-    waypoint_radius: float
-    phase_keys: Mapping[str, str]
-
-
-@dataclass(frozen=True, slots=True)
-class QuestionnaireItem:
-    """One rating item: ``key`` in the data, ``label`` in plots, ``text`` shown."""
-
-    key: str
-    label: str
-    text: str
-    inverted: bool
-
-
-@dataclass(frozen=True, slots=True)
-class QuestionnaireSpec:
-    """``[questionnaire]``: the items, the scale (inclusive) and the wording."""
-
-    scale: tuple[int, int]
-    items: tuple[QuestionnaireItem, ...]
-    instructions: str
-    anchors: tuple[str, str]
-
-    def check(self, ratings: Mapping[str, int]) -> dict[str, int]:
-        """Validate a full set of answers; return them as ``{key: int}`` in item order.
-
-        Raises
-        ------
-        RatingError
-            If an item is missing, unknown, not an integer, or off the scale.
-        """
-        from study.errors import RatingError
-
-        keys = [item.key for item in self.items]
-        unknown = sorted(set(ratings) - set(keys))
-        if unknown:
-            raise RatingError(f"unknown questionnaire item(s) {unknown!r}: expected items {keys}")
-        lo, hi = self.scale
-        out: dict[str, int] = {}
-        for key in keys:
-            if key not in ratings:
-                raise RatingError(f"rating for {key!r} is missing: expected an integer {lo}..{hi}")
-            value = ratings[key]
-            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-                raise RatingError(f"rating {key}={value!r} is out of range: expected an integer {lo}..{hi}")
-            out[key] = int(value)
-        return out
+# -- the protocol ------------------------------------------------------------------------
 
 
 @dataclass(frozen=True, slots=True)
@@ -221,6 +86,8 @@ class Protocol:
         Hex digest of the file's bytes (recorded with every study).
     raw : Mapping
         The whole parsed TOML, read-only (other layers' sections as written).
+    robot : BaseParams
+        ``[robot]``: the base's limits and rates.
     """
 
     path: Path
@@ -230,6 +97,9 @@ class Protocol:
     calibration: CalibrationSpec
     task: TaskSpec
     questionnaire: QuestionnaireSpec
+    safety: SafetySpec
+    room: RoomSpec
+    robot: BaseParams
 
     def section(self, name: str) -> Mapping[str, Any]:
         """A top-level table (``"room"``, ``"robot"``, ``"safety"``) as a mapping."""
@@ -255,22 +125,149 @@ class Protocol:
             If the controller's module is not available.
         """
         table = self.condition(condition)
-        module_name, class_name = CONTROLLERS[table["controller"]]
-        cls = getattr(importlib.import_module(module_name), class_name, None)
-        if cls is None:
-            raise ImportError(f"{module_name}.{class_name} is not available: cannot configure {condition!r}")
         try:
-            return cls.from_mapping(table)
+            return _controller_class(table["controller"]).from_mapping(table)
         except (ValueError, TypeError, KeyError) as exc:
             raise ProtocolError(f"{self.path}: [conditions.{condition}]: {exc}") from exc
 
 
-def _file_digest(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
+@dataclass(frozen=True)
+class ProtocolReport:
+    """What :func:`inspect_protocol` found: the protocol (None on any problem), values, problems.
+
+    Attributes
+    ----------
+    path : Path
+    protocol : Protocol or None
+    resolved : list of Resolved
+        Every value in force, table by table, ``default`` True where the file
+        does not set it.
+    problems : list of str
+        One line each, naming the file, the table and the key.
+    """
+
+    path: Path
+    protocol: Protocol | None
+    resolved: list[Resolved]
+    problems: list[str]
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+
+def _controller_class(name: str) -> Any:
+    module_name, class_name = CONTROLLERS[name]
+    return getattr(importlib.import_module(module_name), class_name)
+
+
+def _read(path: Path, ctx: Context) -> tuple[bytes, dict[str, Any]] | None:
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ProtocolError(f"protocol file {str(path)!r} cannot be read: {exc.strerror}") from exc
+    try:
+        return data, tomllib.loads(data.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        ctx.problem(f"not a valid TOML file: {exc}")
+        return None
+
+
+def _conditions(raw: Mapping[str, Any], names: tuple[str, ...], ctx: Context, check: bool) -> dict[str, Any]:
+    """Each ``[conditions.<name>]`` through its controller's config dataclass; name -> config."""
+    table = raw.get("conditions")
+    if not isinstance(table, Mapping):
+        ctx.problem(f"[conditions] is {table!r}: expected a [conditions.<name>] table per condition")
+        return {}
+    configs: dict[str, Any] = {}
+    for name in names:
+        where = f"conditions.{name}"
+        cond = table.get(name)
+        if cond is None:
+            ctx.problem(f"[study].conditions names {name!r} but [{where}] is missing")
+            continue
+        if not isinstance(cond, Mapping):
+            ctx.problem(f"[{where}] is {cond!r}: expected a table")
+            continue
+        kind = cond.get("controller")
+        if kind not in CONTROLLERS:
+            ctx.bad_value(where, "controller", kind, f"one of {list(CONTROLLERS)}{did_you_mean(str(kind), CONTROLLERS)}")
+            continue
+        missing = [k for k in ("max_linear", "max_angular") if k not in cond]
+        for k in missing:
+            ctx.problem(f"[{where}] is missing key {k!r} (expected the condition's speed limit, a number > 0)")
+        if missing or not check:
+            continue
+        try:
+            config = _controller_class(kind).from_mapping(cond)
+        except ImportError:
+            continue  # that controller is not installed here; reported when used
+        except (ValueError, TypeError) as exc:
+            ctx.problem(f"[{where}]: {exc}")
+            continue
+        configs[name] = config
+        ctx.resolved += [Resolved(where, f.name, getattr(config, f.name), f.name not in cond) for f in fields(config)]
+    for extra in sorted(set(table) - set(names)):
+        ctx.problem(f"[conditions.{extra}] is not in [study].conditions {list(names)}{did_you_mean(extra, names)}")
+    return configs
+
+
+def _robot(raw: Mapping[str, Any], ctx: Context) -> BaseParams | None:
+    table = raw.get("robot")
+    if not isinstance(table, Mapping):
+        ctx.problem(f"[robot] is {table!r}: expected a table (the base's limits)")
+        return None
+    try:
+        params = BaseParams.from_mapping(raw)
+    except ValueError as exc:
+        ctx.problem(str(exc) if str(exc).startswith("[robot]") else f"[robot]: {exc}")
+        return None
+    ctx.resolved += [Resolved("robot", f.name, getattr(params, f.name), f.name not in table) for f in fields(params)]
+    return params
+
+
+def inspect_protocol(path: str | Path, *, check_controllers: bool = True) -> ProtocolReport:
+    """Read and check a protocol file; collect every problem and every resolved value.
+
+    Raises
+    ------
+    ProtocolError
+        Only when the file cannot be read at all.
+    """
+    from study.protocol_rules import check_across_tables
+
+    file = Path(path)
+    ctx = Context(file)
+    read = _read(file, ctx)
+    if read is None:
+        return ProtocolReport(file, None, ctx.resolved, ctx.problems)
+    data, raw = read
+    for name in sorted(set(raw) - set(TABLES) - set(_OTHER_TABLES)):
+        ctx.unknown_key("", name, [*TABLES, *_OTHER_TABLES])
+    specs: dict[str, Any] = {}
+    for name, cls in TABLES.items():
+        if name not in raw:
+            ctx.problem(f"[{name}] is missing (expected a [{name}] table)")
+            continue
+        specs[name] = resolve(cls, raw[name], name, ctx)
+    study: StudySpec | None = specs.get("study")
+    configs = _conditions(raw, study.conditions, ctx, check_controllers) if study is not None else {}
+    robot = _robot(raw, ctx)
+    check_across_tables(raw, specs, robot, configs if check_controllers else None, ctx)
+    protocol = None
+    if not ctx.problems and robot is not None and all(specs.get(n) is not None for n in TABLES):
+        protocol = Protocol(
+            path=file,
+            sha256=hashlib.sha256(data).hexdigest(),
+            raw=MappingProxyType(raw),
+            robot=robot,
+            **specs,
+        )
+    return ProtocolReport(file, protocol, ctx.resolved, ctx.problems)
 
 
 def load_protocol(path: str | Path, *, check_controllers: bool = True) -> Protocol:
-    """Read, parse and validate a protocol file.
+    """Read, parse and validate a protocol file; refuse it on any problem.
 
     Parameters
     ----------
@@ -284,124 +281,13 @@ def load_protocol(path: str | Path, *, check_controllers: bool = True) -> Protoc
     Raises
     ------
     ProtocolError
-        Naming the file, the key and what was expected.
+        Naming the file, the table, the key and what was expected; its
+        ``problems`` holds every problem found (``tacnav protocol check`` lists them).
     """
-    file = Path(path)
-    try:
-        data = file.read_bytes()
-    except OSError as exc:
-        raise ProtocolError(f"protocol file {str(file)!r} cannot be read: {exc.strerror}") from exc
-    try:
-        raw = tomllib.loads(data.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ProtocolError(f"{file}: not a valid TOML file: {exc}") from exc
-    top = _Section(file, "", raw)
-
-    st = _Section(file, "study", top.get("study", "a [study] table"))
-    study = StudySpec(
-        name=st.string("name"),
-        description=st.string("description", default=""),
-        conditions=st.strings("conditions", choices=None),
-        counterbalancing=st.string("counterbalancing", choices=("balanced-latin-square",)),
-        control_rate_hz=st.number("control_rate_hz"),
-    )
-    conds = _Section(file, "conditions", top.get("conditions", "a [conditions.<name>] table per condition"))
-    for name in study.conditions:
-        if name not in conds.table:
-            raise ProtocolError(
-                f"{file}: [study].conditions names {name!r} but [conditions.{name}] is missing"
-            )
-        cs = conds.sub(name)
-        cs.string("controller", choices=tuple(CONTROLLERS))
-        cs.number("max_linear")
-        cs.number("max_angular")
-
-    ca = _Section(file, "calibration", top.get("calibration", "a [calibration] table"))
-    intent_names = ca.strings("intents", choices=tuple(i.value for i in Intent))
-    if len(intent_names) != len(Intent):
-        raise ca.fail("intents", list(intent_names), f"all five intents {[i.value for i in Intent]}")
-    calibration = CalibrationSpec(
-        intents=tuple(Intent(n) for n in intent_names),
-        samples_per_intent=ca.integer("samples_per_intent", minimum=2),
-        window_s=ca.number("window_s"),
-        sample_rate_hz=ca.number("sample_rate_hz"),
-        countdown_s=ca.number("countdown_s", strict=False),
-        rest_between_samples_s=ca.number("rest_between_samples_s", strict=False),
-        method=ca.string("method"),
-        cv_folds=ca.integer("cv_folds", minimum=2, default=5),
-    )
-    if calibration.cv_folds > calibration.samples_per_intent:
-        raise ca.fail("cv_folds", calibration.cv_folds, f"at most samples_per_intent ({calibration.samples_per_intent})")
-
-    ta = _Section(file, "task", top.get("task", "a [task] table"))
-    phases = ta.strings("phases", choices=_PHASES)
-    if phases != _PHASES:
-        raise ta.fail("phases", list(phases), f"exactly {list(_PHASES)}")
-    keys = ta.get("phase_keys", "a table phase -> key", {})
-    pk = _Section(file, "task.phase_keys", keys)
-    phase_keys = {p: pk.string(p) for p in pk.table}
-    bad = sorted(set(phase_keys) - set(phases))
-    if bad or any(len(k) != 1 or k == " " for k in phase_keys.values()):
-        raise ta.fail("phase_keys", keys, "a table phase -> one key (not SPACE) for phases of [task].phases")
-    task = TaskSpec(
-        phases=phases,
-        timeout_s=ta.number("timeout_s"),
-        pickup_s=ta.number("pickup_s", strict=False, default=0.0),
-        route_out=ta.points("route_out", default=[]),
-        route_back=ta.points("route_back", default=[]),
-        waypoint_radius=ta.number("waypoint_radius", default=0.3),
-        phase_keys=MappingProxyType(phase_keys),
-    )
-
-    qu = _Section(file, "questionnaire", top.get("questionnaire", "a [questionnaire] table"))
-    scale = qu.get("scale", "[low, high] integers")
-    if (
-        not isinstance(scale, list)
-        or len(scale) != 2
-        or not all(isinstance(v, int) and not isinstance(v, bool) for v in scale)
-        or scale[0] >= scale[1]
-    ):
-        raise qu.fail("scale", scale, "[low, high] integers with low < high")
-    raw_items = qu.get("items", "a list of {key, label, text, inverted} tables")
-    if not isinstance(raw_items, list) or not raw_items:
-        raise qu.fail("items", raw_items, "a non-empty list of {key, label, text, inverted} tables")
-    items = []
-    for i, entry in enumerate(raw_items):
-        it = _Section(file, f"questionnaire.items[{i}]", entry)
-        inverted = it.get("inverted", "true or false")
-        if not isinstance(inverted, bool):
-            raise it.fail("inverted", inverted, "true or false")
-        key = it.string("key")
-        if not key.isidentifier():
-            raise it.fail("key", key, "a snake_case identifier")
-        items.append(QuestionnaireItem(key, it.string("label"), it.string("text"), inverted))
-    if len({item.key for item in items}) != len(items):
-        raise qu.fail("items", [item.key for item in items], "distinct keys")
-    anchors = qu.get("anchors", "two strings", ["Very low", "Very high"])
-    if not isinstance(anchors, list) or len(anchors) != 2 or not all(isinstance(a, str) for a in anchors):
-        raise qu.fail("anchors", anchors, "two strings [low end, high end]")
-    questionnaire = QuestionnaireSpec(
-        scale=(scale[0], scale[1]),
-        items=tuple(items),
-        instructions=qu.string("instructions", default="Please rate the control method you just used."),
-        anchors=(anchors[0], anchors[1]),
-    )
-    for name in ("room", "robot", "safety"):
-        _Section(file, name, top.get(name, f"a [{name}] table"))
-
-    protocol = Protocol(
-        path=file,
-        sha256=_file_digest(data),
-        raw=MappingProxyType(raw),
-        study=study,
-        calibration=calibration,
-        task=task,
-        questionnaire=questionnaire,
-    )
-    if check_controllers:
-        for name in study.conditions:
-            try:
-                protocol.controller_config(name)
-            except ImportError:
-                continue  # that controller is not installed here; reported when used
-    return protocol
+    report = inspect_protocol(path, check_controllers=check_controllers)
+    if report.protocol is None:
+        problems = report.problems or [f"{report.path}: not a usable protocol"]
+        more = len(problems) - 1
+        message = problems[0] + (f" (and {more} more: run tacnav protocol check {report.path})" if more else "")
+        raise ProtocolError(message, problems=problems)
+    return report.protocol

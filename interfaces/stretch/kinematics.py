@@ -22,9 +22,19 @@ from typing import Any
 
 import numpy as np
 
+from interfaces.config_table import check_table_keys
 from interfaces.types import OdometrySample, Pose2D, Velocity
 
-__all__ = ["BaseParams", "DiffDriveBase", "compose", "integrate_arc", "relative", "wrap_angle"]
+__all__ = [
+    "STRETCH3_LIMITS",
+    "BaseLimits",
+    "BaseParams",
+    "DiffDriveBase",
+    "compose",
+    "integrate_arc",
+    "relative",
+    "wrap_angle",
+]
 
 
 def wrap_angle(angle: float) -> float:
@@ -69,6 +79,68 @@ def _ramp(v0: float, target: float, accel: float, dt: float) -> tuple[float, flo
 
 
 @dataclass(frozen=True, slots=True)
+class BaseLimits:
+    """What a differential-drive base itself can do (no protocol may ask for more).
+
+    Attributes
+    ----------
+    wheel_speed : float
+        Highest speed of either wheel over the floor, m/s.
+    wheel_accel : float
+        Highest acceleration of either wheel, m/s^2.
+    wheel_separation : float
+        Distance between the wheels, m.
+    source : str
+        Where the figures come from.
+    """
+
+    wheel_speed: float
+    wheel_accel: float
+    wheel_separation: float
+    source: str
+
+    @property
+    def max_linear(self) -> float:
+        """Top forward speed (both wheels at ``wheel_speed``), m/s."""
+        return self.wheel_speed
+
+    @property
+    def max_linear_accel(self) -> float:
+        """Top forward acceleration, m/s^2."""
+        return self.wheel_accel
+
+    @property
+    def max_angular(self) -> float:
+        """Top yaw rate, turning in place (wheels at +-``wheel_speed``), rad/s."""
+        return 2.0 * self.wheel_speed / self.wheel_separation
+
+    @property
+    def max_angular_accel(self) -> float:
+        """Top yaw acceleration, turning in place, rad/s^2."""
+        return 2.0 * self.wheel_accel / self.wheel_separation
+
+    def wheel_speed_of(self, linear: float, angular: float) -> float:
+        """Speed of the faster wheel for a Twist (m/s, rad/s), m/s.
+
+        Above :attr:`wheel_speed` the driver clips that wheel alone, so the
+        robot follows another arc than the one commanded.
+        """
+        return abs(linear) + abs(angular) * self.wheel_separation / 2.0
+
+
+STRETCH3_LIMITS = BaseLimits(
+    wheel_speed=0.3,
+    wheel_accel=0.3,
+    wheel_separation=0.3153,
+    source=(
+        "hello-robot/stretch_body body/stretch_body/robot_params_SE3.py: base motion 'max' vel_m 0.3, "
+        "accel_m 0.3, wheel_separation_m 0.3153; base.py set_velocity clips each wheel to max vel_m"
+    ),
+)
+"""The Stretch 3 base's own limits (``docs/robot-links.md`` cites them)."""
+
+
+@dataclass(frozen=True, slots=True)
 class BaseParams:
     """Limits and rates of the base and its driver (the protocol's ``[robot]``).
 
@@ -93,8 +165,8 @@ class BaseParams:
     footprint: tuple[float, float] = (0.34, 0.33)
     max_linear: float = 0.3
     max_angular: float = 1.0
-    max_linear_accel: float = 1.0
-    max_angular_accel: float = 2.0
+    max_linear_accel: float = 0.3
+    max_angular_accel: float = 1.9
     command_timeout_s: float = 0.5
     odometry_rate_hz: float = 30.0
     step_s: float = 1.0 / 60.0
@@ -118,21 +190,33 @@ class BaseParams:
 
     @classmethod
     def from_mapping(cls, protocol: Mapping[str, Any]) -> BaseParams:
-        """Parameters from a parsed protocol's ``[robot]`` table (missing keys: defaults)."""
+        """Parameters from a parsed protocol's ``[robot]`` table (missing keys: defaults).
+
+        Raises
+        ------
+        ValueError
+            For an unknown key (naming the nearest valid one) or a bad value.
+        """
         robot = protocol.get("robot")
         if not isinstance(robot, Mapping):
             raise ValueError(f"the protocol needs a [robot] table, got {robot!r}")
-        known = {k: v for k, v in robot.items() if k in cls.__dataclass_fields__}
-        if "footprint" in known:
-            try:
-                length, width = (float(v) for v in known["footprint"])
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"[robot] footprint = {known['footprint']!r}: expected [length, width]") from exc
-            known["footprint"] = (length, width)
-        try:
-            return cls(**{k: (v if k == "footprint" else float(v)) for k, v in known.items()})
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"[robot] {dict(robot)!r}: {exc}") from exc
+        check_table_keys(robot, cls, "[robot] table")
+        values: dict[str, Any] = {}
+        for key, value in robot.items():
+            if key == "footprint":
+                ok = isinstance(value, list | tuple) and len(value) == 2 and all(_positive(v) for v in value)
+                if not ok:
+                    raise ValueError(f"[robot] footprint = {value!r}: expected [length, width], two numbers > 0 (m)")
+                values[key] = (float(value[0]), float(value[1]))
+            elif isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"[robot] {key} = {value!r}: expected a number")
+            else:
+                values[key] = float(value)
+        return cls(**values)
+
+
+def _positive(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) and value > 0
 
 
 class DiffDriveBase:

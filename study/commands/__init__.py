@@ -13,4 +13,5 @@ COMMANDS: dict[str, str] = {
     "fake-stretch": "study.commands.fake_stretch",
     "voice": "study.commands.voice",
     "bench": "study.commands.bench",
+    "protocol": "study.commands.protocol",
 }

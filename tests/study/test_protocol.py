@@ -1,13 +1,17 @@
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import re
+import tomllib
 from pathlib import Path
 
 import pytest
 
+from interfaces.joystick import JoystickConfig
 from interfaces.types import Intent
 from study.errors import ProtocolError, RatingError
-from study.protocol import load_protocol
+from study.protocol import inspect_protocol, load_protocol
 
 PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
 
@@ -77,3 +81,153 @@ def test_ratings_are_checked() -> None:
         q.check({k: v for k, v in good.items() if k != "frustration"})
     with pytest.raises(RatingError, match="unknown questionnaire item"):
         q.check({**good, "fun": 3})
+
+
+# -- fail closed: unknown keys, types and ranges -------------------------------------------
+
+
+def _inserted(tmp_path: Path, header: str, line: str) -> Path:
+    """The pilot with ``line`` added right after the ``header`` line."""
+    text = PILOT.read_text()
+    assert f"\n{header}\n" in text, header
+    out = tmp_path / "p.toml"
+    out.write_text(text.replace(f"\n{header}\n", f"\n{header}\n{line}\n", 1))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("header", "line", "table", "suggestion"),
+    [
+        ("[study]", "control_rate = 20.0", "study", "control_rate_hz"),
+        ("[calibration]", "samples_per_intnet = 40", "calibration", "samples_per_intent"),
+        ("[safety]", "watchdog_secs = 0.3", "safety", "watchdog_s"),
+        ("[task]", "timeout = 300.0", "task", "timeout_s"),
+        ("[room]", "start_radus = 0.4", "room", "start_radius"),
+        ("[questionnaire]", "instruction = 'x'", "questionnaire", "instructions"),
+        ("[robot]", "max_linear_acel = 0.3", "robot", "max_linear_accel"),
+        ("[conditions.tactile]", "grip_treshold = 2.0", "conditions.tactile", "grip_threshold"),
+        ("[conditions.joystick]", "dead_zon = 0.2", "conditions.joystick", "dead_zone"),
+        ("[conditions.voice]", "turn_angle = 15.0", "conditions.voice", "turn_angle_deg"),
+    ],
+)
+def test_every_table_refuses_an_unknown_key_naming_the_nearest(
+    tmp_path: Path, header: str, line: str, table: str, suggestion: str
+) -> None:
+    bad = _inserted(tmp_path, header, line)
+    typo = line.split(" =")[0]
+    pattern = rf"p\.toml: \[{re.escape(table)}\].*unknown key '{typo}' .*did you mean '{suggestion}'\?"
+    with pytest.raises(ProtocolError, match=pattern):
+        load_protocol(bad)
+
+
+def test_unknown_key_in_a_questionnaire_item_and_an_unknown_table(tmp_path: Path) -> None:
+    bad = _edited(tmp_path, 'label = "Mental demand",', 'label = "Mental demand", inverse = true,')
+    with pytest.raises(ProtocolError, match=r"\[questionnaire\.items\[0\]\] has unknown key 'inverse' \(did you mean 'inverted'\?\)"):
+        load_protocol(bad)
+    bad = _inserted(tmp_path, "[robot]", "[robots]\nx = 1")
+    with pytest.raises(ProtocolError, match=r"unknown table \[robots\] \(did you mean 'robot'\?\)"):
+        load_protocol(bad)
+
+
+def test_a_condition_table_not_in_the_study_is_refused(tmp_path: Path) -> None:
+    bad = _edited(tmp_path, 'conditions = ["voice", "joystick", "tactile"]', 'conditions = ["voice", "joystick"]')
+    with pytest.raises(ProtocolError, match=r"\[conditions\.tactile\] is not in \[study\]\.conditions"):
+        load_protocol(bad)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("control_rate_hz = 20.0", "control_rate_hz = 0", r"\[study\]\.control_rate_hz = 0: expected a number >= 1"),
+        ("samples_per_intent = 40", "samples_per_intent = 40.5", r"samples_per_intent = 40\.5: expected an integer >= 2"),
+        ("window_s = 1.0\nsample_rate_hz", 'window_s = "1"\nsample_rate_hz', r"\[calibration\]\.window_s = '1': expected a number"),
+        ('returned = "r"', 'returned = " "', r"\[task\]\.phase_keys = .*not SPACE"),
+        ("inverted = true }", 'inverted = "yes" }', r"\[questionnaire\.items\[0\]\]\.inverted = 'yes': expected true or false"),
+        ("[0.2, 0.5, 0.8, 1.9]", "[0.8, 0.5, 0.2, 1.9]", r"\[room\]\.obstacles = .*x_min < x_max"),
+        ("start = [6.2, 1.0, 3.14159265]", "start = [9.2, 1.0, 3.14159265]", r"\[room\]\.start = \[9\.2, 1\.0\]: expected a point inside"),
+        ("odometry_timeout_s = 0.6", "odometry_timeout_s = -1", r"\[safety\]\.odometry_timeout_s = -1: expected a number > 0"),
+        ("footprint = [0.34, 0.33] ", 'footprint = [0.34, "wide"] ', r"\[robot\] footprint = \[0\.34, 'wide'\]: expected \[length, width\]"),
+        ("max_linear = 0.3              # m/s", 'max_linear = "fast"', r"\[robot\] max_linear = 'fast': expected a number"),
+    ],
+)
+def test_types_and_ranges_are_checked(tmp_path: Path, old: str, new: str, message: str) -> None:
+    with pytest.raises(ProtocolError, match=message):
+        load_protocol(_edited(tmp_path, old, new))
+
+
+def test_every_safety_key_is_required(tmp_path: Path) -> None:
+    bad = _edited(tmp_path, "odometry_startup_s = 2.0 ", "# ")
+    with pytest.raises(ProtocolError, match=r"\[safety\] is missing key 'odometry_startup_s'"):
+        load_protocol(bad)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _JoystickWithGain(JoystickConfig):
+    """A device config that grew a field (as another issue's change would add one)."""
+
+    gain: float = 1.0
+
+
+def test_condition_keys_come_from_the_device_config(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A key is allowed exactly when the controller's config dataclass has a field of that name."""
+    import study.protocol
+
+    bad = _inserted(tmp_path, "[conditions.joystick]", "gain = 2.0")
+    with pytest.raises(ProtocolError, match=r"\[conditions\.joystick\]: unknown key 'gain'"):
+        load_protocol(bad)
+    monkeypatch.setitem(study.protocol.CONTROLLERS, "joystick", (__name__, "_JoystickWithGain"))
+    assert load_protocol(bad).controller_config("joystick").gain == 2.0
+    resolved = {(r.table, r.key): r for r in inspect_protocol(bad).resolved}
+    assert resolved["conditions.joystick", "gain"].value == 2.0
+
+
+# -- fail closed: rules across tables --------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("max_linear = 0.15 ", "max_linear = 1.5 ",
+         r"\[conditions\.tactile\]\.max_linear = 1\.5: expected at most \[robot\]\.max_linear = 0\.3 m/s"),
+        ("max_angular = 0.52 ", "max_angular = 1.2 ",
+         r"\[conditions\.joystick\]\.max_angular = 1\.2: expected at most \[robot\]\.max_angular = 1 rad/s"),
+        ("max_linear_accel = 0.3        # m/s^2, applied", "max_linear_accel = 0.4        # m/s^2, applied",
+         r"\[safety\]\.max_linear_accel = 0\.4: expected at most \[robot\]\.max_linear_accel = 0\.3 m/s\^2"),
+        ("max_linear = 0.3              # m/s", "max_linear = 0.5",
+         r"\[robot\]\.max_linear = 0\.5: expected at most the Stretch 3's own 0\.3 m/s \(hello-robot/stretch_body"),
+        ("max_angular_accel = 1.9 ", "max_angular_accel = 2.0 ",
+         r"\[robot\]\.max_angular_accel = 2\.0: expected at most the Stretch 3's own 1\.9 rad/s\^2"),
+        ("watchdog_s = 0.3 ", "watchdog_s = 0.5 ",
+         r"\[safety\]\.watchdog_s = 0\.5: expected less than the driver's command timeout \[robot\]\.command_timeout_s = 0\.5 s"),
+        ("control_rate_hz = 20.0", "control_rate_hz = 2.0",
+         r"\[safety\]\.watchdog_s = 0\.3: expected more than the republish period 1 / \[study\]\.control_rate_hz = 0\.5 s"),
+        ("odometry_timeout_s = 0.6", "odometry_timeout_s = 0.03",
+         r"\[safety\]\.odometry_timeout_s = 0\.03: expected more than one odometry period"),
+    ],
+)
+def test_rules_across_tables(tmp_path: Path, old: str, new: str, message: str) -> None:
+    with pytest.raises(ProtocolError, match=message):
+        load_protocol(_edited(tmp_path, old, new))
+
+
+def test_the_wheel_speed_rule_fires_only_above_the_limit(tmp_path: Path) -> None:
+    # 0.14 m/s + 1.0 rad/s * 0.3153 m / 2 = 0.298 m/s: within the Stretch 3's 0.3 m/s per wheel
+    near = _edited(tmp_path, "max_angular = 0.5  ", "max_angular = 1.0  ")
+    assert load_protocol(near).controller_config("voice").max_angular == 1.0
+    # 0.15 + 0.158 = 0.308 m/s: the driver would clip the outer wheel
+    near.write_text(near.read_text().replace("max_linear = 0.14 ", "max_linear = 0.15 ", 1))
+    with pytest.raises(ProtocolError, match=r"\[conditions\.voice\] max_linear \+ max_angular .* = 0\.308 m/s"):
+        load_protocol(near)
+
+
+def test_every_problem_is_collected(tmp_path: Path) -> None:
+    bad = _edited(tmp_path, "watchdog_s = 0.3 ", "watchdog_secs = 0.3 ")
+    bad.write_text(bad.read_text().replace("max_linear = 0.15 ", "max_linear = 1.5 ", 1))
+    with pytest.raises(ProtocolError) as info:
+        load_protocol(bad)
+    problems = info.value.problems
+    assert any("unknown key 'watchdog_secs' (did you mean 'watchdog_s'?)" in p for p in problems), problems
+    assert any("[conditions.tactile].max_linear = 1.5" in p for p in problems), problems
+    assert f"more: run tacnav protocol check {bad}" in str(info.value)
+    report = inspect_protocol(bad)
+    assert report.protocol is None and report.problems == list(problems)

@@ -11,6 +11,7 @@ import pytest
 pytest.importorskip("cyclonedds", reason="the dds link needs cyclonedds")
 
 from interfaces.stretch.dds import DdsLink  # noqa: E402
+from interfaces.stretch.kinematics import BaseParams  # noqa: E402
 from interfaces.stretch.safety import SafetyLimits  # noqa: E402
 from interfaces.types import Velocity  # noqa: E402
 
@@ -57,8 +58,9 @@ def test_one_twist_moves_the_base_for_half_a_second(fake_stretch: Callable, bare
     samples = collect(odom, 1.2)
     moving = [t - sent for t, v in samples if v > 0]
     assert moving, "the base never moved"
-    # Moving until the driver's 0.5 s timeout (plus one 30 Hz loop and the 0.2 s deceleration).
-    assert 0.55 < max(moving) < 0.5 + 0.034 + 0.2 + 0.05
+    # Moving until the driver's 0.5 s timeout (plus one 30 Hz loop and the deceleration from 0.2 m/s).
+    stopping = 0.2 / BaseParams().max_linear_accel
+    assert 0.55 < max(moving) < 0.5 + 0.034 + stopping + 0.05
     assert samples[-1][1] == 0.0
 
 

@@ -48,7 +48,7 @@ def test_in_place_turn() -> None:
 
 def test_acceleration_ramp_by_hand() -> None:
     # 1 m/s^2 to 0.3 m/s: 0.3 s ramp covering 0.3^2 / 2 = 0.045 m, then 0.3 m/s for 1.7 s.
-    params = BaseParams(command_timeout_s=1e9)
+    params = BaseParams(command_timeout_s=1e9, max_linear_accel=1.0)
     base = drive(params, Velocity(0.3, 0.0), 2.0)
     assert base.pose.x == pytest.approx(0.045 + 0.3 * 1.7, abs=1e-9)
     assert base.velocity.linear == pytest.approx(0.3)
@@ -103,8 +103,12 @@ def test_compose_and_relative_are_inverse() -> None:
 
 
 def test_params_from_the_protocol_and_bad_values() -> None:
-    params = BaseParams.from_mapping({"robot": {"footprint": [0.4, 0.3], "max_linear": 0.2, "unknown": 1}})
+    params = BaseParams.from_mapping({"robot": {"footprint": [0.4, 0.3], "max_linear": 0.2}})
     assert params.footprint == (0.4, 0.3) and params.max_linear == 0.2
+    with pytest.raises(ValueError, match=r"unknown key 'max_linear_acel' in the \[robot\] table \(did you mean 'max_linear_accel'\?\)"):
+        BaseParams.from_mapping({"robot": {"max_linear_acel": 1}})
+    with pytest.raises(ValueError, match=r"\[robot\] max_linear = '0.3': expected a number"):
+        BaseParams.from_mapping({"robot": {"max_linear": "0.3"}})
     with pytest.raises(ValueError, match=r"\[robot\] max_angular = -1.0"):
         BaseParams.from_mapping({"robot": {"max_angular": -1}})
     with pytest.raises(ValueError, match=r"needs a \[robot\] table"):
