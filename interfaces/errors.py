@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 __all__ = [
+    "ConfigurationError",
     "DeviceError",
     "JoystickError",
     "NotFittedError",
@@ -14,6 +15,10 @@ __all__ = [
     "SensorError",
     "SensorTimeoutError",
 ]
+
+
+class ConfigurationError(ValueError):
+    """A setting (protocol file, environment variable, profile) is missing or wrong."""
 
 
 class DeviceError(RuntimeError):

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from interfaces.types import OdometrySample, Velocity
-from study.errors import StorageError
+from study.errors import DataRefusalError, StorageError
 
 __all__ = ["TOPICS", "BagMessage", "BagRecorder", "is_complete", "read_bag", "recover_bag"]
 
@@ -75,7 +75,7 @@ class BagRecorder:
 
         self.path = Path(path)
         if self.path.exists():
-            raise StorageError(f"bag {str(self.path)!r} already exists: a bag is never overwritten")
+            raise DataRefusalError(f"bag {str(self.path)!r} already exists: a bag is never overwritten")
         self._ts = _typestore()
         self._frame_id = frame_id
         self._writer = Writer(self.path, version=_BAG_VERSION, storage_plugin=StoragePlugin.MCAP)

@@ -1,4 +1,19 @@
-"""The ``tacnav`` command line: configures logging and turns errors into exit codes."""
+"""The ``tacnav`` command line: configures logging and turns errors into exit codes.
+
+Exit codes (also in the README), so a script can tell failures apart:
+
+= ==========================================================================
+0 ok
+1 an unexpected error (a bug, a full disk, anything not below)
+2 usage: options that do not go together, a bad option or input value
+3 protocol or configuration (a protocol problem, a bad ROS_DOMAIN_ID, a
+  missing optional package)
+4 a device unavailable (robot link, tactile sensor, joystick, microphone)
+5 a data refusal: the command would overwrite, mix or delete recorded data
+= ==========================================================================
+
+Every error is one line on stderr (``-v`` adds the traceback to the log).
+"""
 
 from __future__ import annotations
 
@@ -9,11 +24,30 @@ import os
 import sys
 from collections.abc import Sequence
 
+from interfaces.errors import ConfigurationError, DeviceError, OptionalDependencyError
 from study.commands import COMMANDS
+from study.errors import DataRefusalError, StorageError
 
-__all__ = ["build_parser", "main"]
+__all__ = ["EXIT_CODES", "build_parser", "exit_code", "main"]
 
 log = logging.getLogger("tacnav")
+
+EXIT_UNEXPECTED = 1
+#: (exception type, exit code), the first that matches wins; anything else is 1.
+EXIT_CODES: tuple[tuple[type[BaseException], int], ...] = (
+    (DataRefusalError, 5),  # before ParticipantError: "already exists" is a refusal
+    (ConfigurationError, 3),  # ProtocolError is one
+    (OptionalDependencyError, 3),
+    (DeviceError, 4),
+    (StorageError, EXIT_UNEXPECTED),  # could not write (disk full, permissions)
+    (FileNotFoundError, 2),  # a file named on the command line
+    (ValueError, 2),  # UsageError, ParticipantError, a bad value given
+)
+
+
+def exit_code(exc: BaseException) -> int:
+    """The exit code for an error that ended a command (:data:`EXIT_CODES`)."""
+    return next((code for kind, code in EXIT_CODES if isinstance(exc, kind)), EXIT_UNEXPECTED)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,11 +83,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tacnav: interrupted", file=sys.stderr)
         return 130
-    except (ValueError, OSError, RuntimeError, ImportError) as exc:
+    except Exception as exc:  # every error becomes one line and its exit code
         if args.verbose:
             log.exception("%s failed", args.command)
-        print(f"tacnav {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"tacnav {args.command}: error: {message}", file=sys.stderr)
+        return exit_code(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover

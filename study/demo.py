@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from study.counterbalance import participant_count_warning
-from study.errors import StorageError
+from study.errors import DataRefusalError, UsageError
 from study.participant_sim import SimulatedParticipant, model_record
 from study.protocol import Protocol, load_protocol
 from study.registry import StudyFolder
@@ -52,18 +52,18 @@ def prepare_out(out: Path, *, force: bool) -> None:
 
     Raises
     ------
-    StorageError
+    DataRefusalError
         If ``out`` holds anything and ``force`` is not given, or holds a study
         that is not simulated (real data is never deleted, even with --force).
     """
     if not out.exists() or not any(out.iterdir()):
         return
     if not force:
-        raise StorageError(f"{str(out)!r} already exists and is not empty: choose another --out, or pass --force")
+        raise DataRefusalError(f"{str(out)!r} already exists and is not empty: choose another --out, or pass --force")
     desc = out / "dataset_description.json"
     simulated = desc.exists() and json.loads(desc.read_text()).get("simulated") is True
     if not simulated:
-        raise StorageError(f"{str(out)!r} is not a simulated study: refusing to replace it even with --force")
+        raise DataRefusalError(f"{str(out)!r} is not a simulated study: refusing to replace it even with --force")
     log.warning("replacing the simulated study in %s (--force)", out)
     shutil.rmtree(out)
 
@@ -96,7 +96,7 @@ def run_demo(
         ``on_progress(participant_id, stage, condition)``.
     """
     if isinstance(participants, bool) or not isinstance(participants, int) or participants < 1:
-        raise ValueError(f"--participants {participants!r}: expected an integer >= 1")
+        raise UsageError(f"--participants {participants!r}: expected an integer >= 1")
     protocol = protocol or load_protocol(DEFAULT_PROTOCOL)
     started = time.perf_counter()
     prepare_out(out, force=force)

@@ -4,14 +4,19 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from interfaces.errors import ConfigurationError
+
 __all__ = [
     "CalibrationError",
+    "DataRefusalError",
     "ParticipantError",
+    "ParticipantExistsError",
     "ProtocolError",
     "RatingError",
     "SessionStateError",
     "StorageError",
     "StudyError",
+    "UsageError",
 ]
 
 
@@ -19,7 +24,11 @@ class StudyError(RuntimeError):
     """Something in the study layer went wrong."""
 
 
-class ProtocolError(ValueError):
+class UsageError(ValueError):
+    """Command-line options that do not go together, or a bad option value."""
+
+
+class ProtocolError(ConfigurationError):
     """A protocol file is missing a key, has an unknown one, or holds a value it must not.
 
     Attributes
@@ -43,6 +52,14 @@ class SessionStateError(StudyError):
 
 class StorageError(StudyError, OSError):
     """Data could not be written (disk full, folder exists, permissions)."""
+
+
+class DataRefusalError(StorageError):
+    """Refused: the action would overwrite, mix or delete recorded data."""
+
+
+class ParticipantExistsError(ParticipantError, DataRefusalError):
+    """The participant (or their calibration) is already recorded: it is never overwritten."""
 
 
 class RatingError(ValueError):

@@ -16,7 +16,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from study.counterbalance import condition_order, participant_count_warning
-from study.errors import ParticipantError, StorageError
+from study.errors import DataRefusalError, ParticipantError, ParticipantExistsError
 from study.protocol import Protocol
 from study.storage import (
     ParticipantRow,
@@ -55,7 +55,7 @@ class StudyFolder:
 
         Raises
         ------
-        StorageError
+        DataRefusalError
             If ``root`` holds a study made with another protocol file, or is a
             non-empty folder that is not a study.
         """
@@ -63,14 +63,14 @@ class StudyFolder:
         if layout.description.exists():
             desc = json.loads(layout.description.read_text())
             if desc.get("protocol_sha256") != protocol.sha256:
-                raise StorageError(
+                raise DataRefusalError(
                     f"study folder {str(layout.root)!r} was made with protocol sha256 "
                     f"{desc.get('protocol_sha256')!r}, not {protocol.sha256!r} ({protocol.path}): "
                     "use a new folder for a changed protocol"
                 )
             return cls(layout, protocol, bool(desc.get("simulated", simulated)))
         if layout.root.exists() and any(layout.root.iterdir()):
-            raise StorageError(f"{str(layout.root)!r} is not empty and not a study folder: choose another --out")
+            raise DataRefusalError(f"{str(layout.root)!r} is not empty and not a study folder: choose another --out")
         make_dirs(layout.root)
         atomic_write(layout.protocol_copy, protocol.path.read_bytes())
         atomic_write(
@@ -109,7 +109,7 @@ class StudyFolder:
         pid = validate_participant_id(participant_id)
         rows = self.participants()
         if any(r.participant_id == pid for r in rows) or self.layout.sub(pid).exists():
-            raise ParticipantError(
+            raise ParticipantExistsError(
                 f"participant {pid!r} already exists in {str(self.layout.root)!r}: "
                 "use --resume to continue that session, or choose a new ID"
             )

@@ -28,7 +28,7 @@ from interfaces.clock import Clock, MonotonicClock
 from interfaces.types import Controller, RobotLink
 from study.bag import BagRecorder, recover_bag
 from study.calibration import CalibrationResult, load_model
-from study.errors import StorageError
+from study.errors import DataRefusalError
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
 from study.storage import EventLog, StudyLayout, TsvAppender, atomic_write, make_dirs, read_events
@@ -162,8 +162,10 @@ def run_participant(
 
     Raises
     ------
+    DataRefusalError
+        If a new session would overwrite one on disk.
     StorageError
-        If a new session would overwrite one on disk, or a resume finds none.
+        If a resume finds none.
     """
     row = study.require(participant_id)
     pid = row.participant_id
@@ -179,7 +181,7 @@ def run_participant(
             slog("resume", state=model.state, condition=model.current)
         else:
             if session_path.exists():
-                raise StorageError(f"participant {pid!r} already has a session: use --resume to continue it")
+                raise DataRefusalError(f"participant {pid!r} already has a session: use --resume to continue it")
             model = SessionModel(pid, list(row.condition_order), simulated=env.simulated)
         session = Session(model, session_path, slog)
         session.save()

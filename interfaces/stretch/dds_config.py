@@ -14,6 +14,8 @@ import os
 from collections.abc import MutableMapping
 from pathlib import Path
 
+from interfaces.errors import ConfigurationError
+
 __all__ = ["LOOPBACK_PROFILE", "check_domain", "describe_config", "domain_from_env", "use_loopback_profile"]
 
 LOOPBACK_PROFILE: Path = Path(__file__).resolve().with_name("cyclonedds-loopback.xml")
@@ -61,8 +63,8 @@ def domain_from_env(environ: MutableMapping[str, str] | None = None) -> int:
 
     Raises
     ------
-    ValueError
-        If ``ROS_DOMAIN_ID`` is set but not an integer in 0..232.
+    ConfigurationError
+        If ``ROS_DOMAIN_ID`` is set but not an integer in 0..232 (a ValueError).
     """
     env = os.environ if environ is None else environ
     raw = env.get("ROS_DOMAIN_ID", "").strip()
@@ -71,4 +73,4 @@ def domain_from_env(environ: MutableMapping[str, str] | None = None) -> int:
     try:
         return check_domain(int(raw))
     except ValueError as exc:
-        raise ValueError(f"ROS_DOMAIN_ID={raw!r}: expected an integer domain id 0..232") from exc
+        raise ConfigurationError(f"ROS_DOMAIN_ID={raw!r}: expected an integer domain id 0..232") from exc

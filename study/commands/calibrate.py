@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from study.demo import DEFAULT_PROTOCOL
-    from study.errors import ParticipantError
+    from study.errors import ParticipantExistsError, UsageError
     from study.protocol import load_protocol
     from study.registry import StudyFolder
     from study.runner import run_participant
@@ -36,14 +36,14 @@ def run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path("data") / protocol.study.name
     simulated = bool(args.simulate_participant)
     if simulated and args.sensor != "sim":
-        raise ValueError("--simulate-participant needs --sensor sim")
+        raise UsageError("--simulate-participant needs --sensor sim")
     study = StudyFolder.open_or_create(out, protocol, simulated=simulated)
     row = study.find(pid)
     resume = row is not None
     if row is None:
         row = study.register(pid, simulated=simulated)
     elif study.layout.calib_file(pid, "report.json").exists():
-        raise ParticipantError(
+        raise ParticipantExistsError(
             f"participant {pid!r} is already calibrated ({study.layout.calib_dir(pid)}); "
             "continue with tacnav session --resume"
         )

@@ -63,8 +63,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _positive(name: str, value: int) -> int:
+    from study.errors import UsageError
+
     if value < 1:
-        raise ValueError(f"--{name} must be at least 1, got {value!r}")
+        raise UsageError(f"--{name} must be at least 1, got {value!r}")
     return value
 
 
@@ -83,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     from analysis.evaluation_report import write_report
     from interfaces.tactile.factory import methods as known_methods
     from interfaces.tactile.skin import DEFAULT_SKIN, grip_dataset, paper_dataset
+    from study.errors import UsageError
 
     preset = QUICK if args.quick else FULL
     n_participants = _positive(
@@ -98,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         out.print('torch is not installed: skipping cnn and cnn-circular (pip install "tacnav[cnn]")', markup=False)
     unknown = [m for m in methods if m not in known_methods()]
     if unknown:
-        raise ValueError(f"unknown method(s) {unknown!r}; expected some of {', '.join(known_methods())}")
+        raise UsageError(f"unknown method(s) {unknown!r}; expected some of {', '.join(known_methods())}")
     names = list(SYNTHETIC_DATASETS if args.datasets is None else args.datasets)
     jobs = []  # (dataset, kind, participants)
     for name in names:
@@ -108,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
         recorded = load_calibration_sets(args.data)
         jobs.append((f"recorded:{recorded.source.resolve().name}", recorded.kind, recorded.participants))
     if not jobs:
-        raise ValueError("nothing to evaluate: give --datasets simulated/grip or --data DIR")
+        raise UsageError("nothing to evaluate: give --datasets simulated/grip or --data DIR")
 
     started = time.perf_counter()
     total = sum(len(p) * len(seeds) * len(methods) for _, _, p in jobs)

@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     import logging
     import sys
 
-    from study.errors import ParticipantError
+    from study.errors import ParticipantError, ParticipantExistsError, UsageError
     from study.protocol import load_protocol
     from study.registry import StudyFolder
     from study.runner import run_participant
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path("data") / protocol.study.name
     simulated = bool(args.simulate_participant)
     if simulated and (args.robot != "sim" or args.sensor != "sim"):
-        raise ValueError("--simulate-participant needs --robot sim and --sensor sim")
+        raise UsageError("--simulate-participant needs --robot sim and --sensor sim")
     study = StudyFolder.open_or_create(out, protocol, simulated=simulated)
     row = study.find(pid)
     if args.resume:
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
             raise ParticipantError(f"participant {pid!r} has no session in {str(out)!r} to resume")
     else:
         if row is not None:
-            raise ParticipantError(
+            raise ParticipantExistsError(
                 f"participant {pid!r} already exists in {str(out)!r}: use --resume to continue, or a new ID"
             )
         row = study.register(pid, simulated=simulated)

@@ -60,6 +60,7 @@ def _enrol(args: argparse.Namespace) -> int:
     from interfaces.types import Intent
     from interfaces.voice import fit_enrolment
     from study.calibration import save_voice_enrolment
+    from study.errors import UsageError
 
     takes = []
     for take in args.takes:
@@ -69,7 +70,7 @@ def _enrol(args: argparse.Namespace) -> int:
         except ValueError:
             command = None
         if not sep or not file or command is None or command is Intent.NEUTRAL:
-            raise ValueError(f"{take!r}: expected COMMAND=FILE.wav with COMMAND one of turn_left, turn_right, "
+            raise UsageError(f"{take!r}: expected COMMAND=FILE.wav with COMMAND one of turn_left, turn_right, "
                              "speed_up, stop")
         takes.append((command, Path(file)))
     _, recognizer = _recognizer(args)

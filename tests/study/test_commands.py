@@ -39,7 +39,7 @@ def test_protocol_missing_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     bad.write_text(PILOT.read_text().replace("timeout_s = 300.0\n", ""))
     code = main(["session", "--protocol", str(bad), "--participant", "P01", "--robot", "sim",
                  "--out", str(tmp_path / "s")])
-    assert code == 2 and "[task] is missing key 'timeout_s'" in _one_line_error(capsys)
+    assert code == 3 and "[task] is missing key 'timeout_s'" in _one_line_error(capsys)
 
 
 def test_simulated_participant_needs_sim_devices(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -80,5 +80,5 @@ def test_new_session_refuses_existing_participant(tmp_path: Path, capsys: pytest
     before = (tmp_path / "s" / "participants.tsv").read_bytes()
     code = main(["session", "--protocol", str(PILOT), "--participant", "P01", "--robot", "sim",
                  "--simulate-participant", "--out", str(tmp_path / "s")])
-    assert code == 2 and "participant 'P01' already exists" in _one_line_error(capsys)
+    assert code == 5 and "participant 'P01' already exists" in _one_line_error(capsys)
     assert (tmp_path / "s" / "participants.tsv").read_bytes() == before
