@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+from interfaces.errors import ConfigurationError
+
 __all__ = [
     "CalibrationError",
+    "DataRefusalError",
     "ParticipantError",
+    "ParticipantExistsError",
     "ProtocolError",
     "RatingError",
     "SessionStateError",
     "StorageError",
     "StudyError",
+    "UsageError",
 ]
 
 
@@ -17,8 +24,22 @@ class StudyError(RuntimeError):
     """Something in the study layer went wrong."""
 
 
-class ProtocolError(ValueError):
-    """A protocol file is missing a key or holds a value of the wrong kind."""
+class UsageError(ValueError):
+    """Command-line options that do not go together, or a bad option value."""
+
+
+class ProtocolError(ConfigurationError):
+    """A protocol file is missing a key, has an unknown one, or holds a value it must not.
+
+    Attributes
+    ----------
+    problems : tuple of str
+        Every problem found, one line each (the message names the first).
+    """
+
+    def __init__(self, message: str, *, problems: Sequence[str] = ()) -> None:
+        super().__init__(message)
+        self.problems: tuple[str, ...] = tuple(problems) or (message,)
 
 
 class ParticipantError(ValueError):
@@ -31,6 +52,14 @@ class SessionStateError(StudyError):
 
 class StorageError(StudyError, OSError):
     """Data could not be written (disk full, folder exists, permissions)."""
+
+
+class DataRefusalError(StorageError):
+    """Refused: the action would overwrite, mix or delete recorded data."""
+
+
+class ParticipantExistsError(ParticipantError, DataRefusalError):
+    """The participant (or their calibration) is already recorded: it is never overwritten."""
 
 
 class RatingError(ValueError):
