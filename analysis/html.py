@@ -338,8 +338,9 @@ def _classification_section(result: Analysis, figures: dict[str, FigureFile]) ->
     if "calibration_cv_accuracy" in per:
         cv = per["calibration_cv_accuracy"].dropna()
         if cv.size:
-            extra = (f" At calibration time the study's own cross-validation gave {cv.mean():.4f} "
-                     f"\N{PLUS-MINUS SIGN} {_num(float(cv.std(ddof=1)) if cv.size > 1 else float('nan'), 4)} "
+            spread = float(cv.std(ddof=1)) if cv.size > 1 else float("nan")
+            extra = (f" At calibration time the study's own cross-validation gave "
+                     f"{_mean_std(float(cv.mean()), spread, int(cv.size), 4)} "
                      "(calibration_cv_accuracy, from the calibration reports).")
         per["calibration_cv_accuracy"] = per["calibration_cv_accuracy"].map(lambda v: _num(float(v), 4))
     per["accuracy"] = per["accuracy"].map(lambda v: f"{v:.4f}")
@@ -362,7 +363,7 @@ def _interviews(result: Analysis) -> str:
         return ""
     items = "".join(f"<dt>{_e(pid)}</dt><dd><pre>{_e(text.strip())}</pre></dd>" for pid, text in notes.items())
     return ("<h2>Interview notes</h2><details><summary>The experimenter's notes per participant "
-            f"(sub-&lt;ID&gt;_interview.txt, {len(notes)} files)</summary><dl>{items}</dl></details>")
+            f"(sub-&lt;ID&gt;_interview.txt, {len(notes)} file{'' if len(notes) == 1 else 's'})</summary><dl>{items}</dl></details>")
 
 
 def _provenance(result: Analysis) -> str:
