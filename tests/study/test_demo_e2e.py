@@ -114,5 +114,5 @@ def test_report(demo: Path) -> None:
 
 
 def test_refuses_existing_folder(demo: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["demo", "--participants", "1", "--out", str(demo)]) == 2
+    assert main(["demo", "--participants", "1", "--out", str(demo)]) == 5  # a data refusal
     assert "already exists and is not empty" in capsys.readouterr().err
