@@ -102,11 +102,11 @@ def check_report(path: Path, n_participants: int) -> None:
     assert test_tables == 4  # Friedman and Wilcoxon, for the ratings and the task metrics
     out = path.parent / "tables"
     for name, rows in (("ratings_friedman", 7), ("ratings_wilcoxon", 21), ("task_friedman", 6), ("task_wilcoxon", 18)):
-        tests = pd.read_csv(out / f"{name}.csv", keep_default_na=True)
+        tests = pd.read_csv(out / f"{name}.csv", dtype={"note": "string"})
         assert len(tests) == rows, name
         numeric = tests.drop(columns=["n", "k", "df", "n_nonzero"], errors="ignore").select_dtypes("number")
         finite = numeric.apply(lambda c: c.map(math.isfinite)).all(axis=1)
-        notes = tests["note"].fillna("") if "note" in tests else pd.Series("", index=tests.index)
+        notes = tests["note"].fillna("")
         assert (finite | notes.str.startswith(NOT_COMPUTABLE)).all(), tests[~finite]
 
 

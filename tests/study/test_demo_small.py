@@ -24,11 +24,11 @@ def test_demo_with_one_or_two_participants_writes_the_report(n: int, tmp_path: P
     for section in ("Questionnaire ratings", "Task metrics", "Trajectories", "Intent classification"):
         assert section in text
     assert text.count("data:image/png;base64,") == 4  # ratings, task metrics, trajectories, confusion
-    friedman = pd.read_csv(out / "derivatives" / "report" / "tables" / "ratings_friedman.csv")
+    friedman = pd.read_csv(out / "derivatives" / "report" / "tables" / "ratings_friedman.csv", dtype={"note": "string"})
     if n == 1:  # nothing to test with one participant, and the report says why
         assert friedman["note"].str.startswith("not computable: 1 participant").all()
         assert "Only 1 participant has complete within-subject data" in text
     else:  # two participants: a p where the test can be computed, else the reason
-        notes = friedman["note"].fillna("") if "note" in friedman else pd.Series("", index=friedman.index)
+        notes = friedman["note"].fillna("")
         assert (friedman["p_exact"].isna() == notes.str.startswith("not computable: ")).all()
         assert friedman["n"].eq(2).all() and len(friedman) == 7
