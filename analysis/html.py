@@ -164,6 +164,9 @@ def _first_screen(result: Analysis) -> str:
     flags = {bool(d.get("simulated", False))} | set(study.participants["simulated"]) | set(study.ratings["simulated"])
     if len(flags) > 1:
         mixed = ' <span class="bad">(mixed: some files say simulated, others real)</span>'
+    if study.dry_run_ids:
+        mixed += (f' <span class="bad">DRY RUN: {len(study.dry_run_ids)} participant(s) '
+                  f"({_e(', '.join(study.dry_run_ids))}) from tacnav session --dry-run</span>")
     facts = [
         ("Data", ("simulated: produced by the simulated participant and robot, not by people" if study.simulated
                   else "real: recorded from participants") + mixed),

@@ -125,6 +125,12 @@ class Study:
         return any(flags)
 
     @property
+    def dry_run_ids(self) -> list[str]:
+        """Participants registered by a dry run (``tacnav session --dry-run``)."""
+        return [pid for pid, dry in zip(self.participants["participant_id"], self.participants["dry_run"],
+                                        strict=True) if dry]
+
+    @property
     def recorded_sha256(self) -> str | None:
         """The protocol hash recorded in ``dataset_description.json``."""
         value = self.description.get("protocol_sha256")
@@ -344,6 +350,8 @@ def _read_participants(path: Path, conditions: Sequence[str]) -> pd.DataFrame:
         if sorted(names) != sorted(conditions):
             raise StudyDataError(f"{path}: condition_order {order!r} is not a permutation of {list(conditions)!r}")
     frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
+    # dry_run: since the dry-run marking; an older folder has no such column (no dry runs)
+    frame["dry_run"] = [_parse_bool(v, path) for v in frame["dry_run"]] if "dry_run" in frame else False
     return frame
 
 

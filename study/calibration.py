@@ -339,6 +339,7 @@ def run_calibration(
     paths: dict[str, Path],
     *,
     simulated: bool,
+    dry_run: bool = False,
     events: Callable[..., None] | None = None,
     dead_taxels: Callable[[], list[Any]] | None = None,
     random_state: int | None = 0,
@@ -357,6 +358,8 @@ def run_calibration(
         ``windows``, ``model``, ``report`` file paths (``StudyLayout.calib_file``).
     simulated : bool
         Recorded in the report.
+    dry_run : bool
+        Recorded in the report (a dry run is also simulated).
     events : EventSink, optional
         Receives ``calibration`` events (captured, trained, redo, accepted).
     dead_taxels : callable, optional
@@ -391,7 +394,8 @@ def run_calibration(
     else:
         raise CalibrationError(f"calibration not accepted after {max_attempts} attempts")
     report.update(
-        simulated=simulated,
+        simulated=simulated or dry_run,
+        dry_run=dry_run,
         dead_taxels=[list(map(int, d)) for d in (dead_taxels() if dead_taxels else [])],
         redone_intents=redos,
         window_s=spec.window_s,

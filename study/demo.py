@@ -47,23 +47,57 @@ class DemoResult:
     warning: str | None
 
 
+def _not_simulated(out: Path) -> str | None:
+    """Why ``out`` is not an all-simulated study folder (None when it is one).
+
+    All-simulated: the description says ``simulated: true``, every row of
+    ``participants.tsv`` does, every ``sub-*`` folder is listed there, and no
+    ``session.json`` says otherwise. Anything unreadable counts as real.
+    """
+    from study.storage import read_participants
+
+    desc = out / "dataset_description.json"
+    try:
+        if not (desc.exists() and json.loads(desc.read_text()).get("simulated") is True):
+            return "it is not a simulated study"
+        rows = read_participants(out / "participants.tsv")
+    except (OSError, ValueError, KeyError) as exc:
+        return f"its description or participants.tsv cannot be read ({exc})"
+    real = [r.participant_id for r in rows if not r.simulated]
+    if real:
+        return f"participant(s) {real} are real"
+    listed = {f"sub-{r.participant_id}" for r in rows}
+    for sub in sorted(p for p in out.glob("sub-*") if p.is_dir()):
+        if sub.name not in listed:
+            return f"{sub.name}/ is not listed in participants.tsv"
+        session = sub / "session.json"
+        try:
+            if session.exists() and json.loads(session.read_text()).get("simulated") is not True:
+                return f"{sub.name}/session.json is not marked simulated"
+        except (OSError, ValueError) as exc:
+            return f"{sub.name}/session.json cannot be read ({exc})"
+    return None
+
+
 def prepare_out(out: Path, *, force: bool) -> None:
-    """Refuse an existing, non-empty ``out`` unless ``force`` and it is a simulated study.
+    """Refuse an existing, non-empty ``out`` unless ``force`` and it is an all-simulated study.
 
     Raises
     ------
     DataRefusalError
-        If ``out`` holds anything and ``force`` is not given, or holds a study
-        that is not simulated (real data is never deleted, even with --force).
+        If ``out`` holds anything and ``force`` is not given, or holds
+        anything not simulated: real data is never deleted, even with --force
+        (see :func:`_not_simulated`).
     """
     if not out.exists() or not any(out.iterdir()):
         return
     if not force:
         raise DataRefusalError(f"{str(out)!r} already exists and is not empty: choose another --out, or pass --force")
-    desc = out / "dataset_description.json"
-    simulated = desc.exists() and json.loads(desc.read_text()).get("simulated") is True
-    if not simulated:
-        raise DataRefusalError(f"{str(out)!r} is not a simulated study: refusing to replace it even with --force")
+    reason = _not_simulated(out)
+    if reason is not None:
+        raise DataRefusalError(
+            f"{str(out)!r} is not a simulated study ({reason}): refusing to replace it even with --force"
+        )
     log.warning("replacing the simulated study in %s (--force)", out)
     shutil.rmtree(out)
 

@@ -27,7 +27,7 @@ from interfaces.clock import Clock, MonotonicClock
 from interfaces.errors import SensorError
 from interfaces.types import Intent, TactileFrame, TactileSource
 from study.calibration import CalibrationResult, run_calibration
-from study.errors import RatingError
+from study.errors import RatingError, UsageError
 from study.registry import StudyFolder
 from study.runner import TrialParts
 from study.storage import atomic_write
@@ -106,7 +106,8 @@ class LiveEnvironment:
     Parameters
     ----------
     protocol : study.protocol.Protocol
-    robot : {"sim", "dds", "ros2"}
+    robot : {"sim", "dds", "ros2"} or None
+        The robot link for the trials (None: calibration only).
     sensor : str
         Serial port URL, or "sim".
     domain : int, optional
@@ -115,9 +116,11 @@ class LiveEnvironment:
         Participant screens fill the display.
     ask : callable
         ``ask(prompt) -> str`` on the experimenter's terminal (default ``input``).
+    dry_run : bool
+        ``tacnav session --dry-run``: the data is marked dry-run and simulated
+        (required whenever ``robot`` or ``sensor`` is ``"sim"``).
     """
 
-    simulated = False
     auto_phases = False
     pace = None
 
@@ -125,13 +128,15 @@ class LiveEnvironment:
         self,
         protocol: Any,
         *,
-        robot: str,
+        robot: str | None,
         sensor: str,
         domain: int | None = None,
         fullscreen: bool = False,
         ask: Callable[[str], str] = input,
+        dry_run: bool = False,
     ) -> None:
         self.protocol = protocol
+        self.dry_run = dry_run
         self.robot = robot
         self.sensor = sensor
         self.domain = domain
@@ -143,6 +148,16 @@ class LiveEnvironment:
         os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
         self._clock = MonotonicClock()
         self._tare: Any = None
+
+    @property
+    def simulated_components(self) -> tuple[str, ...]:
+        """The parts of the session that are simulated ("robot", "sensor")."""
+        return tuple(name for name, part in (("robot", self.robot), ("sensor", self.sensor)) if part == "sim")
+
+    @property
+    def simulated(self) -> bool:
+        """True for a dry run or when any part is simulated: the data is then marked simulated."""
+        return self.dry_run or bool(self.simulated_components)
 
     def session_clock(self) -> Clock:
         return self._clock
@@ -190,8 +205,8 @@ class LiveEnvironment:
 
         with CalibrationScreen(fullscreen=self.fullscreen) as screen:
             try:
-                return run_calibration(open_source, spec, screen, paths, simulated=False, events=sink,
-                                       dead_taxels=dead)
+                return run_calibration(open_source, spec, screen, paths, simulated=self.simulated,
+                                       dry_run=self.dry_run, events=sink, dead_taxels=dead)
             finally:
                 if "sensor" in sensor_box:
                     sensor_box["sensor"].close()
@@ -213,6 +228,8 @@ class LiveEnvironment:
         from interfaces.stretch import open_robot_link
         from study.ui.console import Console
 
+        if self.robot is None:
+            raise UsageError("this environment has no robot link (calibration only): cannot run a trial")
         kwargs: dict[str, Any] = {"clock": self._clock, "events": sink}
         if self.robot == "dds" and self.domain is not None:
             kwargs["domain"] = self.domain

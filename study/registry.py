@@ -2,9 +2,12 @@
 
 Creating writes ``dataset_description.json``, a byte copy of the protocol and an
 empty ``participants.tsv``. Opening an existing folder checks that it was made
-with the same protocol (by sha256). Registering a participant gives it the next
-order index and its Latin-square condition order, and refuses an ID that is
-already there: an existing participant is never overwritten.
+with the same protocol (by sha256). A folder is real or simulated for life,
+fixed at creation (``"simulated"`` in its description): opening a simulated
+study (the demo, a dry run) for a real session, or a real study for a
+simulated or dry-run one, is refused. Registering a participant gives it the
+next order index and its Latin-square condition order, and refuses an ID that
+is already there: an existing participant is never overwritten.
 """
 
 from __future__ import annotations
@@ -41,6 +44,20 @@ def _tacnav_version() -> str:
         return "unknown"
 
 
+def _check_kind(root: Path, folder_simulated: bool, simulated: bool) -> None:
+    """Refuse to mix real and simulated data in one study folder."""
+    if folder_simulated and not simulated:
+        raise DataRefusalError(
+            f"study folder {str(root)!r} is a simulated study (the demo or a dry run): a real participant "
+            "cannot join it; choose another --out for real sessions"
+        )
+    if simulated and not folder_simulated:
+        raise DataRefusalError(
+            f"study folder {str(root)!r} is a real study: a simulated or dry-run participant cannot join it; "
+            "use another --out (a dry run's default is data/<study>-dry-run)"
+        )
+
+
 @dataclass(frozen=True, slots=True)
 class StudyFolder:
     """An open study folder bound to its protocol."""
@@ -50,14 +67,15 @@ class StudyFolder:
     simulated: bool
 
     @classmethod
-    def open_or_create(cls, root: str | Path, protocol: Protocol, *, simulated: bool) -> StudyFolder:
-        """Open ``root`` if it is a study made with ``protocol``, else create it.
+    def open_existing(cls, root: str | Path, protocol: Protocol, *, simulated: bool) -> StudyFolder | None:
+        """Open ``root`` if it is a study made with ``protocol``; None if it is absent or empty. Writes nothing.
 
         Raises
         ------
         DataRefusalError
-            If ``root`` holds a study made with another protocol file, or is a
-            non-empty folder that is not a study.
+            If ``root`` holds a study made with another protocol file, a study
+            whose real/simulated kind is not ``simulated``, or is a non-empty
+            folder that is not a study.
         """
         layout = StudyLayout(Path(root))
         if layout.description.exists():
@@ -68,9 +86,26 @@ class StudyFolder:
                     f"{desc.get('protocol_sha256')!r}, not {protocol.sha256!r} ({protocol.path}): "
                     "use a new folder for a changed protocol"
                 )
-            return cls(layout, protocol, bool(desc.get("simulated", simulated)))
+            folder_simulated = desc.get("simulated") is True  # a folder that does not say so is real
+            _check_kind(layout.root, folder_simulated, simulated)
+            return cls(layout, protocol, folder_simulated)
         if layout.root.exists() and any(layout.root.iterdir()):
             raise DataRefusalError(f"{str(layout.root)!r} is not empty and not a study folder: choose another --out")
+        return None
+
+    @classmethod
+    def open_or_create(cls, root: str | Path, protocol: Protocol, *, simulated: bool) -> StudyFolder:
+        """Open ``root`` if it is a study made with ``protocol``, else create it.
+
+        Raises
+        ------
+        DataRefusalError
+            As :meth:`open_existing`.
+        """
+        existing = cls.open_existing(root, protocol, simulated=simulated)
+        if existing is not None:
+            return existing
+        layout = StudyLayout(Path(root))
         make_dirs(layout.root)
         atomic_write(layout.protocol_copy, protocol.path.read_bytes())
         atomic_write(
@@ -98,15 +133,30 @@ class StudyFolder:
         pid = validate_participant_id(participant_id)
         return next((r for r in self.participants() if r.participant_id == pid), None)
 
-    def register(self, participant_id: str, *, simulated: bool) -> ParticipantRow:
+    def register(self, participant_id: str, *, simulated: bool, dry_run: bool = False) -> ParticipantRow:
         """Add a participant with the next order index and its condition order.
+
+        Parameters
+        ----------
+        participant_id : str
+        simulated : bool
+            Any part of the participant's data is simulated (a simulated
+            participant, skin or robot, or a dry run).
+        dry_run : bool
+            Registered by ``tacnav session --dry-run`` (implies ``simulated``).
 
         Raises
         ------
         ParticipantError
-            If the ID is malformed or already registered (use ``--resume``).
+            If the ID is malformed.
+        ParticipantExistsError
+            If it is already registered (use ``--resume``).
+        DataRefusalError
+            If ``simulated`` does not match the study's kind.
         """
         pid = validate_participant_id(participant_id)
+        simulated = simulated or dry_run
+        _check_kind(self.layout.root, self.simulated, simulated)
         rows = self.participants()
         if any(r.participant_id == pid for r in rows) or self.layout.sub(pid).exists():
             raise ParticipantExistsError(
@@ -114,7 +164,7 @@ class StudyFolder:
                 "use --resume to continue that session, or choose a new ID"
             )
         index = len(rows)
-        row = ParticipantRow(pid, index, condition_order(self.protocol.study.conditions, index), simulated)
+        row = ParticipantRow(pid, index, condition_order(self.protocol.study.conditions, index), simulated, dry_run)
         make_dirs(self.layout.sub(pid))
         write_participants(self.layout.participants, [*rows, row])
         warning = participant_count_warning(self.protocol.study.conditions, index + 1)

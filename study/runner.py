@@ -56,6 +56,7 @@ class Environment(Protocol):
     """Where the participant, devices and screens come from."""
 
     simulated: bool
+    dry_run: bool
     auto_phases: bool
     pace: float | None
 
@@ -182,7 +183,7 @@ def run_participant(
         else:
             if session_path.exists():
                 raise DataRefusalError(f"participant {pid!r} already has a session: use --resume to continue it")
-            model = SessionModel(pid, list(row.condition_order), simulated=env.simulated)
+            model = SessionModel(pid, list(row.condition_order), simulated=env.simulated, dry_run=env.dry_run)
         session = Session(model, session_path, slog)
         session.save()
         calib_paths = _calibration_files(layout, pid)
@@ -283,6 +284,7 @@ def _run_condition(
             console=parts.console,
             pace=env.pace,
             simulated=env.simulated,
+            dry_run=env.dry_run,
         )
         with parts.link:
             outcome = run_trial(setup, rec)

@@ -75,7 +75,10 @@ class SessionModel:
     restarts : dict of str to int
         How many times each condition was restarted after a crash.
     simulated : bool
-        True for a simulated participant.
+        True when any part of the session is simulated (participant, skin,
+        robot) or it is a dry run.
+    dry_run : bool
+        True for ``tacnav session --dry-run`` (and a simulated participant's session).
     """
 
     participant_id: str
@@ -86,6 +89,7 @@ class SessionModel:
     calibrated: bool = False
     restarts: dict[str, int] = field(default_factory=dict)
     simulated: bool = False
+    dry_run: bool = False
 
     @property
     def remaining(self) -> list[str]:

@@ -40,6 +40,9 @@ class SimEnvironment:
         None: as fast as possible; ``k``: ``k`` times faster than real time.
     unplug : (float, float) or None
         Simulate the tactile sensor unplugged between these trial times, s.
+    dry_run : bool
+        A dry run of a session (``tacnav session --simulate-participant``),
+        not the demo's simulated study.
     """
 
     simulated = True
@@ -52,8 +55,10 @@ class SimEnvironment:
         *,
         pace: float | None = None,
         unplug: tuple[float, float] | None = None,
+        dry_run: bool = False,
     ) -> None:
         self.protocol = protocol
+        self.dry_run = dry_run
         self.participant = participant
         self.pace = pace
         self.unplug = unplug
@@ -72,6 +77,7 @@ class SimEnvironment:
             ui,
             paths,
             simulated=True,
+            dry_run=self.dry_run,
             events=sink,
             random_state=self.participant.index,
         )

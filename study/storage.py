@@ -293,9 +293,10 @@ class ParticipantRow:
     order_index: int
     condition_order: tuple[str, ...]
     simulated: bool
+    dry_run: bool = False  # a dry run (tacnav session --dry-run): simulated parts or no real participant
 
 
-_PARTICIPANT_COLUMNS = ("participant_id", "order_index", "condition_order", "simulated")
+_PARTICIPANT_COLUMNS = ("participant_id", "order_index", "condition_order", "simulated", "dry_run")
 
 
 def read_participants(path: str | Path) -> list[ParticipantRow]:
@@ -312,6 +313,7 @@ def read_participants(path: str | Path) -> list[ParticipantRow]:
                     order_index=int(rec["order_index"]),
                     condition_order=tuple(rec["condition_order"].split(",")),
                     simulated=rec["simulated"].lower() == "true",
+                    dry_run=(rec.get("dry_run") or "false").lower() == "true",  # absent in older folders
                 )
             )
     return rows
@@ -323,7 +325,8 @@ def write_participants(path: str | Path, rows: Sequence[ParticipantRow]) -> Path
     w = csv.writer(buf, delimiter="\t", lineterminator="\n")
     w.writerow(_PARTICIPANT_COLUMNS)
     for r in rows:
-        w.writerow([f"sub-{r.participant_id}", r.order_index, ",".join(r.condition_order), str(r.simulated).lower()])
+        w.writerow([f"sub-{r.participant_id}", r.order_index, ",".join(r.condition_order), str(r.simulated).lower(),
+                    str(r.dry_run).lower()])
     return atomic_write(path, buf.getvalue())
 
 

@@ -112,6 +112,8 @@ class TrialSetup:
         trial runs ``k`` times faster than real time.
     simulated : bool
         Marks the data as simulated.
+    dry_run : bool
+        Marks the trial as part of a dry run (``tacnav session --dry-run``).
     feed_frame : callable, optional
         How a frame reaches the controller (default: ``controller.feed``,
         ``controller.push`` or ``controller.on_frame``, whichever exists).
@@ -133,6 +135,7 @@ class TrialSetup:
     console: ConsoleLike | None = None
     pace: float | None = None
     simulated: bool = False
+    dry_run: bool = False
     feed_frame: Callable[[TactileFrame], Any] | None = None
 
 
@@ -231,7 +234,8 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     manual = isinstance(clock, ManualClock)
     feed_frame = s.feed_frame or (_frame_sink(s.controller) if s.feed is not None else None)
     t0 = clock.now()
-    rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated)
+    rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated or s.dry_run,
+        dry_run=s.dry_run)
     rec("phase", name=s.phases[0], source="trial")
     rec.boundary()  # schemas and channels on disk from the first moment
     phase_times = {s.phases[0]: 0.0}

@@ -10,7 +10,10 @@ HELP = "calibrate a participant (prompts, capture, CK-SVM training, accept/redo)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--participant", required=True, metavar="ID", help="pseudonymous participant ID, e.g. P01")
-    parser.add_argument("--sensor", default="sim", metavar="URL|sim", help="tactile sensor port URL, or 'sim'")
+    parser.add_argument("--sensor", default=None, metavar="URL|sim",
+                        help="tactile sensor port URL; required unless --dry-run ('sim' only with --dry-run)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="a dry run: marked dry-run and simulated, in a simulated study folder")
     parser.add_argument("--protocol", type=Path, default=None, help="protocol file (default: protocols/pilot.toml)")
     parser.add_argument("--out", type=Path, default=None, metavar="DIR",
                         help="study folder (default: data/<study name from the protocol>)")
@@ -27,35 +30,38 @@ def run(args: argparse.Namespace) -> int:
     from study.errors import ParticipantExistsError, UsageError
     from study.protocol import load_protocol
     from study.registry import StudyFolder
+    from study.run_mode import default_out, run_mode
     from study.runner import run_participant
     from study.session import State
     from study.storage import validate_participant_id
 
     protocol = load_protocol(args.protocol or DEFAULT_PROTOCOL)
     pid = validate_participant_id(args.participant)
-    out = args.out if args.out is not None else Path("data") / protocol.study.name
-    simulated = bool(args.simulate_participant)
-    if simulated and args.sensor != "sim":
+    mode = run_mode(dry_run=args.dry_run, robot=None, sensor=args.sensor,
+                    simulate_participant=args.simulate_participant)
+    out = args.out if args.out is not None else default_out(protocol.study.name, mode)
+    if args.simulate_participant and mode.sensor != "sim":
         raise UsageError("--simulate-participant needs --sensor sim")
-    study = StudyFolder.open_or_create(out, protocol, simulated=simulated)
+    study = StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
     row = study.find(pid)
     resume = row is not None
     if row is None:
-        row = study.register(pid, simulated=simulated)
+        row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run)
     elif study.layout.calib_file(pid, "report.json").exists():
         raise ParticipantExistsError(
             f"participant {pid!r} is already calibrated ({study.layout.calib_dir(pid)}); "
             "continue with tacnav session --resume"
         )
-    if simulated:
+    if args.simulate_participant:
         from study.participant_sim import SimulatedParticipant
         from study.sim_env import SimEnvironment
 
-        env = SimEnvironment(protocol, SimulatedParticipant(row.order_index, args.seed))
+        env = SimEnvironment(protocol, SimulatedParticipant(row.order_index, args.seed), dry_run=True)
     else:
         from study.live_env import LiveEnvironment
 
-        env = LiveEnvironment(protocol, robot="sim", sensor=args.sensor, fullscreen=args.fullscreen)
+        env = LiveEnvironment(protocol, robot=None, sensor=mode.sensor, fullscreen=args.fullscreen,
+                              dry_run=mode.dry_run)
     run_participant(study, pid, env, resume=resume and study.layout.session_json(pid).exists(),
                     until=State.BRIEFING)
     report = json.loads(study.layout.calib_file(pid, "report.json").read_text())

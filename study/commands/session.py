@@ -1,30 +1,45 @@
-"""``tacnav session``: run (or resume) one participant's session, as the experimenter does."""
+"""``tacnav session``: run (or resume) one participant's session, as the experimenter does.
+
+In this order, so that nothing is registered for a session that cannot run:
+the options (a real session has no simulated part), the protocol, the
+participant ID, the study folder (read only: its protocol and real/simulated
+kind, whether the ID exists); only then the study folder is created, the
+participant registered (a Latin-square row spent) and the session run.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 HELP = "run one participant's session: calibration, the conditions in counterbalanced order, questionnaires"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from study.run_mode import domain_option
+
     parser.add_argument("--protocol", type=Path, required=True, help="protocol file, e.g. protocols/pilot.toml")
     parser.add_argument("--participant", required=True, metavar="ID",
                         help="pseudonymous participant ID: 1-16 letters and digits, e.g. P01")
-    parser.add_argument("--robot", choices=("sim", "dds", "ros2"), required=True, help="robot link")
-    parser.add_argument("--sensor", default="sim", metavar="URL|sim",
-                        help="tactile sensor port (/dev/ttyACM0, socket://host:port) or 'sim' (default)")
+    parser.add_argument("--robot", choices=("sim", "dds", "ros2"), required=True,
+                        help="robot link (sim: the simulated robot, only with --dry-run)")
+    parser.add_argument("--sensor", default=None, metavar="URL|sim",
+                        help="tactile sensor port (/dev/ttyACM0, socket://host:port); required unless --dry-run "
+                             "('sim', the simulated skin, only with --dry-run)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="a dry run: simulated parts allowed, everything recorded is marked dry-run and "
+                             "simulated, in a simulated study folder (default data/<study>-dry-run)")
     parser.add_argument("--out", type=Path, default=None, metavar="DIR",
                         help="study folder (default: data/<study name from the protocol>)")
     parser.add_argument("--resume", action="store_true",
                         help="continue this participant's interrupted session (the condition it was in restarts)")
     parser.add_argument("--simulate-participant", action="store_true",
-                        help="a simulated participant does the session (needs --robot sim --sensor sim; no windows)")
+                        help="a simulated participant does the session (a dry run; needs --robot sim; no windows)")
     parser.add_argument("--pace", type=float, default=1.0, metavar="K",
                         help="with --simulate-participant: run K times faster than real time (0 = as fast as possible)")
     parser.add_argument("--seed", type=int, default=0, help="with --simulate-participant: its seed")
-    parser.add_argument("--domain", type=int, default=None, help="DDS domain id for --robot dds")
+    parser.add_argument("--domain", type=domain_option, default=None, help="DDS domain id for --robot dds")
     parser.add_argument("--fullscreen", action="store_true", help="participant screens fill the display")
 
 
@@ -35,51 +50,56 @@ def run(args: argparse.Namespace) -> int:
     from study.errors import ParticipantError, ParticipantExistsError, UsageError
     from study.protocol import load_protocol
     from study.registry import StudyFolder
+    from study.run_mode import default_out, run_mode
     from study.runner import run_participant
     from study.storage import validate_participant_id
 
     log = logging.getLogger("tacnav.session")
+    mode = run_mode(dry_run=args.dry_run, robot=args.robot, sensor=args.sensor,
+                    simulate_participant=args.simulate_participant)
     protocol = load_protocol(args.protocol)
     pid = validate_participant_id(args.participant)
-    out = args.out if args.out is not None else Path("data") / protocol.study.name
-    simulated = bool(args.simulate_participant)
-    if simulated and (args.robot != "sim" or args.sensor != "sim"):
+    out = args.out if args.out is not None else default_out(protocol.study.name, mode)
+    if args.simulate_participant and (args.robot != "sim" or mode.sensor != "sim"):
         raise UsageError("--simulate-participant needs --robot sim and --sensor sim")
-    study = StudyFolder.open_or_create(out, protocol, simulated=simulated)
-    row = study.find(pid)
+    existing = StudyFolder.open_existing(out, protocol, simulated=mode.simulated)
+    row = existing.find(pid) if existing is not None else None
     if args.resume:
-        if row is None:
+        if row is None or existing is None:
             raise ParticipantError(f"participant {pid!r} has no session in {str(out)!r} to resume")
-    else:
-        if row is not None:
-            raise ParticipantExistsError(
-                f"participant {pid!r} already exists in {str(out)!r}: use --resume to continue, or a new ID"
-            )
-        row = study.register(pid, simulated=simulated)
+    elif row is not None:
+        raise ParticipantExistsError(
+            f"participant {pid!r} already exists in {str(out)!r}: use --resume to continue, or a new ID"
+        )
+    study = existing or StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
+    if not args.resume:
+        row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run)
         n = len(study.participants())
         from study.counterbalance import participant_count_warning
 
         note = participant_count_warning(protocol.study.conditions, n)
-        print(f"participant {pid}: order {', '.join(row.condition_order)} (participant #{n} of this study)")
+        dry = " (DRY RUN: marked dry-run and simulated)" if mode.dry_run else ""
+        print(f"participant {pid}: order {', '.join(row.condition_order)} (participant #{n} of this study){dry}")
         if note:
             print(f"note: {note}", file=sys.stderr)
+    assert row is not None
 
     def on_stage(stage: str, condition: str | None) -> None:
         line = f"stage: {stage}" + (f" {condition}" if condition else "")
         print(line, flush=True)
         log.info("%s", line)
 
-    if simulated:
+    if args.simulate_participant:
         from study.participant_sim import SimulatedParticipant
         from study.sim_env import SimEnvironment
 
-        person = SimulatedParticipant(row.order_index, args.seed)
-        env = SimEnvironment(protocol, person, pace=args.pace or None)
+        env: Any = SimEnvironment(protocol, SimulatedParticipant(row.order_index, args.seed),
+                                  pace=args.pace or None, dry_run=True)
     else:
         from study.live_env import LiveEnvironment
 
-        env = LiveEnvironment(protocol, robot=args.robot, sensor=args.sensor, domain=args.domain,
-                              fullscreen=args.fullscreen)
+        env = LiveEnvironment(protocol, robot=args.robot, sensor=mode.sensor, domain=args.domain,
+                              fullscreen=args.fullscreen, dry_run=mode.dry_run)
     model = run_participant(study, pid, env, resume=args.resume, on_stage=on_stage)
     print(f"session {pid}: {model.state}; data in {study.layout.sub(pid)}")
     return 0

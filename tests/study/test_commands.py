@@ -9,7 +9,7 @@ import pytest
 
 from study.cli import main
 from study.demo import prepare_out
-from study.errors import StorageError
+from study.errors import DataRefusalError, StorageError
 
 PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
 
@@ -29,7 +29,7 @@ def test_resume_unknown_participant(tmp_path: Path, capsys: pytest.CaptureFixtur
 
 def test_bad_participant_id(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["session", "--protocol", str(PILOT), "--participant", "../P1", "--robot", "sim",
-                 "--out", str(tmp_path / "s")])
+                 "--dry-run", "--out", str(tmp_path / "s")])
     assert code == 2 and "participant ID '../P1'" in _one_line_error(capsys)
     assert not (tmp_path / "s").exists()
 
@@ -38,7 +38,7 @@ def test_protocol_missing_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     bad = tmp_path / "bad.toml"
     bad.write_text(PILOT.read_text().replace("timeout_s = 300.0\n", ""))
     code = main(["session", "--protocol", str(bad), "--participant", "P01", "--robot", "sim",
-                 "--out", str(tmp_path / "s")])
+                 "--dry-run", "--out", str(tmp_path / "s")])
     assert code == 3 and "[task] is missing key 'timeout_s'" in _one_line_error(capsys)
 
 
@@ -82,3 +82,40 @@ def test_new_session_refuses_existing_participant(tmp_path: Path, capsys: pytest
                  "--simulate-participant", "--out", str(tmp_path / "s")])
     assert code == 5 and "participant 'P01' already exists" in _one_line_error(capsys)
     assert (tmp_path / "s" / "participants.tsv").read_bytes() == before
+
+
+def _sim_study_with(tmp_path: Path, *rows: tuple[str, bool]) -> Path:
+    """A simulated study folder whose participants.tsv lists ``rows`` (ID, simulated), each with a folder."""
+    from study.protocol import load_protocol
+    from study.registry import StudyFolder
+    from study.storage import ParticipantRow, write_participants
+
+    out = tmp_path / "out"
+    study = StudyFolder.open_or_create(out, load_protocol(PILOT), simulated=True)
+    write_participants(study.layout.participants,
+                       [ParticipantRow(pid, i, ("voice", "joystick", "tactile"), sim) for i, (pid, sim) in enumerate(rows)])
+    for pid, _ in rows:
+        (out / f"sub-{pid}").mkdir()
+        (out / f"sub-{pid}" / "notes.txt").write_text("recorded")
+    return out
+
+
+def test_demo_force_keeps_a_folder_holding_one_real_participant(tmp_path: Path) -> None:
+    out = _sim_study_with(tmp_path, ("S01", True), ("P02", False))
+    with pytest.raises(DataRefusalError, match=r"participant\(s\) \['P02'\] are real\): refusing to replace it"):
+        prepare_out(out, force=True)
+    assert (out / "sub-P02" / "notes.txt").read_text() == "recorded"
+
+
+def test_demo_force_keeps_an_unlisted_or_real_marked_participant_folder(tmp_path: Path) -> None:
+    out = _sim_study_with(tmp_path, ("S01", True))
+    (out / "sub-X9").mkdir()
+    with pytest.raises(DataRefusalError, match=r"sub-X9/ is not listed in participants\.tsv"):
+        prepare_out(out, force=True)
+    (out / "sub-X9").rmdir()
+    (out / "sub-S01" / "session.json").write_text(json.dumps({"simulated": False}))
+    with pytest.raises(DataRefusalError, match=r"sub-S01/session\.json is not marked simulated"):
+        prepare_out(out, force=True)
+    (out / "sub-S01" / "session.json").write_text(json.dumps({"simulated": True}))
+    prepare_out(out, force=True)  # all simulated: replaced
+    assert not out.exists()

@@ -111,3 +111,14 @@ def test_voice_trial_enrols_the_participant_once_and_reuses_it(tmp_path: Path, m
     again = env.trial("voice", EventRecorder(), {"paths": {"voice_enrolment": saved}})
     again.cleanup()
     assert asked == [] and again.controller.enrolment == parts.controller.enrolment
+
+
+def test_the_live_environment_marks_what_is_simulated() -> None:
+    protocol = load_protocol(PILOT)
+    real = LiveEnvironment(protocol, robot="dds", sensor="/dev/ttyACM0")
+    assert (real.simulated, real.dry_run, real.simulated_components) == (False, False, ())
+    calibration_only = LiveEnvironment(protocol, robot=None, sensor="/dev/ttyACM0")
+    assert not calibration_only.simulated
+    assert LiveEnvironment(protocol, robot="sim", sensor="/dev/ttyACM0").simulated_components == ("robot",)
+    dry = LiveEnvironment(protocol, robot="dds", sensor="socket://127.0.0.1:7000", dry_run=True)
+    assert dry.simulated and dry.simulated_components == ()
