@@ -202,6 +202,11 @@ class JoystickController:
         return self._name
 
     @property
+    def n_axes(self) -> int:
+        """Axes of the joystick in use (0 before :meth:`start`)."""
+        return 0 if self._stick is None else int(self._stick.get_numaxes())
+
+    @property
     def connected(self) -> bool:
         """True while the joystick in use is plugged in."""
         return self._stick is not None and not self._removed

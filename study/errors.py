@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from interfaces.errors import ConfigurationError
+from interfaces.errors import ConfigurationError, DeviceError
 
 __all__ = [
     "CalibrationError",
     "DataRefusalError",
+    "PreflightError",
     "ParticipantError",
     "ParticipantExistsError",
     "ProtocolError",
@@ -60,6 +61,20 @@ class DataRefusalError(StorageError):
 
 class ParticipantExistsError(ParticipantError, DataRefusalError):
     """The participant (or their calibration) is already recorded: it is never overwritten."""
+
+
+class PreflightError(DeviceError):
+    """A device a session needs failed its preflight (nothing was registered).
+
+    Attributes
+    ----------
+    report : study.preflight.PreflightReport
+        Every check, passed or not.
+    """
+
+    def __init__(self, message: str, report: object = None) -> None:
+        super().__init__(message)
+        self.report = report
 
 
 class RatingError(ValueError):

@@ -91,6 +91,7 @@ class LiveLink:
         self._thread: threading.Thread | None = None
         self._write_failed = False
         self.runstopped: bool | None = None  # the robot's runstop state, None until reported
+        self._runstop_reported = threading.Event()
 
     # -- for subclasses -----------------------------------------------------
 
@@ -111,6 +112,7 @@ class LiveLink:
         return "check that the robot's driver is running and publishing /odom"
 
     _switch_requested: bool = False  # set by a subclass that asked for navigation mode at start
+    navigation_mode: bool | None = None  # True once the driver confirmed navigation mode; None: not asked
 
     def switch_to_navigation_mode(self, timeout: float = 2.0) -> bool:
         """Ask the driver for navigation mode; True if it switched (subclasses that can, override)."""
@@ -147,6 +149,12 @@ class LiveLink:
         elif self.runstopped and not runstopped:
             log.info("runstop released; the link stays stopped until clear_estop()")
         self.runstopped = runstopped
+        self._runstop_reported.set()
+
+    def wait_runstop_state(self, timeout: float) -> bool | None:
+        """The robot's runstop state, waiting at most ``timeout`` s for its first report (None: none came)."""
+        self._runstop_reported.wait(timeout)
+        return self.runstopped
 
     # -- internals ----------------------------------------------------------
 

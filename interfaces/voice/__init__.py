@@ -12,6 +12,7 @@ from interfaces.voice.controller import (
     microphone_capture,
     offline_recognizer,
 )
+from interfaces.voice.microphone import MicrophoneLevel, microphone_level, pcm16_dbfs
 from interfaces.voice.enrolment import (
     EnrolmentSample,
     VoiceEnrolment,
@@ -37,7 +38,10 @@ __all__ = [
     "VoiceController",
     "VoiceEnrolment",
     "fit_enrolment",
+    "MicrophoneLevel",
     "microphone_capture",
+    "microphone_level",
+    "pcm16_dbfs",
     "offline_recognizer",
     "parse_command",
     "read_wav_pcm16",

@@ -3,8 +3,9 @@
 In this order, so that nothing is registered for a session that cannot run:
 the options (a real session has no simulated part), the protocol, the
 participant ID, the study folder (read only: its protocol and real/simulated
-kind, whether the ID exists); only then the study folder is created, the
-participant registered (a Latin-square row spent) and the session run.
+kind, whether the ID exists), the preflight of every device the session will
+use; only then the study folder is created, the participant registered (a
+Latin-square row spent) and the session run.
 """
 
 from __future__ import annotations
@@ -43,6 +44,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fullscreen", action="store_true", help="participant screens fill the display")
 
 
+def _preflight(args: argparse.Namespace, protocol: Any, mode: Any, out: Path, remaining: list[str],
+               calibrated: bool) -> Any:
+    """The preflight of the devices the rest of the session needs; PreflightError when one fails."""
+    from study.errors import PreflightError
+    from study.preflight import PreflightRequest, devices_for, run_preflight
+
+    live = not args.simulate_participant  # a simulated participant needs no stick, microphone or screen
+    needs = devices_for(protocol, remaining, calibrated=calibrated)
+    report = run_preflight(PreflightRequest(
+        protocol=protocol, robot=args.robot, sensor=mode.sensor if needs["sensor"] else None, domain=args.domain,
+        joystick=live and needs["joystick"], microphone=live and needs["microphone"], display=live, out=out,
+    ))
+    print(report.table(), flush=True)
+    if not report.ok:
+        raise PreflightError(f"preflight failed, nothing was registered: {report.one_line()}", report)
+    return report
+
+
 def run(args: argparse.Namespace) -> int:
     import logging
     import sys
@@ -52,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
     from study.registry import StudyFolder
     from study.run_mode import default_out, run_mode
     from study.runner import run_participant
+    from study.session import SessionModel
     from study.storage import validate_participant_id
 
     log = logging.getLogger("tacnav.session")
@@ -64,13 +84,17 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--simulate-participant needs --robot sim and --sensor sim")
     existing = StudyFolder.open_existing(out, protocol, simulated=mode.simulated)
     row = existing.find(pid) if existing is not None else None
+    remaining, calibrated = list(protocol.study.conditions), False
     if args.resume:
         if row is None or existing is None:
             raise ParticipantError(f"participant {pid!r} has no session in {str(out)!r} to resume")
+        model = SessionModel.read(existing.layout.session_json(pid))
+        remaining, calibrated = model.remaining, model.calibrated
     elif row is not None:
         raise ParticipantExistsError(
             f"participant {pid!r} already exists in {str(out)!r}: use --resume to continue, or a new ID"
         )
+    _preflight(args, protocol, mode, out, remaining, calibrated)
     study = existing or StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
     if not args.resume:
         row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run)

@@ -1,0 +1,174 @@
+"""Preflight: open every device a session will use, measure it, and say plainly what is wrong.
+
+``tacnav check`` prints the table; ``tacnav session`` runs the same checks
+after its cheap folder and protocol checks and before anything is
+registered, so a failed preflight leaves no participant row, no folder and
+no spent condition order. The checks themselves (robot link, tactile sensor,
+joystick, microphone, display, free disk) are in :mod:`study.preflight_checks`;
+each opens its device, measures, closes it and returns a :class:`CheckResult`
+(an error becomes a ``fail`` naming what to check, never an exception).
+
+The robot and sensor checks wait on the devices (odometry, frames), so they
+run at the same time, each in its own thread.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["CheckResult", "PreflightReport", "PreflightRequest", "devices_for", "run_preflight"]
+
+log = logging.getLogger(__name__)
+
+PASS, WARN, FAIL = "pass", "warn", "fail"
+
+
+@dataclass(frozen=True, slots=True)
+class CheckResult:
+    """One device's preflight.
+
+    Attributes
+    ----------
+    name : str
+        "robot", "sensor", "joystick", "microphone", "display" or "disk".
+    status : {"pass", "warn", "fail"}
+        ``warn`` does not stop a session (e.g. a dead taxel, SDL's dummy display).
+    summary : str
+        One line for the table: what was measured, or what to check.
+    figures : mapping
+        The measured values (recorded in the session's provenance).
+    """
+
+    name: str
+    status: str
+    summary: str
+    figures: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "status": self.status, "summary": self.summary, "figures": dict(self.figures)}
+
+
+@dataclass(frozen=True, slots=True)
+class PreflightReport:
+    """Every check of one preflight, in table order."""
+
+    checks: tuple[CheckResult, ...]
+
+    @property
+    def ok(self) -> bool:
+        """True when no check failed (warnings allowed)."""
+        return all(c.status != FAIL for c in self.checks)
+
+    @property
+    def failed(self) -> list[CheckResult]:
+        return [c for c in self.checks if c.status == FAIL]
+
+    def get(self, name: str) -> CheckResult | None:
+        return next((c for c in self.checks if c.name == name), None)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"ok": self.ok, "checks": [c.to_dict() for c in self.checks]}
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, default=str)
+
+    def table(self) -> str:
+        """The checks as a plain-text table (one row each, then a verdict line)."""
+        width = max(len(c.name) for c in self.checks)
+        lines = [f"{'check'.ljust(width)}  status  details"]
+        lines += [f"{c.name.ljust(width)}  {c.status.upper().ljust(6)}  {c.summary}" for c in self.checks]
+        verdict = "preflight: all checks passed" if self.ok else (
+            "preflight FAILED: " + ", ".join(c.name for c in self.failed))
+        return "\n".join([*lines, verdict])
+
+    def one_line(self) -> str:
+        """The failures in one line (for the error a session prints)."""
+        return "; ".join(f"{c.name}: {c.summary}" for c in self.failed)
+
+
+@dataclass(frozen=True, slots=True)
+class PreflightRequest:
+    """What to check.
+
+    Attributes
+    ----------
+    protocol : study.protocol.Protocol
+    robot : {"sim", "dds", "ros2"} or None
+        None: no robot (calibration only).
+    sensor : str or None
+        A pyserial URL, ``"sim"``, or None (not needed).
+    domain : int or None
+        DDS domain for ``dds`` (default ``ROS_DOMAIN_ID``).
+    joystick, microphone, display : bool
+        Check these too.
+    out : Path
+        The study folder (its free disk space is checked).
+    """
+
+    protocol: Any
+    robot: str | None
+    sensor: str | None
+    domain: int | None = None
+    joystick: bool = False
+    microphone: bool = False
+    display: bool = True
+    out: Path = Path(".")
+
+
+def devices_for(protocol: Any, conditions: Sequence[str], *, calibrated: bool = False) -> dict[str, bool]:
+    """Which devices a session with ``conditions`` still to run needs: sensor, joystick, microphone."""
+    kinds = {protocol.condition(c)["controller"] for c in conditions}
+    return {
+        "sensor": "tactile" in kinds or not calibrated,
+        "joystick": "joystick" in kinds,
+        "microphone": "voice" in kinds,
+    }
+
+
+def _threaded(checks: Sequence[tuple[str, Callable[[], CheckResult]]]) -> list[CheckResult]:
+    """Run each ``(name, check)`` in its own thread; one that raises becomes a ``fail`` (none should)."""
+    results: list[CheckResult | None] = [None] * len(checks)
+
+    def run(i: int, name: str, check: Callable[[], CheckResult]) -> None:
+        try:
+            results[i] = check()
+        except Exception as exc:  # noqa: BLE001 - a preflight reports, it never crashes the caller
+            log.exception("preflight check %s failed unexpectedly", name)
+            results[i] = CheckResult(name, FAIL, f"unexpected error: {exc}")
+
+    threads = [threading.Thread(target=run, args=(i, name, check), name=f"preflight-{name}", daemon=True)
+               for i, (name, check) in enumerate(checks)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return [r for r in results if r is not None]
+
+
+def run_preflight(request: PreflightRequest) -> PreflightReport:
+    """Open, measure and close every device of ``request``; return the report (never raises for a device)."""
+    from study import preflight_checks as checks
+
+    waiting: list[tuple[str, Callable[[], CheckResult]]] = []
+    robot, sensor = request.robot, request.sensor
+    if robot is not None:
+        waiting.append(("robot", lambda: checks.check_robot(request.protocol, robot, request.domain)))
+    if sensor is not None:
+        waiting.append(("sensor", lambda: checks.check_sensor(request.protocol, sensor)))
+    results = _threaded(waiting)
+    if request.joystick:
+        results.append(checks.check_joystick(request.protocol))
+    if request.microphone:
+        results.append(checks.check_microphone(request.protocol))
+    if request.display:
+        results.append(checks.check_display())
+    results.append(checks.check_disk(request.out))
+    report = PreflightReport(tuple(results))
+    log.info("preflight: %s", "ok" if report.ok else report.one_line())
+    return report
