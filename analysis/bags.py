@@ -38,10 +38,20 @@ class BagStreams:
     intents: pd.DataFrame
 
 
-def read_bag(path: Path) -> BagStreams:
+def read_bag(path: Path, clock_offset_ns: int = 0) -> BagStreams:
     """Read the ``/odom``, ``/stretch/cmd_vel`` and ``/tacnav/intent`` streams of a bag.
 
-    Time stamps are the bag's receive times, in s.
+    Parameters
+    ----------
+    path : Path
+        The bag folder.
+    clock_offset_ns : int
+        The trial's ``clock_offset_ns`` (its ``trial_start`` event): log times
+        (ROS time, ns since the epoch) minus it are the trial clock, the time
+        base of the event log. 0 for a bag from before (its log times were the
+        trial clock).
+
+    Time stamps ``t`` are the bag's log times on the trial clock, in s.
 
     Raises
     ------
@@ -59,7 +69,7 @@ def read_bag(path: Path) -> BagStreams:
         with Reader(path) as reader:
             wanted = [c for c in reader.connections if c.topic in (TOPIC_CMD, TOPIC_ODOM, TOPIC_INTENT)]
             for conn, stamp, raw in reader.messages(connections=wanted):
-                t = stamp * 1e-9
+                t = (stamp - clock_offset_ns) * 1e-9  # integers: exact before the float
                 msg = typestore.deserialize_cdr(raw, conn.msgtype)
                 if conn.topic == TOPIC_ODOM:
                     q = msg.pose.pose.orientation

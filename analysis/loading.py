@@ -33,6 +33,7 @@ log = logging.getLogger(__name__)
 
 PARTICIPANT_COLUMNS = ("participant_id", "order_index", "condition_order", "simulated")
 RATING_COLUMNS = ("participant_id", "condition", "item", "value", "simulated")
+# "t_wall" (epoch s) came later: a folder from before has none, so it is not required.
 TRAJECTORY_COLUMNS = ("t", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase")
 _PARTICIPANT_ID = re.compile(r"^sub-[A-Za-z0-9]+$")
 

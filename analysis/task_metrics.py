@@ -164,7 +164,8 @@ def run_trace(run: ConditionRun, room: RoomLike) -> Trace:
     bag = _bag_dir(run)
     if bag is not None:
         try:
-            streams = read_bag(bag)
+            start = next((e for e in run.events if e.get("kind") == "trial_start"), {})
+            streams = read_bag(bag, int(start.get("clock_offset_ns", 0)))
             return Trace(_to_room(streams.odom, room), streams.cmd, bag.name)
         except StudyDataError as exc:
             log.warning("%s; using the trajectory CSV", exc)

@@ -129,6 +129,9 @@ class OdometrySample(NamedTuple):
         Measured forward speed, m/s.
     angular : float
         Measured yaw rate, rad/s.
+    stamp_ns : int or None
+        The robot's own header stamp as it sent it (ROS time, ns since the
+        Unix epoch); None for a simulated base.
     """
 
     t: float
@@ -137,6 +140,7 @@ class OdometrySample(NamedTuple):
     yaw: float
     linear: float
     angular: float
+    stamp_ns: int | None = None
 
     @property
     def pose(self) -> Pose2D:

@@ -3,8 +3,17 @@
 Topics (``docs/data-format.md``): ``/stretch/cmd_vel`` (geometry_msgs/msg/Twist),
 ``/odom`` (nav_msgs/msg/Odometry), ``/tacnav/intent`` (std_msgs/msg/String)
 and ``/tacnav/tactile`` (std_msgs/msg/Float32MultiArray, 11 x 5, row-major,
-rows around the circumference). Message times are the trial clock in ns
-(the same clock as the event log's ``t_mono``).
+rows around the circumference). A new topic is one entry in :data:`TOPICS`
+and one ``write_*`` method calling :meth:`BagRecorder.write_message`.
+
+Time: log times are ROS time (ns since the Unix epoch) through the trial's
+:class:`~study.timebase.TimeBase` (one offset from the trial clock, kept in
+the bag's custom data as ``tacnav.clock_offset_ns``); an odometry message
+keeps the robot's own header stamp when it has one (a live link), else it is
+stamped with its time through the same time base. The metadata is rosbag2
+version 8, which ROS 2 Humble (the Stretch 3's distribution) and Jazzy read:
+version 9 writes ``offered_qos_profiles`` as a YAML list where Humble
+expects a string.
 
 Crash safety: rosbags' MCAP writer keeps a chunk in memory until it reaches
 1 MiB and writes the summary and ``metadata.yaml`` only on close. At every task
@@ -29,8 +38,9 @@ from numpy.typing import NDArray
 
 from interfaces.types import OdometrySample, Velocity
 from study.errors import DataRefusalError, StorageError
+from study.timebase import TimeBase
 
-__all__ = ["TOPICS", "BagMessage", "BagRecorder", "is_complete", "read_bag", "recover_bag"]
+__all__ = ["BAG_VERSION", "TOPICS", "BagMessage", "BagRecorder", "is_complete", "read_bag", "recover_bag"]
 
 log = logging.getLogger(__name__)
 
@@ -41,17 +51,13 @@ TOPICS: dict[str, str] = {
     "/tacnav/intent": "std_msgs/msg/String",
     "/tacnav/tactile": "std_msgs/msg/Float32MultiArray",
 }
-_BAG_VERSION = 9  # rosbag2 metadata version written by ROS 2 Jazzy
+BAG_VERSION = 8  # rosbag2 metadata version: read by Humble and Jazzy (see the module docstring)
 
 
 def _typestore() -> Any:
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_HUMBLE)
-
-
-def _ns(t: float) -> int:
-    return max(0, int(round(t * 1e9)))
 
 
 class BagRecorder:
@@ -63,14 +69,19 @@ class BagRecorder:
         The bag folder to create (``sub-<ID>_cond-<c>_bag``); must not exist.
     frame_id : str
         Odometry frame (``child_frame_id`` is ``base_link``).
+    time_base : TimeBase, optional
+        The trial's time base; else set it with :meth:`set_time_base` before
+        the first message (a trial does, at its start).
 
     Raises
     ------
+    DataRefusalError
+        If the folder exists (a bag is never overwritten).
     StorageError
-        If the folder exists (a bag is never overwritten) or cannot be made.
+        If it cannot be made.
     """
 
-    def __init__(self, path: str | Path, frame_id: str = "odom") -> None:
+    def __init__(self, path: str | Path, frame_id: str = "odom", time_base: TimeBase | None = None) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         self.path = Path(path)
@@ -78,7 +89,8 @@ class BagRecorder:
             raise DataRefusalError(f"bag {str(self.path)!r} already exists: a bag is never overwritten")
         self._ts = _typestore()
         self._frame_id = frame_id
-        self._writer = Writer(self.path, version=_BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self.time_base: TimeBase | None = None
+        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         try:
             self._writer.open()
         except OSError as exc:
@@ -103,11 +115,27 @@ class BagRecorder:
         )
         self._cov = np.zeros(36, dtype=np.float64)
         self.closed = False
+        if time_base is not None:
+            self.set_time_base(time_base)
 
-    def _write(self, topic: str, t: float, msg: Any) -> None:
+    def set_time_base(self, time_base: TimeBase) -> None:
+        """Fix the trial's time base (once); it is kept in the bag's custom data."""
+        if self.time_base is not None and self.time_base != time_base:
+            raise StorageError(f"bag {str(self.path)!r} already has its time base: one offset per trial")
+        self.time_base = time_base
+        self._writer.set_custom_data("tacnav.clock", time_base.clock)
+        self._writer.set_custom_data("tacnav.clock_offset_ns", str(time_base.offset_ns))
+
+    def _ros_ns(self, t: float) -> int:
+        if self.time_base is None:
+            raise StorageError(f"bag {str(self.path)!r} has no time base: set_time_base() before writing")
+        return self.time_base.ros_ns(t)
+
+    def write_message(self, topic: str, t: float, msg: Any) -> None:
+        """Write ``msg`` (a rosbags message of ``TOPICS[topic]``) at trial time ``t`` (s)."""
         data = self._ts.serialize_cdr(msg, TOPICS[topic])
         try:
-            self._writer.write(self._conn[topic], _ns(t), data)
+            self._writer.write(self._conn[topic], self._ros_ns(t), data)
         except OSError as exc:
             raise StorageError(f"cannot write bag {str(self.path)!r}: {exc.strerror or exc}") from exc
 
@@ -116,11 +144,11 @@ class BagRecorder:
 
     def write_command(self, t: float, velocity: Velocity) -> None:
         """``/stretch/cmd_vel`` at time ``t`` (s): what left the safety gate."""
-        self._write("/stretch/cmd_vel", t, self._twist(float(velocity.linear), float(velocity.angular)))
+        self.write_message("/stretch/cmd_vel", t, self._twist(float(velocity.linear), float(velocity.angular)))
 
     def write_odometry(self, t: float, odom: OdometrySample) -> None:
-        """``/odom`` at time ``t`` (s), stamped with the sample's own time."""
-        ns = _ns(odom.t)
+        """``/odom`` at time ``t`` (s): the robot's own stamp when it sent one, else ``odom.t`` in ROS time."""
+        ns = odom.stamp_ns if odom.stamp_ns is not None else self._ros_ns(odom.t)
         half = 0.5 * float(odom.yaw)
         msg = self._Odometry(
             header=self._Header(stamp=self._Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id=self._frame_id),
@@ -134,18 +162,18 @@ class BagRecorder:
             ),
             twist=self._TwistCov(twist=self._twist(float(odom.linear), float(odom.angular)), covariance=self._cov),
         )
-        self._write("/odom", t, msg)
+        self.write_message("/odom", t, msg)
 
     def write_intent(self, t: float, intent: str) -> None:
         """``/tacnav/intent``: the emitted intent (or voice command) as text."""
-        self._write("/tacnav/intent", t, self._String(data=str(intent)))
+        self.write_message("/tacnav/intent", t, self._String(data=str(intent)))
 
     def write_tactile(self, t: float, taxels: NDArray[np.floating]) -> None:
         """``/tacnav/tactile``: one (11, 5) frame, row-major float32."""
         data = np.ascontiguousarray(taxels, dtype=np.float32).reshape(-1)
         if data.size != 55:
             raise ValueError(f"tactile frame has {data.size} values, expected 55 (11 x 5)")
-        self._write("/tacnav/tactile", t, self._F32(layout=self._layout, data=data))
+        self.write_message("/tacnav/tactile", t, self._F32(layout=self._layout, data=data))
 
     def boundary(self) -> None:
         """A task boundary: put everything written so far into a chunk on disk (fsync)."""
@@ -231,7 +259,7 @@ def is_complete(bag_dir: str | Path) -> bool:
         return f.read(8) == b"\x89MCAP0\r\n"
 
 
-def recover_bag(bag_dir: str | Path, out_dir: str | Path | None = None) -> Path:
+def recover_bag(bag_dir: str | Path, out_dir: str | Path | None = None, time_base: TimeBase | None = None) -> Path:
     """Write a closed, indexed copy of a torn bag (the torn one is left as it is).
 
     Parameters
@@ -240,6 +268,9 @@ def recover_bag(bag_dir: str | Path, out_dir: str | Path | None = None) -> Path:
         A bag folder whose writer was killed (no ``metadata.yaml``, torn MCAP).
     out_dir : Path, optional
         Where to write the copy; default ``<bag_dir>-recovered`` beside it.
+    time_base : TimeBase, optional
+        The trial's time base (its ``trial_start`` event), kept in the copy's
+        custom data as the original's would have been.
 
     Returns
     -------
@@ -254,7 +285,10 @@ def recover_bag(bag_dir: str | Path, out_dir: str | Path | None = None) -> Path:
     out = Path(out_dir) if out_dir is not None else bag_dir.with_name(bag_dir.name + "-recovered")
     ts = _typestore()
     messages = read_bag(bag_dir)
-    with Writer(out, version=_BAG_VERSION, storage_plugin=StoragePlugin.MCAP) as writer:
+    with Writer(out, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP) as writer:
+        if time_base is not None:
+            writer.set_custom_data("tacnav.clock", time_base.clock)
+            writer.set_custom_data("tacnav.clock_offset_ns", str(time_base.offset_ns))
         conns = {topic: writer.add_connection(topic, msgtype, typestore=ts) for topic, msgtype in TOPICS.items()}
         for m in messages:
             writer.write(conns[m.topic], m.log_time, m.data)

@@ -31,8 +31,9 @@ from study.calibration import CalibrationResult, load_model
 from study.errors import DataRefusalError
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
-from study.storage import EventLog, StudyLayout, TsvAppender, atomic_write, make_dirs, read_events
-from study.trial import TRAJECTORY_COLUMNS, TrialOutcome, TrialRecorder, TrialSetup, run_trial
+from study.storage import EventLog, StudyLayout, atomic_write, make_dirs, read_events
+from study.timebase import TimeBase
+from study.trial import TrialOutcome, TrialRecorder, TrialSetup, open_trajectory, run_trial
 
 __all__ = ["Environment", "TrialParts", "run_participant", "trial_outcome_from_events"]
 
@@ -106,9 +107,19 @@ def _set_aside_condition(layout: StudyLayout, pid: str, condition: str) -> None:
     bag = aside / layout.cond_file(pid, condition, "bag").name
     if bag.exists():
         try:
-            recover_bag(bag)
+            recover_bag(bag, time_base=_time_base(aside / layout.cond_file(pid, condition, "events.jsonl").name))
         except Exception as exc:  # noqa: BLE001 - the torn original is kept either way
             log.warning("could not recover the bag of %s: %s", aside.name, exc)
+
+
+def _time_base(events_path: Path) -> TimeBase | None:
+    """The time base a trial recorded in its ``trial_start`` event (None before it started)."""
+    if not events_path.exists():
+        return None
+    start = next((e for e in read_events(events_path) if e["kind"] == "trial_start"), None)
+    if start is None or "clock_offset_ns" not in start:
+        return None
+    return TimeBase(int(start["clock_offset_ns"]), str(start.get("clock", "monotonic")))
 
 
 def _write_ratings(path: Path, pid: str, condition: str, ratings: Mapping[str, int], simulated: bool) -> None:
@@ -262,7 +273,7 @@ def _run_condition(
     rec = TrialRecorder(
         events,
         BagRecorder(layout.cond_file(pid, cond, "bag")),
-        TsvAppender(layout.cond_file(pid, cond, "trajectory.csv"), TRAJECTORY_COLUMNS),
+        open_trajectory(layout.cond_file(pid, cond, "trajectory.csv")),
     )
     try:
         parts = env.trial(cond, rec, calibration)

@@ -21,7 +21,7 @@ import logging
 import os
 import re
 import tempfile
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +30,7 @@ import numpy as np
 
 from interfaces.clock import Clock, MonotonicClock
 from study.errors import ParticipantError, StorageError
+from study.timebase import TimeBase
 
 __all__ = [
     "BOUNDARY_KINDS",
@@ -193,8 +194,10 @@ class EventLog:
 
     Each line is ``{"t_mono", "t_wall", "kind", **fields}``. ``t_mono`` comes
     from ``clock`` (monotonic, or simulated time in the demo), s; ``t_wall`` is
-    ISO 8601 UTC. The file is fsynced after every event whose kind is in
-    :data:`BOUNDARY_KINDS` and on :meth:`sync` / :meth:`close`.
+    ISO 8601 UTC: from :attr:`time_base` once a trial set it (so it agrees
+    with the trial's bag and trajectory), the wall clock before. The file is
+    fsynced after every event whose kind is in :data:`BOUNDARY_KINDS` and on
+    :meth:`sync` / :meth:`close`.
 
     Parameters
     ----------
@@ -207,10 +210,13 @@ class EventLog:
     def __init__(self, path: str | Path, clock: Clock | None = None) -> None:
         self.path = Path(path)
         self.clock: Clock = clock if clock is not None else MonotonicClock()
+        self.time_base: TimeBase | None = None  # set at a trial's start (TrialRecorder.begin)
         self._file = _AppendFile(self.path)
 
     def __call__(self, kind: str, /, **fields: Any) -> None:
-        record = {"t_mono": self.clock.now(), "t_wall": wall_now(), "kind": kind, **fields}
+        t = self.clock.now()
+        wall = wall_now() if self.time_base is None else self.time_base.iso(t)
+        record = {"t_mono": t, "t_wall": wall, "kind": kind, **fields}
         self._file.append((to_json(record) + "\n").encode("utf-8"))
         if kind in BOUNDARY_KINDS:
             self._file.sync()
@@ -257,32 +263,47 @@ class TsvAppender:
         Column names, in order.
     delimiter : str
         ``","`` for CSV, ``"\\t"`` for TSV.
+    formats : mapping of str to callable, optional
+        Column -> how its numbers are written (default ``%.6g``; e.g. ``repr``
+        for a time stamp that must keep full precision).
     """
 
-    def __init__(self, path: str | Path, columns: Sequence[str], delimiter: str = ",") -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        columns: Sequence[str],
+        delimiter: str = ",",
+        formats: Mapping[str, Callable[[float], str]] | None = None,
+    ) -> None:
         self.path = Path(path)
         self.columns = tuple(columns)
         self.delimiter = delimiter
+        self._formats = [(formats or {}).get(c, _short) for c in self.columns]
         new = not self.path.exists() or self.path.stat().st_size == 0
         self._file = _AppendFile(self.path)
         if new:
             self._file.append(self._line(self.columns))
 
-    def _line(self, values: Iterable[Any]) -> bytes:
+    def _line(self, values: Iterable[Any], formats: Iterable[Callable[[float], str]] | None = None) -> bytes:
         buf = io.StringIO()
+        shown = formats if formats is not None else (_short for _ in self.columns)
         csv.writer(buf, delimiter=self.delimiter, lineterminator="\n").writerow(
-            "" if v is None else (f"{v:.6g}" if isinstance(v, float) else v) for v in values
+            "" if v is None else (fmt(v) if isinstance(v, float) else v) for v, fmt in zip(values, shown, strict=True)
         )
         return buf.getvalue().encode("utf-8")
 
     def append(self, row: Mapping[str, Any]) -> None:
-        self._file.append(self._line(row.get(c) for c in self.columns))
+        self._file.append(self._line((row.get(c) for c in self.columns), self._formats))
 
     def sync(self) -> None:
         self._file.sync()
 
     def close(self) -> None:
         self._file.close()
+
+
+def _short(value: float) -> str:
+    return f"{value:.6g}"
 
 
 @dataclass(frozen=True, slots=True)

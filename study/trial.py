@@ -22,6 +22,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -30,14 +31,28 @@ from interfaces.clock import Clock, ManualClock
 from interfaces.errors import DeviceError, RobotLinkError, SensorError
 from interfaces.types import Controller, Intent, OdometrySample, Pose2D, RobotLink, TactileFrame, Velocity
 from study.bag import BagRecorder
+from study.timebase import TimeBase
 from study.live import LiveSnapshot
 from study.storage import EventLog, TsvAppender
 
-__all__ = ["TRAJECTORY_COLUMNS", "FrameFeed", "TrialActor", "TrialOutcome", "TrialRecorder", "TrialSetup", "run_trial"]
+__all__ = [
+    "TRAJECTORY_COLUMNS",
+    "FrameFeed",
+    "TrialActor",
+    "TrialOutcome",
+    "TrialRecorder",
+    "TrialSetup",
+    "open_trajectory",
+    "run_trial",
+]
 
 log = logging.getLogger(__name__)
 
-TRAJECTORY_COLUMNS = ("t", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase")
+TRAJECTORY_COLUMNS = (
+    "t", "t_wall", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase",
+)
+#: ``t`` (trial clock) at full precision at any uptime, ``t_wall`` (epoch s) to the microsecond.
+TRAJECTORY_FORMATS: dict[str, Callable[[float], str]] = {"t": repr, "t_wall": lambda v: f"{v:.6f}"}
 _FLUSH_EVERY_S = 5.0  # bag chunk + fsync at least this often, trial time
 _RECONNECT_EVERY_S = 1.0
 _TRAIL = 600
@@ -153,15 +168,22 @@ class TrialOutcome:
     path_m: float = 0.0
 
 
+def open_trajectory(path: Path) -> TsvAppender:
+    """The trajectory table of a condition (:data:`TRAJECTORY_COLUMNS`, full-precision times)."""
+    return TsvAppender(path, TRAJECTORY_COLUMNS, formats=TRAJECTORY_FORMATS)
+
+
 class TrialRecorder:
     """The files of one condition: event log, bag, trajectory CSV.
 
     It is also the event sink handed to the controller and the link, so their
     events land in the log and the ``intent`` ones also in the bag.
+    :meth:`begin` fixes the trial's one time base (``study.timebase``) for all three.
     """
 
     def __init__(self, events: EventLog, bag: BagRecorder, trajectory: TsvAppender) -> None:
         self.events, self.bag, self.trajectory = events, bag, trajectory
+        self.time_base: TimeBase | None = None
         self.intent: Intent | None = None  # last emitted
         self.raw: Intent | None = None
         self.buffer: tuple[Intent, ...] = ()
@@ -176,13 +198,30 @@ class TrialRecorder:
             self.raw = Intent(raw) if raw is not None else self.raw
             if emitted is not None:
                 self.intent = Intent(emitted)
-                self.bag.write_intent(self.events.clock.now(), self.intent.value)
+                self._bag_intent(self.intent.value)
             buffer = fields.get("buffer")
             if buffer is not None:
                 self.buffer = tuple(Intent(b) for b in buffer)
         elif kind == "voice_heard" and fields.get("command"):
-            self.bag.write_intent(self.events.clock.now(), str(fields["command"]))
+            self._bag_intent(str(fields["command"]))
             self.intent = Intent(fields["command"]) if fields["command"] in Intent._value2member_map_ else None
+
+    def _bag_intent(self, intent: str) -> None:
+        if self.time_base is not None:  # before the trial starts nothing goes to the bag (the log has it)
+            self.bag.write_intent(self.events.clock.now(), intent)
+
+    def begin(self, clock: Clock) -> TimeBase:
+        """Fix the trial's time base now (trial clock -> ROS time) for the events, the bag and the trajectory."""
+        self.time_base = TimeBase.start(clock)
+        self.events.time_base = self.time_base
+        self.bag.set_time_base(self.time_base)
+        return self.time_base
+
+    def append_trajectory(self, row: dict[str, Any]) -> None:
+        """One trajectory row; ``t_wall`` is filled from ``t`` through the time base."""
+        if self.time_base is not None:
+            row["t_wall"] = self.time_base.wall_s(row["t"])
+        self.trajectory.append(row)
 
     def boundary(self) -> None:
         """A task boundary: everything so far to disk (events, bag chunk, trajectory)."""
@@ -234,8 +273,9 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     manual = isinstance(clock, ManualClock)
     feed_frame = s.feed_frame or (_frame_sink(s.controller) if s.feed is not None else None)
     t0 = clock.now()
+    time_base = rec.begin(clock)
     rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated or s.dry_run,
-        dry_run=s.dry_run)
+        dry_run=s.dry_run, **time_base.record())
     rec("phase", name=s.phases[0], source="trial")
     rec.boundary()  # schemas and channels on disk from the first moment
     phase_times = {s.phases[0]: 0.0}
@@ -338,7 +378,7 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                     outcome.path_m += math.hypot(pose.x - prev_pose.x, pose.y - prev_pose.y)
                 prev_pose = pose
                 trail.append(pose)
-            rec.trajectory.append(
+            rec.append_trajectory(
                 {
                     "t": now,
                     "x": None if pose is None else pose.x,

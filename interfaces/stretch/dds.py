@@ -240,11 +240,12 @@ class DdsLink(LiveLink):
         for sample in reader.take(N=10):  # type: ignore[attr-defined]
             if not isinstance(sample, self._msg.Odometry):
                 continue  # a dispose or no-writers notice
-            stamp = sample.header.stamp.sec + sample.header.stamp.nanosec * 1e-9
+            stamp_ns = sample.header.stamp.sec * 10**9 + sample.header.stamp.nanosec  # kept as the robot sent it
             p, q = sample.pose.pose.position, sample.pose.pose.orientation
             t = sample.twist.twist
             self.monitor.accept(
-                stamp, p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w), t.linear.x, t.angular.z
+                stamp_ns * 1e-9, p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w), t.linear.x, t.angular.z,
+                stamp_ns=stamp_ns,
             )
 
     def _on_runstop_data(self, reader: object) -> None:

@@ -107,10 +107,12 @@ class OdometryMonitor:
         """True while the link is considered lost."""
         return self._lost
 
-    def accept(self, stamp: float, x: float, y: float, yaw: float, linear: float, angular: float) -> bool:
-        """Take one odometry message (``stamp``: the sender's time stamp, s).
+    def accept(
+        self, stamp: float, x: float, y: float, yaw: float, linear: float, angular: float, stamp_ns: int | None = None
+    ) -> bool:
+        """Take one odometry message (``stamp``: the sender's time stamp, s; ``stamp_ns``: the same, exact).
 
-        Returns True if it was trusted and is now :attr:`latest`.
+        Returns True if it was trusted and is now :attr:`latest` (which keeps ``stamp_ns``).
         """
         now = self._clock.now()
         values = (stamp, x, y, yaw, linear, angular)
@@ -138,7 +140,7 @@ class OdometryMonitor:
             if self._untrusted:
                 self._untrusted -= 1
                 return False
-            self._latest = OdometrySample(now, x, y, yaw, linear, angular)
+            self._latest = OdometrySample(now, x, y, yaw, linear, angular, stamp_ns)
             self._last_trusted_t = now
             self._arrived.notify_all()
         self._first.set()

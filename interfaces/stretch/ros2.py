@@ -142,10 +142,11 @@ class Ros2Link(LiveLink):
         )
 
     def _on_odometry(self, m: Any) -> None:
-        stamp = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        stamp_ns = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec  # kept as the robot sent it
         p, q = m.pose.pose.position, m.pose.pose.orientation
         self.monitor.accept(
-            stamp, p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w), m.twist.twist.linear.x, m.twist.twist.angular.z
+            stamp_ns * 1e-9, p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w), m.twist.twist.linear.x,
+            m.twist.twist.angular.z, stamp_ns=stamp_ns,
         )
 
     def _write_twist(self, velocity: Velocity) -> None:

@@ -115,23 +115,24 @@ def simulate(spec: RunSpec):
     return out, phases
 
 
-def _write_bag(path: Path, samples, intents) -> None:
+def _write_bag(path: Path, samples, intents, offset: int = 0) -> None:
+    """``offset``: the trial's clock_offset_ns (0: a bag from before the ROS-time stamps)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T = ts.types
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+    with Writer(path, version=9 if offset == 0 else 8, storage_plugin=StoragePlugin.MCAP) as writer:
         c_odom = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=ts)
         c_cmd = writer.add_connection("/stretch/cmd_vel", "geometry_msgs/msg/Twist", typestore=ts)
         c_int = writer.add_connection("/tacnav/intent", "std_msgs/msg/String", typestore=ts)
         c_tac = writer.add_connection("/tacnav/tactile", "std_msgs/msg/Float32MultiArray", typestore=ts)
         cov = np.zeros(36)
         for i, (t, x, y, yaw, v) in enumerate(samples):
-            ns = round(t * 1e9)
+            ns = round(t * 1e9) + offset
             prev_yaw = samples[i - 1][3] if i else yaw
             w = math.remainder(yaw - prev_yaw, math.tau) / DT
-            stamp = T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=int(round((t % 1) * 1e9)) % 10**9)
+            stamp = T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
             odom = T["nav_msgs/msg/Odometry"](
                 header=T["std_msgs/msg/Header"](stamp=stamp, frame_id="odom"),
                 child_frame_id="base_link",
@@ -160,26 +161,32 @@ def _write_bag(path: Path, samples, intents) -> None:
             writer.write(c_cmd, ns, ts.serialize_cdr(twist, twist.__msgtype__))
         for t, name in intents:
             msg = T["std_msgs/msg/String"](data=name)
-            writer.write(c_int, round(t * 1e9), ts.serialize_cdr(msg, msg.__msgtype__))
+            writer.write(c_int, round(t * 1e9) + offset, ts.serialize_cdr(msg, msg.__msgtype__))
         layout = T["std_msgs/msg/MultiArrayLayout"](
             dim=[T["std_msgs/msg/MultiArrayDimension"](label="rows", size=11, stride=55),
                  T["std_msgs/msg/MultiArrayDimension"](label="cols", size=5, stride=5)],
             data_offset=0,
         )
         frame = T["std_msgs/msg/Float32MultiArray"](layout=layout, data=np.zeros(55, dtype=np.float32))
-        writer.write(c_tac, round(samples[0][0] * 1e9), ts.serialize_cdr(frame, frame.__msgtype__))
+        writer.write(c_tac, round(samples[0][0] * 1e9) + offset, ts.serialize_cdr(frame, frame.__msgtype__))
 
 
 def _event(t: float, kind: str, **fields) -> str:
     return json.dumps({"t_mono": t, "t_wall": "2026-12-12T12:00:00Z", "kind": kind, **fields})
 
 
-def write_run(folder: Path, pid: str, condition: str, spec: RunSpec, simulated: bool) -> None:
-    """Write one condition folder: events, bag, trajectory, ratings."""
+def write_run(folder: Path, pid: str, condition: str, spec: RunSpec, simulated: bool,
+              clock_offset_ns: int | None = None) -> None:
+    """Write one condition folder: events, bag, trajectory, ratings.
+
+    ``clock_offset_ns``: write it as the study does since the one time base
+    (bag in ROS time, ``t_wall`` in the trajectory); None: the older format.
+    """
     folder.mkdir(parents=True)
     stem = f"{pid}_cond-{condition}"
     samples, phases = simulate(spec)
-    lines = [_event(T0, "trial_start", condition=condition, participant_id=pid, simulated=simulated)]
+    time_base = {} if clock_offset_ns is None else {"clock": "simulated", "clock_offset_ns": clock_offset_ns}
+    lines = [_event(T0, "trial_start", condition=condition, participant_id=pid, simulated=simulated, **time_base)]
     phase_iter = iter(sorted(phases.items(), key=lambda kv: kv[1]))
     next_phase = next(phase_iter)
     for t, _x, _y, _yaw, v in samples:
@@ -194,11 +201,13 @@ def write_run(folder: Path, pid: str, condition: str, spec: RunSpec, simulated: 
     if spec.finished:
         lines.append(_event(phases["returned"], "trial_end", reason="returned"))
     (folder / f"{stem}_events.jsonl").write_text("\n".join(lines) + "\n")
-    _write_bag(folder / f"{stem}_bag", samples, [(T0, "neutral"), (T0 + 1.0, "speed_up")])
-    rows = ["t,x,y,yaw,linear,angular,cmd_linear,cmd_angular,intent,phase"]
+    _write_bag(folder / f"{stem}_bag", samples, [(T0, "neutral"), (T0 + 1.0, "speed_up")], clock_offset_ns or 0)
+    new = clock_offset_ns is not None
+    rows = ["t," + ("t_wall," if new else "") + "x,y,yaw,linear,angular,cmd_linear,cmd_angular,intent,phase"]
     for t, x, y, yaw, v in samples:
         phase = max((n for n, pt in phases.items() if pt <= t + 1e-9), key=lambda n: phases[n])
-        rows.append(f"{t:.3f},{x:.4f},{y:.4f},{yaw:.4f},{v:.4f},0.0,{v:.4f},0.0,neutral,{phase}")
+        wall = f"{(round(t * 1e9) + clock_offset_ns) / 1e9:.6f}," if new else ""
+        rows.append(f"{t!r},{wall}{x:.4f},{y:.4f},{yaw:.4f},{v:.4f},0.0,{v:.4f},0.0,neutral,{phase}")
     (folder / f"{stem}_trajectory.csv").write_text("\n".join(rows) + "\n")
     if spec.finished:
         ratings = ["participant_id\tcondition\titem\tvalue\tsimulated"]
@@ -240,8 +249,9 @@ def write_calibration(folder: Path, pid: str, index: int, simulated: bool) -> No
     (folder / f"{pid}_calib-report.json").write_text(json.dumps(report))
 
 
-def write_study(root: Path, *, simulated: bool = True, runs: dict | None = None) -> Path:
-    """Write the whole fixture study under ``root`` and return ``root``."""
+def write_study(root: Path, *, simulated: bool = True, runs: dict | None = None,
+                clock_offset_ns: int | None = None) -> Path:
+    """Write the whole fixture study under ``root`` and return ``root`` (older format unless ``clock_offset_ns``)."""
     runs = RUNS if runs is None else runs
     root.mkdir(parents=True, exist_ok=True)
     protocol = PROTOCOL.read_bytes()
@@ -261,6 +271,7 @@ def write_study(root: Path, *, simulated: bool = True, runs: dict | None = None)
         write_calibration(sub / "calib", pid, index, simulated)
         (sub / f"{pid}_events.jsonl").write_text(_event(0.0, "state", **{"from": "idle", "to": "calibrating", "event": "begin"}) + "\n")
         for condition in CONDITIONS:
-            write_run(sub / f"cond-{condition}", pid, condition, runs.get((pid, condition), RunSpec()), simulated)
+            write_run(sub / f"cond-{condition}", pid, condition, runs.get((pid, condition), RunSpec()), simulated,
+                      clock_offset_ns)
     (root / "participants.tsv").write_text("\n".join(lines) + "\n")
     return root

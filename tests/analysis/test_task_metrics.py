@@ -136,3 +136,19 @@ def test_clearance_episodes():
 def test_phase_times_fall_back_to_trial_start():
     events = [{"t_mono": 5.0, "kind": "trial_start"}, {"t_mono": 9.0, "kind": "phase", "name": "reached_table"}]
     assert phase_times(events) == {"trial_start": 5.0, "start": 5.0, "reached_table": 9.0}
+
+
+def test_old_and_new_time_stamps_give_the_same_metrics(study_dir, tmp_path):
+    """A folder written since the one time base (bags in ROS time, trajectory t_wall) reads as before."""
+    from synthetic_study import write_study
+
+    new_dir = write_study(tmp_path / "new", clock_offset_ns=1_765_000_000_000_000_000 - 1_000_000_000_000)
+    old, new = (load_study(d) for d in (study_dir, new_dir))
+    room = Room.from_mapping(old.protocol)
+    a = task_metrics(old, room).set_index(["participant_id", "condition"]).sort_index()
+    b = task_metrics(new, room).set_index(["participant_id", "condition"]).sort_index()
+    assert list(b["source"]) == list(a["source"]) and all(s.endswith("_bag") for s in b["source"])
+    numeric = a.select_dtypes("number").columns
+    assert (b[numeric] - a[numeric]).abs().max().max() < 1e-6
+    trace = load_traces(new, room)[("sub-P01", "voice")]
+    assert trace.odom["t"].iloc[0] == pytest.approx(1000.0)  # the trial clock, not epoch seconds

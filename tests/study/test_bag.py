@@ -14,12 +14,14 @@ from rosbags.typesys import Stores, get_typestore
 from interfaces.types import OdometrySample, Velocity
 from study.bag import BagRecorder, is_complete, read_bag, recover_bag
 from study.errors import StorageError
+from study.timebase import TimeBase
 
 _WRITER = """
 import sys, numpy as np
 from study.bag import BagRecorder
+from study.timebase import TimeBase
 from interfaces.types import Velocity, OdometrySample
-r = BagRecorder(sys.argv[1])
+r = BagRecorder(sys.argv[1], time_base=TimeBase(1_700_000_000_000_000_000))
 for i in range(100):
     t = i * 0.05
     r.write_command(t, Velocity(0.1, 0.01 * i))
@@ -35,7 +37,7 @@ sys.stdin.read()
 
 def test_roundtrip_with_mcap_library(tmp_path: Path) -> None:
     bag = tmp_path / "b"
-    with BagRecorder(bag) as r:
+    with BagRecorder(bag, time_base=TimeBase(1_700_000_000_000_000_000)) as r:
         r.write_command(0.0, Velocity(0.1, -0.2))
         r.write_odometry(0.05, OdometrySample(0.05, 1.0, 2.0, 0.5, 0.1, -0.2))
         r.write_intent(0.1, "turn_left")
@@ -78,3 +80,59 @@ def test_kill9_keeps_everything_before_the_boundary(tmp_path: Path) -> None:
         topics = {c.id: c.topic for c in reader.get_summary().channels.values()}
     by_topic = {topics[k]: v for k, v in counts.items()}
     assert by_topic["/stretch/cmd_vel"] == by_topic["/odom"] == by_topic["/tacnav/tactile"] == 100
+
+
+def test_metadata_is_version_8_with_every_field_humble_reads(tmp_path: Path) -> None:
+    """ROS 2 Humble's rosbag2 (0.15, rosbag2_storage metadata_io.cpp) decodes these fields and types;
+    version 9 writes offered_qos_profiles as a list, which Humble's ``as<std::string>()`` refuses."""
+    from ruamel.yaml import YAML
+
+    bag = tmp_path / "b"
+    offset = 1_765_000_000_000_000_000
+    with BagRecorder(bag, time_base=TimeBase(offset)) as r:
+        r.write_command(1.0, Velocity(0.1, 0.0))
+        r.write_intent(2.5, "stop")
+    info = YAML(typ="safe").load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 8 and info["storage_identifier"] == "mcap"
+    assert info["duration"]["nanoseconds"] == 1_500_000_000
+    assert info["starting_time"]["nanoseconds_since_epoch"] == offset + 1_000_000_000
+    assert info["message_count"] == 2
+    assert info["relative_file_paths"] == [next(bag.glob("*.mcap")).name]
+    assert isinstance(info["compression_format"], str) and isinstance(info["compression_mode"], str)
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    assert set(topics) == {"/stretch/cmd_vel", "/odom", "/tacnav/intent", "/tacnav/tactile"}
+    for entry in topics.values():
+        meta = entry["topic_metadata"]
+        assert isinstance(meta["type"], str) and meta["serialization_format"] == "cdr"
+        assert isinstance(meta["offered_qos_profiles"], str)  # a string, as Humble reads it
+        assert isinstance(entry["message_count"], int)
+    [file] = info["files"]
+    assert (file["path"], file["message_count"]) == (info["relative_file_paths"][0], 2)
+    assert file["starting_time"]["nanoseconds_since_epoch"] == offset + 1_000_000_000
+    assert file["duration"]["nanoseconds"] == 1_500_000_000
+    assert info["custom_data"] == {"tacnav.clock": "monotonic", "tacnav.clock_offset_ns": str(offset)}
+
+
+def test_log_times_are_ros_time_and_robot_stamps_are_kept(tmp_path: Path) -> None:
+    bag = tmp_path / "b"
+    tb = TimeBase(1_765_000_000_000_000_000 - 86_400_000_000_000)  # a day of uptime
+    robot_stamp = 1_765_000_000_020_000_001  # the driver's own clock, not the study computer's
+    with BagRecorder(bag, time_base=tb) as r:
+        r.write_odometry(86_400.05, OdometrySample(86_400.04, 1.0, 0.0, 0.0, 0.1, 0.0, robot_stamp))
+        r.write_odometry(86_400.10, OdometrySample(86_400.09, 1.1, 0.0, 0.0, 0.1, 0.0))  # simulated: no stamp
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    with next(bag.glob("*.mcap")).open("rb") as f:
+        got = [(m.log_time, m.publish_time, ts.deserialize_cdr(m.data, s.name)) for s, c, m in make_reader(f).iter_messages()]
+    (log1, pub1, first), (log2, _, second) = got
+    assert log1 == pub1 == 1_765_000_000_050_000_000 and log2 == 1_765_000_000_100_000_000
+    assert first.header.stamp.sec * 10**9 + first.header.stamp.nanosec == robot_stamp
+    assert second.header.stamp.sec * 10**9 + second.header.stamp.nanosec == tb.ros_ns(86_400.09)
+
+
+def test_a_bag_needs_its_time_base(tmp_path: Path) -> None:
+    with BagRecorder(tmp_path / "b") as r:
+        with pytest.raises(StorageError, match=r"has no time base: set_time_base\(\) before writing"):
+            r.write_command(0.0, Velocity.ZERO)
+        r.set_time_base(TimeBase(10))
+        with pytest.raises(StorageError, match="already has its time base: one offset per trial"):
+            r.set_time_base(TimeBase(20))

@@ -106,7 +106,9 @@ def test_kill9_mid_condition_then_resume(tmp_path: Path) -> None:
     recovered = aside / f"sub-P01_cond-{order[1]}_bag-recovered"
     assert not is_complete(torn) and is_complete(recovered)
     kept = [m for m in read_bag(recovered) if m.topic == "/stretch/cmd_vel"]
-    assert len(kept) >= 100 and kept[100].log_time == 5_000_000_000  # every tick up to the 5 s flush (20 Hz)
+    offset = aside_events[0]["clock_offset_ns"]  # log times are ROS time: the trial clock plus the offset
+    assert f"tacnav.clock_offset_ns: '{offset}'" in (recovered / "metadata.yaml").read_text()
+    assert len(kept) >= 100 and kept[100].log_time - offset == 5_000_000_000  # every tick up to the 5 s flush
     for cond in order:
         ev = read_events(out / "sub-P01" / f"cond-{cond}" / f"sub-P01_cond-{cond}_events.jsonl")
         assert ev[0]["kind"] == "trial_start" and ev[-1]["kind"] == "trial_end"

@@ -168,3 +168,33 @@ def test_disk_full_mid_trial_stops_robot_and_keeps_whole_lines(tmp_path: Path, m
     events = read_events(tmp_path / "e.jsonl")  # every line whole
     assert events[0]["kind"] == "trial_start"
     assert (tmp_path / "t.csv").read_text().endswith("\n")
+
+
+def test_one_time_base_for_trajectory_events_and_bag_at_any_uptime(tmp_path: Path) -> None:
+    """A day of uptime: ``t`` keeps every 20 Hz tick apart (``%.6g`` gave four rows one stamp), and
+    ``t_wall``, the events' ``t_wall`` and the bag's log times all come from the trial's one offset."""
+    from datetime import datetime
+
+    from study.trial import open_trajectory
+
+    protocol = load_protocol(PILOT)
+    clock = ManualClock(86_400.0 + 1234.5678)
+    rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", clock), BagRecorder(tmp_path / "bag"),
+                        open_trajectory(tmp_path / "t.csv"))
+    link = open_robot_link("sim", protocol=protocol.raw, condition="joystick", clock=clock, events=rec)
+    run_trial(TrialSetup("P01", "joystick", Scripted(Velocity(0.05, 0.0)), link, clock, timeout_s=1.0), rec)
+    rec.close()
+    events = read_events(tmp_path / "e.jsonl")
+    start = events[0]
+    assert start["kind"] == "trial_start" and start["clock"] == "simulated"
+    offset = start["clock_offset_ns"]
+    rows = list(csv.DictReader((tmp_path / "t.csv").open()))
+    t = [float(r["t"]) for r in rows]
+    assert len(set(t)) == len(t) == 21 and t[1] - t[0] == pytest.approx(0.05, abs=1e-9)
+    for r in rows:
+        assert r["t_wall"] == f"{(round(float(r['t']) * 1e9) + offset) / 1e9:.6f}"
+    for e in events:
+        wall = datetime.fromisoformat(e["t_wall"].replace("Z", "+00:00")).timestamp()
+        assert wall == pytest.approx((round(e["t_mono"] * 1e9) + offset) / 1e9, abs=1e-6)
+    cmd = [m.log_time for m in read_bag(tmp_path / "bag") if m.topic == "/stretch/cmd_vel"]
+    assert [(ns - offset) / 1e9 for ns in cmd] == pytest.approx(t, abs=1e-9)

@@ -171,3 +171,26 @@ def test_intents_and_tactile_frames_are_published(fake_stretch: Callable, dds_do
     assert got_intent.data == "turn_left"
     assert [(d.label, d.size) for d in got_tactile.layout.dim] == [("rows", 11), ("cols", 5)]
     np.testing.assert_allclose(np.array(got_tactile.data).reshape(11, 5), taxels, rtol=1e-6)
+
+
+def test_the_robots_own_odometry_stamp_is_kept_as_received(dds_domain: int) -> None:
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.topic import Topic
+    from cyclonedds.util import duration
+
+    from interfaces.stretch import dds_messages as msg
+    from interfaces.stretch.dds_service import wait_matched
+
+    dp = DomainParticipant(dds_domain)
+    writer = DataWriter(dp, Topic(dp, "rt/odom", msg.Odometry), Qos(
+        Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10),
+        Policy.DataRepresentation(use_cdrv0_representation=True)))
+    with DdsLink(LIMITS, domain=dds_domain, switch_to_navigation=False, wait=False) as link:
+        assert wait_matched(dp, writer, 5.0)
+        m = msg.Odometry()
+        m.header.stamp = msg.Time(1_765_432_100, 123_456_789)  # a robot clock, to the nanosecond
+        writer.write(m)
+        sample = link.wait_for_odometry()
+    assert sample.stamp_ns == 1_765_432_100_123_456_789
