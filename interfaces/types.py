@@ -23,6 +23,7 @@ __all__ = [
     "OdometrySample",
     "Pose2D",
     "RobotLink",
+    "RunstopLink",
     "TactileFrame",
     "TactileSource",
     "Velocity",
@@ -166,6 +167,15 @@ class Controller(Protocol):
 
     def stop(self) -> None:
         """Release the device; later polls return :data:`Velocity.ZERO`."""
+        ...
+
+
+@runtime_checkable
+class RunstopLink(Protocol):
+    """A link that can press (and release) the robot's own runstop (``/runstop`` on a Stretch)."""
+
+    def request_runstop(self, pressed: bool = True, timeout: float = 1.0) -> tuple[bool, str]:
+        """Ask the robot to runstop; ``(success, message)``, never raises."""
         ...
 
 

@@ -12,12 +12,18 @@ A tactile sensor that is unplugged (``SensorError`` from the frame feed) stops
 the robot at once (zero through the gate while it is away), is logged as a
 ``fault`` event, and is retried every second; the trial continues after it
 comes back. A lost robot link is logged the same way and retried each tick.
+
+The console's emergency stop (SPACE) latches the link's safety gate and, on a
+link that can (``RunstopLink``: ``dds``, ``ros2``), also presses the robot's
+own ``/runstop``; whether that succeeded is logged (``safety`` event
+``runstop_requested``). A runstop pressed on the robot latches the gate too.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -29,7 +35,7 @@ import numpy as np
 
 from interfaces.clock import Clock, ManualClock
 from interfaces.errors import DeviceError, RobotLinkError, SensorError
-from interfaces.types import Controller, Intent, OdometrySample, Pose2D, RobotLink, TactileFrame, Velocity
+from interfaces.types import Controller, Intent, OdometrySample, Pose2D, RobotLink, RunstopLink, TactileFrame, Velocity
 from study.bag import BagRecorder
 from study.timebase import TimeBase
 from study.live import LiveSnapshot
@@ -55,6 +61,7 @@ TRAJECTORY_COLUMNS = (
 TRAJECTORY_FORMATS: dict[str, Callable[[float], str]] = {"t": repr, "t_wall": lambda v: f"{v:.6f}"}
 _FLUSH_EVERY_S = 5.0  # bag chunk + fsync at least this often, trial time
 _RECONNECT_EVERY_S = 1.0
+_RUNSTOP_TIMEOUT_S = 1.0
 _TRAIL = 600
 
 
@@ -249,6 +256,11 @@ def _gate_output(link: Any, sent: Velocity) -> Velocity:
     return out if isinstance(out, Velocity) else sent
 
 
+def _latched(link: Any) -> bool:
+    """True while the link's gate holds an emergency stop (the console's, or the robot's runstop)."""
+    return bool(getattr(getattr(link, "gate", None), "estopped", False))
+
+
 def _decoder_state(controller: Any, rec: TrialRecorder) -> None:
     """Pick up the raw prediction and the output filter's buffer from a tactile controller."""
     raw = getattr(controller, "last_raw", None)
@@ -293,6 +305,7 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     link_down = False
     next_flush = t0 + _FLUSH_EVERY_S
     estop = False
+    runstop_calls: list[threading.Thread] = []  # the robot's /runstop, pressed by the console e-stop
     reason: str | None = None
     outcome = TrialOutcome(reason="", duration_s=0.0)
     wall_start = time.monotonic()
@@ -414,14 +427,14 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                     commanded=sent,
                     measured=odom,
                     trail=tuple(trail),
-                    estop=estop,
+                    estop=estop or _latched(s.link),
                     simulated=s.simulated,
                 )
                 for event in s.console.update(snapshot):
                     kind, value = event[0], event[1]
                     if kind == "estop":
                         estop = True
-                        _estop(s.link, rec)
+                        runstop_calls += _estop(s.link, rec)
                     elif kind == "phase" and value:
                         mark(value, "key")
                         if value == "returned":
@@ -453,18 +466,33 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     outcome.phases = phase_times
     outcome.collisions = rec.counts.get("collision", 0)
     outcome.near_misses = rec.counts.get("near_miss", 0)
+    for call in runstop_calls:  # their answers belong to this trial's log
+        call.join(timeout=2 * _RUNSTOP_TIMEOUT_S)
     rec("trial_end", reason=outcome.reason, duration_s=outcome.duration_s)
     rec.boundary()
     return outcome
 
 
-def _estop(link: Any, rec: TrialRecorder) -> None:
+def _estop(link: Any, rec: TrialRecorder) -> list[threading.Thread]:
     stop = getattr(link, "estop", None) or getattr(getattr(link, "gate", None), "estop", None)
     if callable(stop):
         stop("console")
     else:  # a link without a latch: zero now, and the loop keeps sending the gate's zero
         link.send(Velocity.ZERO)
         rec("safety", reason="estop", detail="console (link has no latch)")
+    if not isinstance(link, RunstopLink):
+        return []
+    # The robot's own runstop too, off the loop's thread (the gate already sends zero); the answer is logged.
+    call = threading.Thread(target=_press_runstop, args=(link, rec), name="runstop", daemon=True)
+    call.start()
+    return [call]
+
+
+def _press_runstop(link: RunstopLink, rec: TrialRecorder) -> None:
+    success, message = link.request_runstop(True, timeout=_RUNSTOP_TIMEOUT_S)
+    (log.warning if success else log.error)("robot runstop requested by the console e-stop: %s (%s)",
+                                            "done" if success else "FAILED", message)
+    rec("safety", reason="runstop_requested", success=success, detail=message)
 
 
 def _advance(s: TrialSetup, clock: Clock, dt: float, manual: bool, wall_start: float, elapsed: float) -> None:

@@ -49,6 +49,7 @@ __all__ = [
     "CMD_VEL_TOPIC",
     "NAVIGATION_SERVICE",
     "ODOM_TOPIC",
+    "RUNSTOP_SERVICE",
     "DdsLink",
     "dds_topic",
     "tactile_message",
@@ -62,6 +63,7 @@ ODOM_TOPIC = "/odom"
 INTENT_TOPIC = "/tacnav/intent"
 TACTILE_TOPIC = "/tacnav/tactile"
 RUNSTOP_TOPIC = "/is_runstopped"
+RUNSTOP_SERVICE = "/runstop"
 NAVIGATION_SERVICE = "/switch_to_navigation_mode"
 NAVIGATION_COMMAND = "ros2 service call /switch_to_navigation_mode std_srvs/srv/Trigger"
 
@@ -225,6 +227,21 @@ class DdsLink(LiveLink):
         self.navigation_mode = bool(success)
         log.log(logging.INFO if success else logging.WARNING, "navigation mode: %s (%s)", success, message)
         return self.navigation_mode
+
+    def request_runstop(self, pressed: bool = True, timeout: float = 1.0) -> tuple[bool, str]:
+        """Call the robot's ``/runstop`` (``std_srvs/srv/SetBool``): ``(success, message)``; never raises.
+
+        ``pressed=True`` runstops the robot as its button does (the driver then
+        reports ``/is_runstopped``, which latches this link's gate too).
+        """
+        from interfaces.stretch.dds_service import SetBoolClient
+
+        if not self._entities_up:
+            return False, "the link is closed"
+        try:
+            return SetBoolClient(self._participant, RUNSTOP_SERVICE).call(timeout, data=pressed)
+        except TimeoutError as exc:
+            return False, str(exc)
 
     def hint(self) -> str:
         mode = {None: "not requested", True: "switched", False: "NOT confirmed"}[self.navigation_mode]

@@ -31,6 +31,8 @@ __all__ = [
     "Pose",
     "PoseWithCovariance",
     "Quaternion",
+    "SetBoolRequest",
+    "SetBoolResponse",
     "String",
     "Time",
     "TriggerRequest",
@@ -148,6 +150,25 @@ class TriggerRequest(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Request_"
 @dataclass
 class TriggerResponse(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Response_"):
     """``std_srvs/srv/Trigger`` reply with rmw_cyclonedds' request header."""
+
+    client_id: uint64 = 0
+    sequence_number: int64 = 0
+    success: bool = False
+    message: str = ""
+
+
+@dataclass
+class SetBoolRequest(IdlStruct, typename="std_srvs::srv::dds_::SetBool_Request_"):
+    """``std_srvs/srv/SetBool`` request (``/runstop``) with rmw_cyclonedds' request header."""
+
+    client_id: uint64 = 0
+    sequence_number: int64 = 0
+    data: bool = False
+
+
+@dataclass
+class SetBoolResponse(IdlStruct, typename="std_srvs::srv::dds_::SetBool_Response_"):
+    """``std_srvs/srv/SetBool`` reply with rmw_cyclonedds' request header."""
 
     client_id: uint64 = 0
     sequence_number: int64 = 0

@@ -5,7 +5,8 @@ replies on ``rr/nameReply``. Every request and reply starts with a 16-byte
 header: the client's id (the DDS instance handle of its request writer, 8
 bytes) and the request's sequence number (int64). The server copies both into
 the reply; the client keeps the replies carrying its own id and sequence
-number. Only ``std_srvs/srv/Trigger`` is needed here (navigation mode).
+number. ``std_srvs/srv/Trigger`` (navigation mode) and ``std_srvs/srv/SetBool``
+(``/runstop``) are needed here.
 
 This module imports :mod:`cyclonedds`.
 """
@@ -16,6 +17,7 @@ import itertools
 import logging
 import time
 from collections.abc import Callable
+from typing import Any
 
 from cyclonedds.core import DDSStatus, InstanceState, Policy, Qos, ReadCondition, SampleState, ViewState, WaitSet
 from cyclonedds.domain import DomainParticipant
@@ -24,9 +26,18 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from interfaces.stretch.dds_messages import TriggerRequest, TriggerResponse
+from interfaces.stretch.dds_messages import SetBoolRequest, SetBoolResponse, TriggerRequest, TriggerResponse
 
-__all__ = ["SERVICE_QOS", "TriggerClient", "TriggerServer", "wait_matched"]
+__all__ = [
+    "SERVICE_QOS",
+    "ServiceClient",
+    "ServiceServer",
+    "SetBoolClient",
+    "SetBoolServer",
+    "TriggerClient",
+    "TriggerServer",
+    "wait_matched",
+]
 
 log = logging.getLogger(__name__)
 
@@ -71,8 +82,8 @@ def wait_matched(participant: DomainParticipant, entity: DataWriter | DataReader
     return True
 
 
-class TriggerClient:
-    """Calls a ``std_srvs/srv/Trigger`` service over DDS.
+class ServiceClient:
+    """Calls a ROS 2 service over DDS (``std_srvs`` types: the reply has ``success`` and ``message``).
 
     Parameters
     ----------
@@ -80,17 +91,20 @@ class TriggerClient:
         The participant to create the endpoints in.
     service : str
         Service name, e.g. ``"/switch_to_navigation_mode"``.
+    request_type, response_type : IdlStruct types
+        The service's request and reply (:mod:`~interfaces.stretch.dds_messages`).
     """
 
-    def __init__(self, participant: DomainParticipant, service: str) -> None:
+    def __init__(self, participant: DomainParticipant, service: str, request_type: type, response_type: type) -> None:
         self.service = service
         self._participant = participant
-        self._writer = DataWriter(participant, Topic(participant, _request_topic(service), TriggerRequest), SERVICE_QOS)
-        self._reader = DataReader(participant, Topic(participant, _reply_topic(service), TriggerResponse), SERVICE_QOS)
+        self._request_type, self._response_type = request_type, response_type
+        self._writer = DataWriter(participant, Topic(participant, _request_topic(service), request_type), SERVICE_QOS)
+        self._reader = DataReader(participant, Topic(participant, _reply_topic(service), response_type), SERVICE_QOS)
         self._client_id = self._writer.get_instance_handle() & 0xFFFF_FFFF_FFFF_FFFF
 
-    def call(self, timeout: float = 2.0) -> tuple[bool, str]:
-        """Call the service; return the reply's ``(success, message)``.
+    def call(self, timeout: float = 2.0, **request: Any) -> tuple[bool, str]:
+        """Call the service with the ``request`` fields; return the reply's ``(success, message)``.
 
         Raises
         ------
@@ -104,14 +118,14 @@ class TriggerClient:
         ):
             raise TimeoutError(f"no server for service {self.service!r} found within {timeout} s")
         seq = next(_sequence)
-        self._writer.write(TriggerRequest(client_id=self._client_id, sequence_number=seq))
+        self._writer.write(self._request_type(client_id=self._client_id, sequence_number=seq, **request))
         condition = ReadCondition(self._reader, SampleState.NotRead | ViewState.Any | InstanceState.Any)
         waitset = WaitSet(self._participant)
         waitset.attach(condition)
         while (left := deadline - time.monotonic()) > 0:
             waitset.wait(duration(seconds=left))
             for reply in self._reader.take(N=10):
-                if isinstance(reply, TriggerResponse) and (reply.client_id, reply.sequence_number) == (
+                if isinstance(reply, self._response_type) and (reply.client_id, reply.sequence_number) == (
                     self._client_id,
                     seq,
                 ):
@@ -119,31 +133,39 @@ class TriggerClient:
         raise TimeoutError(f"service {self.service!r} did not reply within {timeout} s")
 
 
-class TriggerServer:
-    """Serves a ``std_srvs/srv/Trigger`` service over DDS (for the stand-in driver).
+class ServiceServer:
+    """Serves a ROS 2 service over DDS (for the stand-in driver).
 
     Call :meth:`poll` from the server's loop; it answers every waiting request
-    with ``handler()``'s ``(success, message)``.
+    with ``handler(request)``'s ``(success, message)``.
     """
 
-    def __init__(self, participant: DomainParticipant, service: str, handler: Callable[[], tuple[bool, str]]) -> None:
+    def __init__(
+        self,
+        participant: DomainParticipant,
+        service: str,
+        request_type: type,
+        response_type: type,
+        handler: Callable[[Any], tuple[bool, str]],
+    ) -> None:
         self.service = service
         self._participant = participant
         self._handler = handler
-        self._reader = DataReader(participant, Topic(participant, _request_topic(service), TriggerRequest), SERVICE_QOS)
-        self._writer = DataWriter(participant, Topic(participant, _reply_topic(service), TriggerResponse), SERVICE_QOS)
+        self._request_type, self._response_type = request_type, response_type
+        self._reader = DataReader(participant, Topic(participant, _request_topic(service), request_type), SERVICE_QOS)
+        self._writer = DataWriter(participant, Topic(participant, _reply_topic(service), response_type), SERVICE_QOS)
 
     def poll(self) -> int:
         """Answer the waiting requests; return how many."""
         n = 0
         for request in self._reader.take(N=10):
-            if not isinstance(request, TriggerRequest):
+            if not isinstance(request, self._request_type):
                 continue
-            success, message = self._handler()
+            success, message = self._handler(request)
             # As rmw_cyclonedds does: give the client's reply reader a moment to be matched.
             wait_matched(self._participant, self._writer, 0.5)
             self._writer.write(
-                TriggerResponse(
+                self._response_type(
                     client_id=request.client_id,
                     sequence_number=request.sequence_number,
                     success=success,
@@ -152,3 +174,31 @@ class TriggerServer:
             )
             n += 1
         return n
+
+
+class TriggerClient(ServiceClient):
+    """A client of a ``std_srvs/srv/Trigger`` service (``call(timeout)``), e.g. navigation mode."""
+
+    def __init__(self, participant: DomainParticipant, service: str) -> None:
+        super().__init__(participant, service, TriggerRequest, TriggerResponse)
+
+
+class TriggerServer(ServiceServer):
+    """A server of a ``std_srvs/srv/Trigger`` service: ``handler()`` answers."""
+
+    def __init__(self, participant: DomainParticipant, service: str, handler: Callable[[], tuple[bool, str]]) -> None:
+        super().__init__(participant, service, TriggerRequest, TriggerResponse, lambda request: handler())
+
+
+class SetBoolClient(ServiceClient):
+    """A client of a ``std_srvs/srv/SetBool`` service (``call(timeout, data=True)``), e.g. ``/runstop``."""
+
+    def __init__(self, participant: DomainParticipant, service: str) -> None:
+        super().__init__(participant, service, SetBoolRequest, SetBoolResponse)
+
+
+class SetBoolServer(ServiceServer):
+    """A server of a ``std_srvs/srv/SetBool`` service: ``handler(data)`` answers."""
+
+    def __init__(self, participant: DomainParticipant, service: str, handler: Callable[[bool], tuple[bool, str]]) -> None:
+        super().__init__(participant, service, SetBoolRequest, SetBoolResponse, lambda request: handler(bool(request.data)))

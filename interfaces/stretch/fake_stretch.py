@@ -6,7 +6,10 @@ Behaves like stretch_driver for the base: it subscribes to
 (limits, 0.5 s command timeout) in real time, publishes ``/odom`` at 30 Hz
 (stamped with wall-clock time, as ROS does), ``/is_runstopped`` and ``/mode``,
 and serves ``/switch_to_navigation_mode`` and ``/switch_to_position_mode``
-(``std_srvs/srv/Trigger``). ``tacnav fake-stretch`` runs it as a process.
+(``std_srvs/srv/Trigger``) and ``/runstop`` (``std_srvs/srv/SetBool``, as
+stretch_driver does: ``data=true`` stops the base at once and ignores Twists
+until ``data=false``, which returns to the mode before; the base then stays
+still until the next Twist). ``tacnav fake-stretch`` runs it as a process.
 """
 
 from __future__ import annotations
@@ -49,6 +52,8 @@ class FakeStretch:
         self.mode = mode
         self.twists = 0
         self.ignored = 0
+        self.runstopped = False
+        self._runstop_changed = False
 
     def _switch(self, mode: str) -> Callable[[], tuple[bool, str]]:
         def handler() -> tuple[bool, str]:
@@ -57,6 +62,14 @@ class FakeStretch:
             return True, f"Now in {mode} mode."
 
         return handler
+
+    def _runstop(self, pressed: bool) -> tuple[bool, str]:
+        """``/runstop``: as stretch_driver's runstop_service_callback answers."""
+        if pressed != self.runstopped:
+            self.runstopped = pressed
+            self._runstop_changed = True
+            log.warning("runstop %s", "pressed: the base stops" if pressed else "released")
+        return True, f"is_runstopped: {pressed}"
 
     def run(self, stop: threading.Event, ready: Callable[[], None] | None = None) -> None:
         """Serve until ``stop`` is set; call ``ready()`` once the DDS entities exist."""
@@ -69,7 +82,7 @@ class FakeStretch:
 
         from interfaces.stretch import dds_messages as msg
         from interfaces.stretch.dds import CMD_VEL_TOPIC, NAVIGATION_SERVICE, ODOM_TOPIC, dds_topic
-        from interfaces.stretch.dds_service import TriggerServer
+        from interfaces.stretch.dds_service import SetBoolServer, TriggerServer
 
         dp = DomainParticipant(self.domain)
         plain = Policy.DataRepresentation(use_cdrv0_representation=True)
@@ -82,6 +95,7 @@ class FakeStretch:
         services = [
             TriggerServer(dp, NAVIGATION_SERVICE, self._switch("navigation")),
             TriggerServer(dp, "/switch_to_position_mode", self._switch("position")),
+            SetBoolServer(dp, "/runstop", self._runstop),
         ]
         base = DiffDriveBase(self.params, t0=time.monotonic())
         period = 1.0 / self.params.odometry_rate_hz
@@ -91,10 +105,15 @@ class FakeStretch:
         next_t = time.monotonic()
         while not stop.is_set():
             now = time.monotonic()
+            if self._runstop_changed:
+                self._runstop_changed = False
+                if self.runstopped:
+                    base.halt()  # the motors stop at once
+                    base.command(Velocity.ZERO, now)
             for twist in cmd.take(N=10):
                 if not isinstance(twist, msg.Twist):
                     continue
-                if self.mode == "navigation":
+                if self.mode == "navigation" and not self.runstopped:
                     self.twists += 1
                     base.command(Velocity(twist.linear.x, twist.angular.z), now)
                 else:
@@ -103,8 +122,8 @@ class FakeStretch:
                         log.warning("must be in navigation mode to receive a twist on cmd_vel (mode=%s)", self.mode)
             base.advance_to(now)
             odom.write(self._odometry(base, msg))
-            runstop.write(msg.Bool(False))
-            mode_pub.write(msg.String(self.mode))
+            runstop.write(msg.Bool(self.runstopped))
+            mode_pub.write(msg.String("runstopped" if self.runstopped else self.mode))
             for service in services:
                 service.poll()
             next_t += period

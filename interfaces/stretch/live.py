@@ -148,6 +148,7 @@ class LiveLink:
             self.gate.estop("runstop")
         elif self.runstopped and not runstopped:
             log.info("runstop released; the link stays stopped until clear_estop()")
+            self._events("safety", reason="runstop_released", detail="the gate stays latched until clear_estop()")
         self.runstopped = runstopped
         self._runstop_reported.set()
 

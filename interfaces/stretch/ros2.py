@@ -22,6 +22,7 @@ from interfaces.stretch.dds import (
     NAVIGATION_COMMAND,
     NAVIGATION_SERVICE,
     ODOM_TOPIC,
+    RUNSTOP_SERVICE,
     RUNSTOP_TOPIC,
     TACTILE_TOPIC,
     yaw_from_quaternion,
@@ -77,14 +78,14 @@ class Ros2Link(LiveLink):
             from rclpy.executors import SingleThreadedExecutor
             from rclpy.qos import QoSProfile, ReliabilityPolicy
             from std_msgs.msg import Bool, Float32MultiArray, MultiArrayDimension, String
-            from std_srvs.srv import Trigger
+            from std_srvs.srv import SetBool, Trigger
         except ImportError as exc:
             raise OptionalDependencyError(
                 f"the ros2 link needs rclpy and the ROS 2 message packages (source ROS 2 Humble or Jazzy): {exc}"
             ) from exc
         self._types: dict[str, Any] = {
             "Twist": Twist, "String": String, "Float32MultiArray": Float32MultiArray,
-            "MultiArrayDimension": MultiArrayDimension, "Trigger": Trigger,
+            "MultiArrayDimension": MultiArrayDimension, "Trigger": Trigger, "SetBool": SetBool,
         }
         self._rclpy = rclpy
         self._owns_context = not rclpy.ok()
@@ -113,25 +114,43 @@ class Ros2Link(LiveLink):
             self.close()
             raise
 
-    def switch_to_navigation_mode(self, timeout: float = 2.0) -> bool:
-        """Call ``/switch_to_navigation_mode``; True if the driver switched (failures are logged)."""
-        client = self._node.create_client(self._types["Trigger"], NAVIGATION_SERVICE)
+    def _call(self, kind: str, service: str, timeout: float, **request: Any) -> tuple[bool, str]:
+        """Call a ``std_srvs`` service; its ``(success, message)``.
+
+        Raises
+        ------
+        TimeoutError
+            If there is no such service or it does not reply within ``timeout`` s.
+        """
+        client = self._node.create_client(self._types[kind], service)
         try:
             if not client.wait_for_service(timeout_sec=timeout):
-                log.warning("no %s service; run on the robot: %s", NAVIGATION_SERVICE, NAVIGATION_COMMAND)
-                self.navigation_mode = False
-                return False
+                raise TimeoutError(f"no server for service {service!r} found within {timeout} s")
             done = threading.Event()
-            future = client.call_async(self._types["Trigger"].Request())
+            future = client.call_async(self._types[kind].Request(**request))
             future.add_done_callback(lambda _: done.set())
             if not done.wait(timeout) or future.result() is None:
-                log.warning("%s did not reply; run on the robot: %s", NAVIGATION_SERVICE, NAVIGATION_COMMAND)
-                self.navigation_mode = False
-                return False
-            self.navigation_mode = bool(future.result().success)
-            return self.navigation_mode
+                raise TimeoutError(f"service {service!r} did not reply within {timeout} s")
+            return bool(future.result().success), str(future.result().message)
         finally:
             self._node.destroy_client(client)
+
+    def switch_to_navigation_mode(self, timeout: float = 2.0) -> bool:
+        """Call ``/switch_to_navigation_mode``; True if the driver switched (failures are logged)."""
+        try:
+            success, _ = self._call("Trigger", NAVIGATION_SERVICE, timeout)
+        except TimeoutError as exc:
+            log.warning("%s; run on the robot: %s", exc, NAVIGATION_COMMAND)
+            success = False
+        self.navigation_mode = success
+        return success
+
+    def request_runstop(self, pressed: bool = True, timeout: float = 1.0) -> tuple[bool, str]:
+        """Call the robot's ``/runstop`` (``std_srvs/srv/SetBool``); ``(success, message)``, never raises."""
+        try:
+            return self._call("SetBool", RUNSTOP_SERVICE, timeout, data=pressed)
+        except TimeoutError as exc:
+            return False, str(exc)
 
     def hint(self) -> str:
         mode = {None: "not requested", True: "switched", False: "NOT confirmed"}[self.navigation_mode]

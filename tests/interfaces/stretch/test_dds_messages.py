@@ -107,3 +107,20 @@ def test_trigger_carries_the_rmw_cyclonedds_request_header() -> None:
         9, 3, True, "Now in navigation mode."
     )
     assert msg.TriggerResponse.deserialize(store.serialize_cdr(theirs, "t/msg/Res")) == reply
+
+
+def test_setbool_carries_the_rmw_cyclonedds_request_header() -> None:
+    """``/runstop``'s std_srvs/srv/SetBool, checked against rosbags' serializer like Trigger."""
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    store.register(
+        get_types_from_msg("uint64 client_id\nint64 sequence_number\nbool data", "s/msg/Req")
+        | get_types_from_msg("uint64 client_id\nint64 sequence_number\nbool success\nstring message", "s/msg/Res")
+    )
+    assert msg.SetBoolRequest.__idl_typename__ == "std_srvs::srv::dds_::SetBool_Request_"
+    assert msg.SetBoolResponse.__idl_typename__ == "std_srvs::srv::dds_::SetBool_Response_"
+    Req = store.types["s/msg/Req"]
+    assert wire(msg.SetBoolRequest(client_id=7, sequence_number=2, data=True)) == store.serialize_cdr(
+        Req(client_id=7, sequence_number=2, data=True), "s/msg/Req")
+    reply = msg.SetBoolResponse(client_id=7, sequence_number=2, success=True, message="is_runstopped: True")
+    theirs = store.deserialize_cdr(wire(reply), "s/msg/Res")
+    assert (theirs.success, theirs.message) == (True, "is_runstopped: True")

@@ -75,6 +75,7 @@ class _Node:
         self.service = name
 
         def call_async(request: object) -> NS:
+            self.request = request
             return NS(add_done_callback=lambda fn: fn(None), result=lambda: NS(success=True, message="ok"))
 
         return NS(wait_for_service=lambda timeout_sec: True, call_async=call_async)
@@ -112,7 +113,7 @@ def fake_rclpy(monkeypatch: pytest.MonkeyPatch) -> NS:
         "geometry_msgs.msg": NS(Twist=_twist),
         "nav_msgs.msg": NS(Odometry=object),
         "std_msgs.msg": NS(Bool=object, String=_Msg, Float32MultiArray=lambda: _Msg(layout=_Msg(dim=[]), data=[]), MultiArrayDimension=_Msg),
-        "std_srvs.srv": NS(Trigger=NS(Request=lambda: NS())),
+        "std_srvs.srv": NS(Trigger=NS(Request=lambda: NS()), SetBool=NS(Request=lambda **kw: NS(**kw))),
     }
     for name in ("geometry_msgs", "nav_msgs", "std_msgs", "std_srvs"):
         modules[name] = types.ModuleType(name)
@@ -152,6 +153,9 @@ def test_ros2_link_wiring_with_a_stand_in_rclpy(fake_rclpy: NS) -> None:
     frame = node.pubs["/tacnav/tactile"][-1]
     assert [(d.label, d.size, d.stride) for d in frame.layout.dim] == [("rows", 11, 55), ("cols", 5, 5)]
     assert len(frame.data) == 55
+
+    assert link.request_runstop(True) == (True, "ok")
+    assert node.service == "/runstop" and node.request.data is True
 
     node.subs["/is_runstopped"](NS(data=True))
     assert link.gate.estopped
