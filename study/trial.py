@@ -285,6 +285,7 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     manual = isinstance(clock, ManualClock)
     feed_frame = s.feed_frame or (_frame_sink(s.controller) if s.feed is not None else None)
     t0 = clock.now()
+    wall_start = time.monotonic()  # with t0: the loop paces itself from here (see _advance)
     time_base = rec.begin(clock)
     rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated or s.dry_run,
         dry_run=s.dry_run, **time_base.record())
@@ -308,7 +309,6 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     runstop_calls: list[threading.Thread] = []  # the robot's /runstop, pressed by the console e-stop
     reason: str | None = None
     outcome = TrialOutcome(reason="", duration_s=0.0)
-    wall_start = time.monotonic()
     publish_intent = getattr(s.link, "publish_intent", None)
     publish_tactile = getattr(s.link, "publish_tactile", None)
     published_intent: Intent | None = None
