@@ -78,6 +78,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    for handler in logging.getLogger().handlers:  # the console keeps this level when a session log asks for INFO
+        handler.setLevel(level)
     try:
         return int(args._run(args) or 0)
     except KeyboardInterrupt:

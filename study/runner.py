@@ -31,7 +31,8 @@ from study.calibration import CalibrationResult, load_model
 from study.errors import DataRefusalError
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
-from study.storage import EventLog, StudyLayout, atomic_write, make_dirs, read_events
+from study.session_log import session_log
+from study.storage import EventLog, StudyLayout, atomic_write, make_dirs, read_events, wall_now
 from study.timebase import TimeBase
 from study.trial import TrialOutcome, TrialRecorder, TrialSetup, open_trajectory, run_trial
 
@@ -155,6 +156,7 @@ def run_participant(
     resume: bool = False,
     on_stage: Callable[[str, str | None], None] | None = None,
     until: State = State.DONE,
+    provenance: Mapping[str, Any] | None = None,
 ) -> SessionModel:
     """Run (or resume) a participant's session to ``done``.
 
@@ -171,6 +173,10 @@ def run_participant(
     until : State
         Stop when the session reaches this state (``State.BRIEFING``: only
         calibrate, as ``tacnav calibrate`` does).
+    provenance : mapping, optional
+        This run's provenance record (``study.provenance.collect_provenance``),
+        appended to ``session.json``; default: the software, the protocol and
+        what the environment simulates. The run also logs to ``sub-<ID>_session.log``.
 
     Raises
     ------
@@ -179,13 +185,27 @@ def run_participant(
     StorageError
         If a resume finds none.
     """
-    row = study.require(participant_id)
-    pid = row.participant_id
+    pid = study.require(participant_id).participant_id
+    with session_log(study.layout.session_log(pid)):
+        return _run(study, pid, env, resume=resume, notify=on_stage or (lambda stage, cond: None), until=until,
+                    provenance=provenance)
+
+
+def _run(
+    study: StudyFolder,
+    pid: str,
+    env: Environment,
+    *,
+    resume: bool,
+    notify: Callable[[str, str | None], None],
+    until: State,
+    provenance: Mapping[str, Any] | None,
+) -> SessionModel:
     layout = study.layout
     protocol = study.protocol
+    row = study.require(pid)
     session_path = layout.session_json(pid)
     slog = EventLog(layout.session_events(pid), env.session_clock())
-    notify = on_stage or (lambda stage, cond: None)
     try:
         if resume:
             model = SessionModel.read(session_path)
@@ -195,6 +215,7 @@ def run_participant(
             if session_path.exists():
                 raise DataRefusalError(f"participant {pid!r} already has a session: use --resume to continue it")
             model = SessionModel(pid, list(row.condition_order), simulated=env.simulated, dry_run=env.dry_run)
+        model.provenance.append(dict(provenance) if provenance is not None else _default_provenance(protocol, env))
         session = Session(model, session_path, slog)
         session.save()
         calib_paths = _calibration_files(layout, pid)
@@ -252,6 +273,14 @@ def run_participant(
         return model
     finally:
         slog.close()
+
+
+def _default_provenance(protocol: Any, env: Environment) -> dict[str, Any]:
+    """The software and protocol of a run whose caller gave no provenance (the demo)."""
+    from study.provenance import software
+
+    return {"started_wall": wall_now(), **software(), "protocol_file": str(protocol.path),
+            "protocol_sha256": protocol.sha256, "simulated": env.simulated, "dry_run": env.dry_run}
 
 
 def _run_condition(

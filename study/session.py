@@ -79,6 +79,9 @@ class SessionModel:
         robot) or it is a dry run.
     dry_run : bool
         True for ``tacnav session --dry-run`` (and a simulated participant's session).
+    provenance : list of dict
+        One record per run of the session (the first and each resume): software,
+        machine, devices and their preflight, protocol (``study.provenance``).
     """
 
     participant_id: str
@@ -90,6 +93,7 @@ class SessionModel:
     restarts: dict[str, int] = field(default_factory=dict)
     simulated: bool = False
     dry_run: bool = False
+    provenance: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def remaining(self) -> list[str]:

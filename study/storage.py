@@ -381,6 +381,10 @@ class StudyLayout:
     def session_json(self, pid: str) -> Path:
         return self.sub(pid) / "session.json"
 
+    def session_log(self, pid: str) -> Path:
+        """The session's log file (INFO and above, ISO time stamps; ``study.session_log``)."""
+        return self.sub(pid) / f"sub-{pid}_session.log"
+
     def session_events(self, pid: str) -> Path:
         return self.sub(pid) / f"sub-{pid}_events.jsonl"
 

@@ -42,16 +42,26 @@ def run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else default_out(protocol.study.name, mode)
     if args.simulate_participant and mode.sensor != "sim":
         raise UsageError("--simulate-participant needs --sensor sim")
-    study = StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
-    row = study.find(pid)
+    existing = StudyFolder.open_existing(out, protocol, simulated=mode.simulated)
+    row = existing.find(pid) if existing is not None else None
+    if existing is not None and row is not None and existing.layout.calib_file(pid, "report.json").exists():
+        raise ParticipantExistsError(
+            f"participant {pid!r} is already calibrated ({existing.layout.calib_dir(pid)}); "
+            "continue with tacnav session --resume"
+        )
+    from study.errors import PreflightError
+    from study.preflight import PreflightRequest, run_preflight
+    from study.provenance import collect_provenance
+
+    preflight = run_preflight(PreflightRequest(protocol=protocol, robot=None, sensor=mode.sensor,
+                                               display=not args.simulate_participant, out=out))
+    print(preflight.table(), flush=True)
+    if not preflight.ok:
+        raise PreflightError(f"preflight failed, nothing was registered: {preflight.one_line()}", preflight)
+    study = existing or StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
     resume = row is not None
     if row is None:
         row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run)
-    elif study.layout.calib_file(pid, "report.json").exists():
-        raise ParticipantExistsError(
-            f"participant {pid!r} is already calibrated ({study.layout.calib_dir(pid)}); "
-            "continue with tacnav session --resume"
-        )
     if args.simulate_participant:
         from study.participant_sim import SimulatedParticipant
         from study.sim_env import SimEnvironment
@@ -62,8 +72,10 @@ def run(args: argparse.Namespace) -> int:
 
         env = LiveEnvironment(protocol, robot=None, sensor=mode.sensor, fullscreen=args.fullscreen,
                               dry_run=mode.dry_run)
+    provenance = collect_provenance(protocol=protocol, link=None, sensor=mode.sensor, dry_run=mode.dry_run,
+                                    simulated_components=mode.simulated_components, preflight=preflight)
     run_participant(study, pid, env, resume=resume and study.layout.session_json(pid).exists(),
-                    until=State.BRIEFING)
+                    until=State.BRIEFING, provenance=provenance)
     report = json.loads(study.layout.calib_file(pid, "report.json").read_text())
     print(f"calibration of {pid}: cross-validated accuracy {100 * report['cv_accuracy']:.1f} % "
           f"({report['method']}, {report['n_windows']} windows); saved in {study.layout.calib_dir(pid)}")

@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParticipantExistsError(
             f"participant {pid!r} already exists in {str(out)!r}: use --resume to continue, or a new ID"
         )
-    _preflight(args, protocol, mode, out, remaining, calibrated)
+    report = _preflight(args, protocol, mode, out, remaining, calibrated)
     study = existing or StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
     if not args.resume:
         row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run)
@@ -124,6 +124,11 @@ def run(args: argparse.Namespace) -> int:
 
         env = LiveEnvironment(protocol, robot=args.robot, sensor=mode.sensor, domain=args.domain,
                               fullscreen=args.fullscreen, dry_run=mode.dry_run)
-    model = run_participant(study, pid, env, resume=args.resume, on_stage=on_stage)
+    from study.provenance import collect_provenance
+
+    provenance = collect_provenance(protocol=protocol, link=args.robot, sensor=mode.sensor, domain=args.domain,
+                                    simulated_components=mode.simulated_components, dry_run=mode.dry_run,
+                                    preflight=report)
+    model = run_participant(study, pid, env, resume=args.resume, on_stage=on_stage, provenance=provenance)
     print(f"session {pid}: {model.state}; data in {study.layout.sub(pid)}")
     return 0
