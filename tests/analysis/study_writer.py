@@ -174,6 +174,7 @@ def write_run(study: StudyFolder, pid: str, condition: str, plan: RunPlan) -> No
         BagRecorder(layout.cond_file(pid, condition, "bag")),
         TsvAppender(layout.cond_file(pid, condition, "trajectory.csv"), TRAJECTORY_COLUMNS),
     )
+    rec.begin(clock)  # the trial's time base, as run_trial fixes it
     samples, phases = _samples(plan, study.protocol.task.timeout_s)
     rec("trial_start", condition=condition, participant_id=pid, simulated=True)
     rec("phase", name="start", source="trial")
@@ -191,7 +192,7 @@ def write_run(study: StudyFolder, pid: str, condition: str, plan: RunPlan) -> No
             rec("command", linear=command.linear, angular=command.angular, source=condition)
             last = command
         rec.bag.write_odometry(t, OdometrySample(t, x, y, yaw, v, w))
-        rec.trajectory.append({"t": t, "x": x, "y": y, "yaw": yaw, "linear": v, "angular": w,
+        rec.append_trajectory({"t": t, "x": x, "y": y, "yaw": yaw, "linear": v, "angular": w,
                                "cmd_linear": v, "cmd_angular": 0.0, "intent": "neutral", "phase": phase})
     if plan.end == "killed":
         _kill(rec)
