@@ -1,21 +1,22 @@
-"""Calibration: prompt intent by intent, capture the windows, train the CK-SVM, accept or redo.
+"""Calibration: prompt intent by intent, capture the windows, train, accept or redo.
 
 The flow (``[calibration]`` of the protocol gives every number)::
 
     for each intent, in the protocol's prompt order:
         "ready" countdown (countdown_s)
         samples_per_intent x ( "recording" window_s, then "rest" rest_between_samples_s )
-    train make_intent_classifier(method) on the windows (its own hyperparameter search)
-    cross-validate the whole training (cv_folds stratified folds, search inside each fold)
+    train what the tactile decoder reads ([conditions.tactile].model):
+        "paper": make_intent_classifier(method) on the windows (its own hyperparameter search),
+                 cross-validated as a whole (cv_folds stratified folds, search inside each fold)
+        "responsive": ResponsiveIntentModel on the same windows and their lead-ins
     show accuracy + per-class confusion -> accept, redo one intent's samples, or abort
 
-Time is driven by the frames' own stamps, so the same code captures from the
-real sensor in real time and from the simulated skin faster than real time.
-Each recorded window is resampled by time to ``window_samples`` (45) frames
-with the decoder's :func:`~interfaces.tactile.decoder.resample_window`.
+Capture (the prompt timeline, the windows, their lead-ins and the raw stream)
+is :mod:`study.calibration_capture`; its names are re-exported here.
 
-Saved (``docs/data-format.md``): the windows (npz), the model (the tactile
-layer's persistence) and the report (JSON), each written atomically.
+Saved (``docs/data-format.md``): the windows, lead-ins and the raw stream
+(npz), the model (the tactile layer's persistence) and the report (JSON),
+each written atomically.
 """
 
 from __future__ import annotations
@@ -27,71 +28,42 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from interfaces.types import INTENT_LABELS, Intent, TactileFrame, TactileSource
+from study.calibration_capture import (
+    CalibrationCapture,
+    CalibrationUI,
+    RecordSlot,
+    capture_calibration,
+    capture_windows,
+    prompt_timeline,
+    timeline_duration,
+)
 from study.errors import CalibrationError, StorageError
 from study.protocol import CalibrationSpec
 from study.storage import atomic_write, make_dirs, to_json
 
 __all__ = [
+    "CalibrationCapture",
     "CalibrationResult",
     "CalibrationUI",
     "HeadlessCalibrationUI",
     "RecordSlot",
+    "capture_calibration",
     "capture_windows",
     "load_voice_enrolment",
     "prompt_timeline",
     "run_calibration",
     "save_voice_enrolment",
+    "timeline_duration",
     "train_and_report",
 ]
 
 log = logging.getLogger(__name__)
-
-
-class RecordSlot(NamedTuple):
-    """One recording in the prompt timeline, times relative to the first frame, s."""
-
-    start: float
-    end: float
-    intent: Intent
-    sample: int  # 1-based within its intent
-
-
-def prompt_timeline(spec: CalibrationSpec, intents: Sequence[Intent] | None = None) -> list[RecordSlot]:
-    """The recording slots, in order: per intent a countdown, then record/rest pairs.
-
-    The simulated participant reads the same timeline to know what to do when.
-    """
-    out: list[RecordSlot] = []
-    t = 0.0
-    for intent in intents if intents is not None else spec.intents:
-        t += spec.countdown_s
-        for k in range(spec.samples_per_intent):
-            out.append(RecordSlot(t, t + spec.window_s, intent, k + 1))
-            t += spec.window_s + (spec.rest_between_samples_s if k < spec.samples_per_intent - 1 else 0.0)
-    return out
-
-
-def timeline_duration(spec: CalibrationSpec, intents: Sequence[Intent] | None = None) -> float:
-    """Length of the prompt timeline, s (plus one frame of margin is the caller's)."""
-    slots = prompt_timeline(spec, intents)
-    return slots[-1].end if slots else 0.0
-
-
-class CalibrationUI(Protocol):
-    """What calibration needs from a screen (``study.ui.calibration_screen.CalibrationScreen``)."""
-
-    def show_prompt(
-        self, intent: str, *, stage: str, seconds_left: float, sample: int, total: int,
-        intent_index: int | None = None, n_intents: int | None = None,
-    ) -> list[str]: ...
-
-    def ask_accept(self, cv_accuracy: float, confusion: Any, *, labels: Sequence[str] | None = None) -> Any: ...
 
 
 class _Decision(NamedTuple):
@@ -131,86 +103,6 @@ class HeadlessCalibrationUI:
         return _Decision(action, intent)
 
 
-def capture_windows(
-    frames: Iterator[TactileFrame] | TactileSource,
-    spec: CalibrationSpec,
-    ui: CalibrationUI,
-    intents: Sequence[Intent] | None = None,
-    *,
-    redraw_s: float = 0.1,
-) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float64]]:
-    """Capture one window per recording slot from a frame stream.
-
-    Parameters
-    ----------
-    frames : iterator of TactileFrame
-        The sensor (or simulated skin); its stamps drive the prompts.
-    spec : CalibrationSpec
-    ui : CalibrationUI
-        Called at every stage change and every ``redraw_s`` of frame time.
-    intents : sequence of Intent, optional
-        Only these (a redo); default all, in the protocol's order.
-
-    Returns
-    -------
-    X : ndarray of shape (n, window_samples, 11, 5), float32
-    y : ndarray of shape (n,), int64 labels 0..4
-    t_start : ndarray of shape (n,), float64
-        Stamp of each window's start, s (the sensor's clock).
-
-    Raises
-    ------
-    CalibrationError
-        If the stream ends early or the experimenter aborts.
-    """
-    from interfaces.tactile.decoder import resample_window
-
-    slots = prompt_timeline(spec, intents)
-    order = list(intents if intents is not None else spec.intents)
-    n = spec.window_samples
-    X = np.empty((len(slots), n, 11, 5), dtype=np.float32)
-    y = np.empty(len(slots), dtype=np.int64)
-    t_start = np.empty(len(slots), dtype=np.float64)
-    it = iter(frames)
-    t0: float | None = None
-    i = 0
-    times: list[float] = []
-    buf: list[NDArray[np.float64]] = []
-    last_draw = -np.inf
-    prev: TactileFrame | None = None
-    for frame in it:
-        if t0 is None:
-            t0 = frame.t
-        rel = frame.t - t0
-        slot = slots[i]
-        recording = slot.start <= rel
-        stage = "recording" if recording else ("ready" if slot.sample == 1 else "rest")
-        left = (slot.end if recording else slot.start) - rel
-        if frame.t - last_draw >= redraw_s or (recording and not times):
-            last_draw = frame.t
-            actions = ui.show_prompt(
-                slot.intent.value, stage=stage, seconds_left=left, sample=slot.sample,
-                total=spec.samples_per_intent, intent_index=order.index(slot.intent) + 1, n_intents=len(order),
-            )
-            if "abort" in actions:
-                raise CalibrationError("calibration aborted by the experimenter")
-        if recording:
-            if not times and prev is not None:
-                times.append(prev.t - t0)
-                buf.append(np.asarray(prev.taxels, dtype=np.float64))
-            times.append(rel)
-            buf.append(np.asarray(frame.taxels, dtype=np.float64))
-            if rel >= slot.end:
-                window = resample_window(np.asarray(times), np.stack(buf), slot.end, spec.window_s, n)
-                X[i], y[i], t_start[i] = window, slot.intent.label, t0 + slot.start
-                times, buf = [], []
-                i += 1
-                if i == len(slots):
-                    return X, y, t_start
-        prev = frame
-    raise CalibrationError(f"the tactile stream ended after {i} of {len(slots)} calibration windows")
-
-
 def _confusion(y: NDArray[np.int64], pred: NDArray[np.int64]) -> NDArray[np.int64]:
     k = len(INTENT_LABELS)
     m = np.zeros((k, k), dtype=np.int64)
@@ -225,48 +117,106 @@ def _hyperparameters(model: Any) -> dict[str, Any]:
 
 
 def train_and_report(
-    X: NDArray[np.floating], y: NDArray[np.int64], spec: CalibrationSpec, *, random_state: int | None = 0
+    X: NDArray[np.floating],  # noqa: N803
+    y: NDArray[np.int64],
+    spec: CalibrationSpec,
+    *,
+    random_state: int | None = 0,
+    lead_in: NDArray[np.floating] | None = None,
 ) -> tuple[Any, dict[str, Any]]:
-    """Fit the protocol's classifier on all windows and cross-validate the whole procedure.
+    """Train what the tactile decoder reads on the windows, with an honest accuracy.
 
-    The cross-validation refits the factory's estimator (its hyperparameter
-    search included) inside each of ``spec.cv_folds`` stratified folds, so the
-    accuracy is an honest estimate for unseen windows.
+    ``spec.tactile_model`` (the protocol's ``[conditions.tactile].model``)
+    picks the model:
+
+    * ``"paper"``: ``make_intent_classifier(spec.method)`` fitted on all
+      windows; the cross-validation refits it (its hyperparameter search
+      included) inside each of ``spec.cv_folds`` stratified folds;
+    * ``"responsive"``: :class:`~interfaces.tactile.responsive.ResponsiveIntentModel`
+      on the windows and ``lead_in`` (the frames before each prompt; without
+      them it uses each window's first frames). Its accuracy is the hold
+      classifier's grouped 5-fold out-of-fold accuracy on its sub-windows
+      (all sub-windows of one recording in one fold), with the
+      hyperparameters its search chose on all of them.
 
     Returns
     -------
     model : estimator
-        Fitted on all windows.
+        Fitted on all windows; ``TactileController(config, model,
+        grip_threshold=report["grip_threshold"])`` runs it.
     report : dict
         ``cv_accuracy``, ``confusion`` (5 x 5, rows true, cols predicted),
         ``per_class_recall``, ``hyperparameters``, ``grip_threshold``,
-        ``method``, ``cv_folds``, ``n_windows``, ``fit_s``.
+        ``method``, ``tactile_model``, ``cv_folds``, ``n_windows``, ``fit_s``
+        (the final fit), ``train_s`` (with the cross-validation);
+        for the responsive model also ``cv_scope``, ``n_hold_windows``,
+        ``change_cv_accuracy``, ``n_change_windows``, ``temperatures``.
     """
+    from interfaces.tactile.controller import grip_threshold_from_calibration
+
+    t = time.perf_counter()
+    if spec.tactile_model == "responsive":
+        model, report = _train_responsive(X, y, random_state, lead_in)
+    else:
+        model, report = _train_paper(X, y, spec, random_state)
+    confusion = np.asarray(report.pop("confusion_array"))
+    totals = confusion.sum(axis=1)
+    report.update(
+        cv_accuracy=float(np.trace(confusion) / confusion.sum()),
+        confusion=confusion.tolist(),
+        labels=[i.value for i in INTENT_LABELS],
+        per_class_recall=[float(confusion[k, k] / totals[k]) if totals[k] else None for k in range(len(totals))],
+        grip_threshold=float(grip_threshold_from_calibration(X)),
+        method=spec.method,
+        tactile_model=spec.tactile_model,
+        n_windows=int(len(y)),
+        train_s=time.perf_counter() - t,
+    )
+    return model, report
+
+
+def _train_paper(
+    X: NDArray[np.floating], y: NDArray[np.int64], spec: CalibrationSpec, random_state: int | None  # noqa: N803
+) -> tuple[Any, dict[str, Any]]:
     from sklearn.model_selection import StratifiedKFold, cross_val_predict
 
     from interfaces.tactile import make_intent_classifier
-    from interfaces.tactile.controller import grip_threshold_from_calibration
 
     t = time.perf_counter()
     model = make_intent_classifier(spec.method, random_state=random_state).fit(X, y)
     fit_s = time.perf_counter() - t
     folds = StratifiedKFold(spec.cv_folds, shuffle=True, random_state=random_state)
     pred = cross_val_predict(make_intent_classifier(spec.method, random_state=random_state), X, y, cv=folds)
-    confusion = _confusion(y, np.asarray(pred, dtype=np.int64))
-    totals = confusion.sum(axis=1)
-    report = {
-        "cv_accuracy": float(np.trace(confusion) / confusion.sum()),
-        "confusion": confusion.tolist(),
-        "labels": [i.value for i in INTENT_LABELS],
-        "per_class_recall": [float(confusion[k, k] / totals[k]) if totals[k] else None for k in range(len(totals))],
+    return model, {
+        "confusion_array": _confusion(y, np.asarray(pred, dtype=np.int64)),
         "hyperparameters": _hyperparameters(model),
-        "grip_threshold": float(grip_threshold_from_calibration(X)),
-        "method": spec.method,
         "cv_folds": spec.cv_folds,
-        "n_windows": int(len(y)),
         "fit_s": fit_s,
     }
-    return model, report
+
+
+def _train_responsive(
+    X: NDArray[np.floating], y: NDArray[np.int64], random_state: int | None,  # noqa: N803
+    lead_in: NDArray[np.floating] | None,
+) -> tuple[Any, dict[str, Any]]:
+    from interfaces.tactile.responsive import ResponsiveIntentModel
+
+    t = time.perf_counter()
+    model = ResponsiveIntentModel(random_state=random_state).fit(X, y, lead_in=lead_in)
+    return model, {
+        "fit_s": time.perf_counter() - t,
+        "confusion_array": model.confusion_,
+        "hyperparameters": {
+            "hold": _hyperparameters(model.hold_), "change": _hyperparameters(model.change_),
+        },
+        "cv_folds": 5,
+        "cv_scope": "hold classifier, grouped 5-fold out-of-fold on its sub-windows, hyperparameters from the search on all",
+        "n_hold_windows": model.n_hold_windows_,
+        "change_cv_accuracy": model.change_cv_accuracy_,
+        "n_change_windows": model.n_change_windows_,
+        "temperatures": list(model.temperatures_),
+        "lead_in": lead_in is not None,
+    }
 
 
 @dataclass
@@ -332,6 +282,21 @@ def load_voice_enrolment(path: Path) -> Any:
     return VoiceEnrolment.from_dict(data)
 
 
+def _save_windows(
+    path: Path, X: NDArray[np.float32], y: NDArray[np.int64], t_start: NDArray[np.float64],  # noqa: N803
+    lead_in: NDArray[np.float32], window_capture: NDArray[np.int64], streams: Sequence[CalibrationCapture],
+) -> None:
+    """The windows, their lead-ins and every capture's raw stream in one npz (docs/data-format.md)."""
+    buf = io.BytesIO()
+    np.savez(
+        buf, X=X, y=y, t_start=t_start, lead_in=lead_in, window_capture=window_capture,
+        stream_t=np.concatenate([c.stream_t for c in streams]),
+        stream_taxels=np.concatenate([c.stream_taxels for c in streams]),
+        stream_capture=np.concatenate([np.full(len(c.stream_t), k, dtype=np.int64) for k, c in enumerate(streams)]),
+    )
+    atomic_write(path, buf.getvalue())
+
+
 def run_calibration(
     open_source: Callable[[Sequence[Intent] | None], Iterator[TactileFrame] | TactileSource],
     spec: CalibrationSpec,
@@ -371,11 +336,14 @@ def run_calibration(
         If the experimenter aborts, or no decision after ``max_attempts``.
     """
     sink = events or (lambda kind, **f: None)
-    X, y, t_start = capture_windows(open_source(None), spec, ui)
+    capture = capture_calibration(open_source(None), spec, ui)
+    X, y, t_start, lead_in = capture.X, capture.y, capture.t_start, capture.lead_in
+    streams = [capture]
+    window_capture = np.zeros(len(y), dtype=np.int64)  # which capture (stream segment) each window is from
     sink("calibration", step="captured", n_windows=int(len(y)))
     redos: list[str] = []
     for attempt in range(1, max_attempts + 1):
-        model, report = train_and_report(X, y, spec, random_state=random_state)
+        model, report = train_and_report(X, y, spec, random_state=random_state, lead_in=lead_in)
         sink("calibration", step="trained", attempt=attempt, cv_accuracy=report["cv_accuracy"])
         log.info("calibration attempt %d: CV accuracy %.3f", attempt, report["cv_accuracy"])
         decision = ui.ask_accept(report["cv_accuracy"], np.asarray(report["confusion"]), labels=report["labels"])
@@ -386,9 +354,11 @@ def run_calibration(
             intent = Intent(which)
             redos.append(intent.value)
             sink("calibration", step="redo", intent=intent.value)
-            Xr, yr, tr = capture_windows(open_source([intent]), spec, ui, [intent])
+            redo = capture_calibration(open_source([intent]), spec, ui, [intent])
             rows = np.flatnonzero(y == intent.label)
-            X[rows], y[rows], t_start[rows] = Xr, yr, tr
+            X[rows], y[rows], t_start[rows], lead_in[rows] = redo.X, redo.y, redo.t_start, redo.lead_in
+            window_capture[rows] = len(streams)
+            streams.append(redo)
             continue
         raise CalibrationError(f"calibration {action!r} by the experimenter")
     else:
@@ -402,9 +372,7 @@ def run_calibration(
         sample_rate_hz=spec.sample_rate_hz,
     )
     make_dirs(paths["windows"].parent)
-    buf = io.BytesIO()
-    np.savez(buf, X=X, y=y, t_start=t_start)
-    atomic_write(paths["windows"], buf.getvalue())
+    _save_windows(paths["windows"], X, y, t_start, lead_in, window_capture, streams)
     save_model(model, paths["model"])
     atomic_write(paths["report"], json.dumps(report, indent=2) + "\n")
     sink("calibration", step="accepted", cv_accuracy=report["cv_accuracy"], redone=redos)

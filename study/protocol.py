@@ -22,6 +22,7 @@ Who checks which table:
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib
 import tomllib
@@ -226,6 +227,16 @@ def _robot(raw: Mapping[str, Any], ctx: Context) -> BaseParams | None:
     return params
 
 
+def _with_tactile_model(calibration: CalibrationSpec | None, configs: Mapping[str, Any]) -> CalibrationSpec | None:
+    """The calibration spec with the tactile decoder's model filled in (what the calibration must train)."""
+    from interfaces.tactile.config import TactileConfig
+
+    models = {c.model for c in configs.values() if isinstance(c, TactileConfig)}
+    if calibration is None or not models:
+        return calibration
+    return dataclasses.replace(calibration, tactile_model=models.pop()) if len(models) == 1 else calibration
+
+
 def inspect_protocol(path: str | Path, *, check_controllers: bool = True) -> ProtocolReport:
     """Read and check a protocol file; collect every problem and every resolved value.
 
@@ -254,6 +265,7 @@ def inspect_protocol(path: str | Path, *, check_controllers: bool = True) -> Pro
     configs = _conditions(raw, study.conditions, ctx, check_controllers) if study is not None else {}
     robot = _robot(raw, ctx)
     check_across_tables(raw, specs, robot, configs if check_controllers else None, ctx)
+    specs["calibration"] = _with_tactile_model(specs.get("calibration"), configs)
     protocol = None
     if not ctx.problems and robot is not None and all(specs.get(n) is not None for n in TABLES):
         protocol = Protocol(

@@ -16,7 +16,12 @@ in this order (each failure is one problem naming both tables):
    the gate's zero reaches the base before the driver gives up on its own;
 5. the republish period (``1 / [study].control_rate_hz``) shorter than the
    watchdog, so a live caller never trips it;
-6. the odometry timeout longer than one odometry period.
+6. the odometry timeout longer than one odometry period;
+7. the tactile model the calibration trains: one for every tactile condition
+   (a participant has one calibration), and for ``model = "responsive"`` a
+   CK-SVM calibration (``[calibration].method = "ck-svm"``) and a decoder
+   window on the calibration's sample grid (``window_samples = window_s *
+   [calibration].sample_rate_hz``: the model is trained on that grid).
 """
 
 from __future__ import annotations
@@ -75,6 +80,36 @@ def _timing(study: Any, safety: Any, robot: BaseParams | None, ctx: Context) -> 
         )
 
 
+def _tactile_model(specs: Mapping[str, Any], configs: Mapping[str, Any], ctx: Context) -> None:
+    from interfaces.tactile.config import TactileConfig
+
+    tactile = {name: c for name, c in configs.items() if isinstance(c, TactileConfig)}
+    models = {c.model for c in tactile.values()}
+    if len(models) > 1:
+        ctx.problem(
+            f"tactile conditions {sorted(tactile)} use different models {sorted(models)}: expected one "
+            "(a participant's calibration trains one tactile model)"
+        )
+    calibration = specs.get("calibration")
+    if calibration is None:
+        return
+    for name, config in tactile.items():
+        if config.model != "responsive":
+            continue
+        if calibration.method != "ck-svm":
+            ctx.bad_value(
+                "calibration", "method", calibration.method,
+                f"'ck-svm' ([conditions.{name}].model = 'responsive' is built on the CK-SVM)",
+            )
+        grid = config.window_s * calibration.sample_rate_hz
+        if abs(grid - config.window_samples) > 1e-6:
+            ctx.bad_value(
+                f"conditions.{name}", "window_samples", config.window_samples,
+                f"window_s * [calibration].sample_rate_hz = {grid:g} (model = 'responsive' is trained "
+                "on the calibration's sample grid)",
+            )
+
+
 def check_across_tables(
     raw: Mapping[str, Any],
     specs: Mapping[str, Any],
@@ -97,6 +132,8 @@ def check_across_tables(
         Receives the problems.
     """
     safety = specs.get("safety")
+    if configs:
+        _tactile_model(specs, configs, ctx)
     if robot is not None:
         if configs:
             _conditions_within_robot(raw, configs, robot, ctx)

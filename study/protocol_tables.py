@@ -76,6 +76,11 @@ class CalibrationSpec(Table):
 
     ``window_samples`` (= round(window_s * sample_rate_hz), 45 in the pilot) is
     the resampled length of every window the classifier is trained on.
+
+    ``tactile_model`` is not a key of ``[calibration]``: it is the tactile
+    decoder's ``[conditions.tactile].model`` (``"paper"`` when the study has
+    no tactile condition), filled in by :func:`study.protocol.load_protocol`,
+    so the calibration trains what the decoder will read.
     """
 
     intents: tuple[Intent, ...] = toml_key(_intents())
@@ -86,6 +91,7 @@ class CalibrationSpec(Table):
     rest_between_samples_s: float = toml_key(number(strict=False, maximum=60.0, unit="s"))
     method: str = toml_key(string())
     cv_folds: int = toml_key(integer(minimum=2, maximum=100), 5)
+    tactile_model: str = "paper"
 
     @property
     def window_samples(self) -> int:

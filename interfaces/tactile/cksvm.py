@@ -20,7 +20,7 @@ from typing import Self
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin
-from sklearn.model_selection import StratifiedKFold
+from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 from sklearn.svm import SVC
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -77,6 +77,9 @@ class CylindricalKernelSVC(ClassifierMixin, BaseEstimator):
         4-D input (n, C, k, m) is used as it is.
     class_weight : dict, "balanced" or None
         Passed to ``SVC``.
+    decision_function_shape : {"ovr", "ovo"}, default "ovr"
+        Passed to ``SVC``: ``"ovo"`` gives the raw pairwise decision values
+        (n, n_classes * (n_classes - 1) / 2) in libsvm's pair order.
 
     Attributes
     ----------
@@ -102,6 +105,7 @@ class CylindricalKernelSVC(ClassifierMixin, BaseEstimator):
         psd: str = "none",
         map_shape: tuple[int, int, int] | None = None,
         class_weight: dict | str | None = None,
+        decision_function_shape: str = "ovr",
     ) -> None:
         self.C = C
         self.gamma = gamma
@@ -109,6 +113,7 @@ class CylindricalKernelSVC(ClassifierMixin, BaseEstimator):
         self.psd = psd
         self.map_shape = map_shape
         self.class_weight = class_weight
+        self.decision_function_shape = decision_function_shape
 
     # -- input -------------------------------------------------------------
 
@@ -150,7 +155,10 @@ class CylindricalKernelSVC(ClassifierMixin, BaseEstimator):
         self.min_eigenvalue_ = float(np.linalg.eigvalsh(gram)[0])
         if self.psd == "clip":
             gram, projection = _clip_psd(gram)
-        self.svc_ = SVC(kernel="precomputed", C=self.C, class_weight=self.class_weight).fit(gram, y_arr)
+        self.svc_ = SVC(
+            kernel="precomputed", C=self.C, class_weight=self.class_weight,
+            decision_function_shape=self.decision_function_shape,
+        ).fit(gram, y_arr)
         self.classes_ = self.svc_.classes_
         self.support_ = self.svc_.support_
         self.n_train_ = maps.shape[0]
@@ -186,7 +194,8 @@ class CylindricalKernelSVC(ClassifierMixin, BaseEstimator):
         return self.svc_.predict(gram)
 
     def decision_function(self, X: ArrayLike) -> NDArray[np.float64]:  # noqa: N803
-        """SVC decision values: (n, n_classes) one-vs-rest shaped, or (n,) for two classes."""
+        """SVC decision values: (n, n_classes) one-vs-rest shaped (or pairwise with
+        ``decision_function_shape="ovo"``), or (n,) for two classes."""
         gram = self._test_gram(X)
         return self.svc_.decision_function(gram)
 
@@ -209,6 +218,8 @@ class CylindricalKernelSearchCV(ClassifierMixin, BaseEstimator):
     psd : {"none", "clip"}
         As :class:`CylindricalKernelSVC` (applied in every fold too).
     random_state : int or None
+    decision_function_shape : {"ovr", "ovo"}
+        Of the refitted best estimator (see :class:`CylindricalKernelSVC`).
 
     Attributes
     ----------
@@ -231,6 +242,7 @@ class CylindricalKernelSearchCV(ClassifierMixin, BaseEstimator):
         cv: int = 5,
         psd: str = "none",
         random_state: int | None = None,
+        decision_function_shape: str = "ovr",
     ) -> None:
         self.deltas = deltas
         self.gamma_factors = gamma_factors
@@ -238,9 +250,15 @@ class CylindricalKernelSearchCV(ClassifierMixin, BaseEstimator):
         self.cv = cv
         self.psd = psd
         self.random_state = random_state
+        self.decision_function_shape = decision_function_shape
 
-    def fit(self, X: ArrayLike, y: ArrayLike) -> Self:  # noqa: N803
-        """Search on maps X (n, C, k, m), labels y (n,); refit the best on all of X."""
+    def fit(self, X: ArrayLike, y: ArrayLike, groups: ArrayLike | None = None) -> Self:  # noqa: N803
+        """Search on maps X (n, C, k, m), labels y (n,); refit the best on all of X.
+
+        ``groups`` (n,), optional: samples of one group (e.g. the windows cut
+        from one recording) stay in the same fold (``StratifiedGroupKFold``),
+        so overlapping windows cannot inflate the scores.
+        """
         if self.psd not in _PSD_MODES:
             raise ValueError(f"psd must be one of {_PSD_MODES!r}, got {self.psd!r}")
         x, y_arr = validate_data(self, X, y, allow_nd=True, dtype=np.float64)
@@ -252,7 +270,11 @@ class CylindricalKernelSearchCV(ClassifierMixin, BaseEstimator):
         # very large pooled set, recompute per delta instead.
         sq = shifted_sq_distances(x, x) if 8 * k * n * n <= _TENSOR_BYTES else None
         scale = _scale_gamma(x)
-        folds = list(StratifiedKFold(self.cv, shuffle=True, random_state=self.random_state).split(x, y_arr))
+        if groups is None:
+            folds = list(StratifiedKFold(self.cv, shuffle=True, random_state=self.random_state).split(x, y_arr))
+        else:
+            splitter = StratifiedGroupKFold(self.cv, shuffle=True, random_state=self.random_state)
+            folds = list(splitter.split(x, y_arr, np.asarray(groups)))
         params: list[dict[str, float]] = []
         scores: list[list[float]] = []
         for delta in self.deltas:
@@ -284,7 +306,9 @@ class CylindricalKernelSearchCV(ClassifierMixin, BaseEstimator):
         }
         self.best_params_ = params[best]
         self.best_score_ = float(mean[best])
-        self.best_estimator_ = CylindricalKernelSVC(psd=self.psd, **self.best_params_).fit(x, y_arr)
+        self.best_estimator_ = CylindricalKernelSVC(
+            psd=self.psd, decision_function_shape=self.decision_function_shape, **self.best_params_
+        ).fit(x, y_arr)
         self.classes_ = self.best_estimator_.classes_
         log.info("CK-SVM search: best %s, CV accuracy %.3f", self.best_params_, self.best_score_)
         return self

@@ -15,7 +15,10 @@ from interfaces.tactile.output_filter import (
     make_output_filter,
 )
 
-__all__ = ["TactileConfig"]
+__all__ = ["TACTILE_MODELS", "TactileConfig"]
+
+#: The models a calibration can train for the tactile decoder ([conditions.tactile].model).
+TACTILE_MODELS: tuple[str, ...] = ("paper", "responsive")
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,6 +43,11 @@ class TactileConfig:
         Decoder hop, s.
     window_samples : int
         Frames per resampled window (the classifier's training length).
+    model : str
+        What the calibration trains for this decoder: ``"paper"`` (the
+        CK-SVM on the prompted one-second windows, Section III-B) or
+        ``"responsive"`` (ours: :class:`~interfaces.tactile.responsive.ResponsiveIntentModel`,
+        read by the ``evidence`` output filter; the two go together).
     output_filter : str
         Name of the output filter (see :mod:`interfaces.tactile.output_filter`).
     buffer_length : int
@@ -67,6 +75,7 @@ class TactileConfig:
     window_s: float = 1.0
     step_s: float = 0.1
     window_samples: int = 45
+    model: str = "paper"
     output_filter: str = "unanimous"
     buffer_length: int = 7
     filter_params: Mapping[str, Mapping[str, Any]] = field(default_factory=lambda: MappingProxyType({}))
@@ -100,6 +109,8 @@ class TactileConfig:
                     raise ValueError(f"{key} = {value!r}: expected an integer >= {least}")
             elif key == "controller" and value != "tactile":
                 raise ValueError(f"controller = {value!r}: expected 'tactile'")
+            elif key == "model" and value not in TACTILE_MODELS:
+                raise ValueError(f"model = {value!r}: expected one of {list(TACTILE_MODELS)}")
             elif key == "output_filter" and value not in OUTPUT_FILTERS:
                 raise ValueError(f"output_filter = {value!r}: expected one of {sorted(OUTPUT_FILTERS)}")
             elif key == "filter_params":
@@ -114,6 +125,12 @@ class TactileConfig:
             raise ValueError(f"speed_step = {config.speed_step!r}: expected at most max_linear = {config.max_linear!r}")
         if config.step_s > config.window_s:
             raise ValueError(f"step_s = {config.step_s!r}: expected at most window_s = {config.window_s!r}")
+        if (config.model == "responsive") != (config.output_filter == "evidence"):
+            raise ValueError(
+                f"model = {config.model!r} with output_filter = {config.output_filter!r}: expected "
+                "model = 'responsive' with output_filter = 'evidence' (it reads that model's scores), "
+                "or model = 'paper' with any other filter"
+            )
         for name in {config.output_filter, *config.filter_params}:
             try:
                 config.make_filter(name)

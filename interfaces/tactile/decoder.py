@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 from collections import deque
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from interfaces.tactile.output_filter import OutputFilter
 from interfaces.types import INTENT_LABELS, Intent, TactileFrame
 
-__all__ = ["DecoderStep", "IntentClassifier", "StreamingDecoder", "resample_window"]
+__all__ = ["DecoderStep", "IntentClassifier", "StreamModel", "StreamingDecoder", "check_model_fits", "resample_window"]
 
 logger = logging.getLogger(__name__)
 
@@ -34,6 +34,23 @@ class IntentClassifier(Protocol):
     """A fitted classifier on raw windows (n, T, 11, 5) with labels 0..4."""
 
     def predict(self, X: Any) -> Any: ...
+
+
+@runtime_checkable
+class StreamModel(Protocol):
+    """A classifier made for a score filter of its own (the responsive model).
+
+    ``decision_function`` returns ``n_scores`` columns per window, the first
+    five the probabilities of the intents by label; ``window_samples`` is
+    the shortest decoder window it can score.
+    """
+
+    n_scores: int
+    window_samples: int
+
+    def predict(self, X: Any) -> Any: ...
+
+    def decision_function(self, X: Any) -> Any: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,9 +65,10 @@ class DecoderStep:
         The classifier's prediction for the window.
     emitted : Intent
         What the output filter let through.
-    scores : ndarray of shape (5,) or None
+    scores : ndarray of shape (n_scores,) or None
         Class scores by label (decision function or probabilities) when the
-        filter uses them.
+        filter uses them (the responsive model: 11 columns, see
+        :class:`~interfaces.tactile.responsive.ResponsiveIntentModel`).
     buffer : tuple of Intent
         The filter's buffer after this step, oldest first.
     """
@@ -60,6 +78,30 @@ class DecoderStep:
     emitted: Intent
     scores: NDArray[np.float64] | None
     buffer: tuple[Intent, ...]
+
+
+def check_model_fits(classifier: Any, output_filter: OutputFilter, window_samples: int) -> None:
+    """Refuse a classifier and filter that do not work together, before any frame arrives.
+
+    Raises
+    ------
+    ValueError
+        If the filter reads more score columns than the classifier gives (a
+        model calibrated for the paper's decoder under the ``evidence`` filter,
+        or the other way round), or the window is too short for the model.
+    """
+    n_scores = classifier.n_scores if isinstance(classifier, StreamModel) else len(INTENT_LABELS)
+    if output_filter.uses_scores and output_filter.n_scores != n_scores:
+        raise ValueError(
+            f"output filter {output_filter.name!r} reads {output_filter.n_scores} scores per step but the "
+            f"model gives {n_scores}: calibrate with the protocol's [conditions.tactile] settings "
+            "(model = 'responsive' goes with output_filter = 'evidence')"
+        )
+    if isinstance(classifier, StreamModel) and window_samples < classifier.window_samples:
+        raise ValueError(
+            f"decoder window_samples = {window_samples} is shorter than the {classifier.window_samples} "
+            "frames the model needs"
+        )
 
 
 def resample_window(
@@ -135,7 +177,8 @@ class StreamingDecoder:
         self.output_filter = output_filter
         self.window_s, self.step_s, self.max_gap_s = float(window_s), float(step_s), float(max_gap_s)
         self.window_samples = window_samples
-        self._use_scores = bool(getattr(output_filter, "uses_scores", False))
+        check_model_fits(classifier, output_filter, window_samples)
+        self._use_scores = output_filter.uses_scores
         self._times: deque[float] = deque()
         self._frames: deque[NDArray[np.float64]] = deque()
         self._next_step: float | None = None
@@ -203,9 +246,9 @@ class StreamingDecoder:
             scores = np.asarray(self.classifier.decision_function(X), dtype=np.float64).ravel()
         elif self._use_scores and hasattr(self.classifier, "predict_proba"):
             scores = np.asarray(self.classifier.predict_proba(X), dtype=np.float64).ravel()
-        if scores is not None and scores.shape == (len(INTENT_LABELS),) and np.all(np.isfinite(scores)):
+        if scores is not None and scores.shape == (self.output_filter.n_scores,) and np.all(np.isfinite(scores)):
             classes = getattr(self.classifier, "classes_", np.arange(len(INTENT_LABELS)))
-            raw = Intent.from_label(int(classes[int(np.argmax(scores))]))
+            raw = Intent.from_label(int(classes[int(np.argmax(scores[: len(INTENT_LABELS)]))]))
         else:
             raw = Intent.from_label(int(np.asarray(self.classifier.predict(X)).ravel()[0]))
             scores = None

@@ -20,6 +20,10 @@ Filters by name (the protocol's ``output_filter`` key):
     Ours: an exponential moving average of the class probabilities (softmax
     of the classifier's scores); a command is entered when its average rises
     above ``enter[intent]`` and held until it falls below ``exit``.
+``evidence``
+    Ours, for the responsive model: a forward filter over the held intent
+    fed by the hold and change classifiers' calibrated probabilities
+    (:mod:`interfaces.tactile.evidence`).
 """
 
 from __future__ import annotations
@@ -32,11 +36,13 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from interfaces.tactile.evidence import EvidenceFilter
 from interfaces.types import INTENT_LABELS, Intent
 
 __all__ = [
     "OUTPUT_FILTERS",
     "AsymmetricFilter",
+    "EvidenceFilter",
     "HysteresisFilter",
     "OutputFilter",
     "UnanimousFilter",
@@ -50,6 +56,7 @@ class OutputFilter(Protocol):
 
     name: ClassVar[str]
     uses_scores: ClassVar[bool]  # True: the decoder passes the classifier's class scores
+    n_scores: ClassVar[int]  # columns of the classifier's decision_function this filter reads
 
     def update(self, raw: Intent, scores: NDArray[np.floating] | None = None) -> Intent:
         """Take the step's raw prediction (and class scores (5,), if any); return the emitted intent."""
@@ -96,6 +103,7 @@ class UnanimousFilter:
 
     name: ClassVar[str] = "unanimous"
     uses_scores: ClassVar[bool] = False
+    n_scores: ClassVar[int] = len(INTENT_LABELS)
 
     def __init__(self, length: int = 7) -> None:
         self.length = _positive_int("length", length)
@@ -130,6 +138,7 @@ class AsymmetricFilter:
 
     name: ClassVar[str] = "asymmetric"
     uses_scores: ClassVar[bool] = False
+    n_scores: ClassVar[int] = len(INTENT_LABELS)
     DEFAULT_VOTES: ClassVar[dict[str, int]] = {
         "stop": 4, "turn_left": 7, "turn_right": 7, "speed_up": 7, "neutral": 1,
     }
@@ -199,6 +208,7 @@ class HysteresisFilter:
 
     name: ClassVar[str] = "hysteresis"
     uses_scores: ClassVar[bool] = True
+    n_scores: ClassVar[int] = len(INTENT_LABELS)
     DEFAULT_ENTER: ClassVar[dict[str, float]] = {
         "stop": 0.6, "turn_left": 0.45, "turn_right": 0.45, "speed_up": 0.7,
     }
@@ -271,8 +281,8 @@ class HysteresisFilter:
         return tuple(self._buf)
 
 
-OUTPUT_FILTERS: dict[str, type[UnanimousFilter] | type[AsymmetricFilter] | type[HysteresisFilter]] = {
-    cls.name: cls for cls in (UnanimousFilter, AsymmetricFilter, HysteresisFilter)
+OUTPUT_FILTERS: dict[str, type[OutputFilter]] = {
+    cls.name: cls for cls in (UnanimousFilter, AsymmetricFilter, HysteresisFilter, EvidenceFilter)
 }
 
 

@@ -8,7 +8,15 @@ import numpy as np
 import pytest
 
 from interfaces.types import Intent, TactileFrame
-from study.calibration import HeadlessCalibrationUI, capture_windows, load_model, prompt_timeline, run_calibration
+from study.calibration import (
+    HeadlessCalibrationUI,
+    capture_calibration,
+    capture_windows,
+    load_model,
+    prompt_timeline,
+    run_calibration,
+    train_and_report,
+)
 from study.errors import CalibrationError
 from study.participant_sim import SimulatedParticipant
 from study.protocol import load_protocol
@@ -43,6 +51,21 @@ def test_capture_resamples_to_45_frames_by_time(spec) -> None:  # noqa: ANN001
     assert ("turn_left", "ready", 1) in ui.prompts and ("stop", "recording", 8) in ui.prompts
 
 
+def test_capture_keeps_the_lead_in_and_every_frame(spec) -> None:  # noqa: ANN001
+    times = np.cumsum(np.r_[0.0, np.full(25_000, 0.02) + 0.003 * np.sin(np.arange(25_000))])
+    frames = [TactileFrame(t, np.full((11, 5), t), i) for i, t in enumerate(times)]
+    capture = capture_calibration(iter(frames), spec, HeadlessCalibrationUI())
+    X, _, _ = capture_windows(iter(frames), spec, HeadlessCalibrationUI())
+    np.testing.assert_array_equal(capture.X, X)
+    slot = prompt_timeline(spec)[5]
+    expected = slot.start - 0.4 + 0.4 * np.arange(1, 19) / 18  # the 0.4 s before the prompt, 45 Hz grid
+    assert capture.lead_in.shape == (40, 18, 11, 5)
+    assert np.allclose(capture.lead_in[5, :, 0, 0], expected, atol=1e-4)
+    n = len(capture.stream_t)
+    np.testing.assert_array_equal(capture.stream_t, times[:n])
+    assert capture.stream_t[-1] >= prompt_timeline(spec)[-1].end and capture.stream_taxels.shape == (n, 11, 5)
+
+
 def test_stream_ending_early_is_an_error(spec) -> None:  # noqa: ANN001
     frames = (TactileFrame(i * 0.02, np.zeros((11, 5)), i) for i in range(500))
     with pytest.raises(CalibrationError, match=r"ended after \d+ of 40 calibration windows"):
@@ -72,6 +95,12 @@ def test_redo_one_intent_then_accept_and_save(spec, tmp_path: Path) -> None:  # 
     assert report["grip_threshold"] > 0
     with np.load(paths["windows"]) as data:
         assert data["X"].shape == (40, 45, 11, 5) and data["y"].tolist() == result.y.tolist()
+        assert data["lead_in"].shape == (40, 18, 11, 5)
+        # the raw stream of both captures, and which capture each window came from
+        assert set(np.unique(data["stream_capture"])) == {0, 1}
+        assert len(data["stream_t"]) == len(data["stream_taxels"]) == len(data["stream_capture"])
+        stop = data["y"] == Intent.STOP.label
+        assert np.all(data["window_capture"][stop] == 1) and np.all(data["window_capture"][~stop] == 0)
     model = load_model(paths["model"])
     assert model.predict(result.X[:3]).shape == (3,)
 
@@ -83,3 +112,22 @@ def test_abort(spec, tmp_path: Path) -> None:  # noqa: ANN001
     with pytest.raises(CalibrationError, match="'abort' by the experimenter"):
         run_calibration(lambda i: person.calibration_source(spec, i), spec, ui, paths, simulated=True)
     assert not paths["report"].exists()
+
+
+def test_a_responsive_protocol_trains_the_responsive_model_from_the_stable_calls(spec) -> None:  # noqa: ANN001
+    from interfaces.tactile.controller import TactileController
+    from interfaces.tactile.responsive import ResponsiveIntentModel
+
+    protocol = load_protocol(PILOT.with_name("pilot-responsive.toml"))
+    ours = dataclasses.replace(protocol.calibration, samples_per_intent=8, cv_folds=4)
+    person = SimulatedParticipant(2, seed=5)
+    X, y, _ = capture_windows(person.calibration_source(ours), ours, HeadlessCalibrationUI())
+    model, report = train_and_report(X, y, ours)
+    assert isinstance(model, ResponsiveIntentModel)
+    assert report["tactile_model"] == "responsive" and report["lead_in"] is False
+    assert report["n_hold_windows"] == 40 * 6 and np.asarray(report["confusion"]).sum() == 240
+    assert 0.0 <= report["cv_accuracy"] <= 1.0 and len(report["temperatures"]) == 2
+    controller = TactileController(protocol.controller_config("tactile"), model, grip_threshold=report["grip_threshold"])
+    controller.start()
+    steps = [controller.feed(f) for f in person.calibration_source(ours)]
+    assert any(s is not None and s.emitted is not Intent.NEUTRAL for s in steps)

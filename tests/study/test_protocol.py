@@ -231,3 +231,49 @@ def test_every_problem_is_collected(tmp_path: Path) -> None:
     assert f"more: run tacnav protocol check {bad}" in str(info.value)
     report = inspect_protocol(bad)
     assert report.protocol is None and report.problems == list(problems)
+
+
+# -- the responsive tactile decoder ----------------------------------------------------------
+
+RESPONSIVE = PILOT.with_name("pilot-responsive.toml")
+
+
+def test_pilot_responsive_differs_from_pilot_only_in_the_tactile_decoder() -> None:
+    pilot, ours = tomllib.loads(PILOT.read_text()), tomllib.loads(RESPONSIVE.read_text())
+    tactile, our_tactile = pilot["conditions"].pop("tactile"), ours["conditions"].pop("tactile")
+    assert pilot == ours
+    changed = {k for k in set(tactile) | set(our_tactile) if tactile.get(k) != our_tactile.get(k)}
+    assert changed == {"model", "output_filter", "filter_params"}
+    assert set(our_tactile["filter_params"]) - set(tactile["filter_params"]) == {"evidence"}
+    assert RESPONSIVE.read_text().startswith("# Tac-Nav pilot study with our responsive tactile decoder")
+
+
+def test_the_calibration_trains_what_the_tactile_decoder_reads() -> None:
+    assert load_protocol(PILOT).calibration.tactile_model == "paper"
+    p = load_protocol(RESPONSIVE)
+    assert p.calibration.tactile_model == "responsive"
+    config = p.controller_config("tactile")
+    assert (config.model, config.output_filter) == ("responsive", "evidence")
+    assert config.make_filter().enter[Intent.STOP] == 0.4
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ('output_filter = "evidence"', 'output_filter = "unanimous"',
+         r"model = 'responsive' with output_filter = 'unanimous': expected model = 'responsive' with output_filter = 'evidence'"),
+        ('model = "responsive"', 'model = "fast"', r"model = 'fast': expected one of \['paper', 'responsive'\]"),
+        ('method = "ck-svm"', 'method = "rbf-svm"',
+         r"\[calibration\]\.method = 'rbf-svm': expected 'ck-svm' \(\[conditions\.tactile\]\.model = 'responsive'"),
+        ("window_samples = 45 ", "window_samples = 40 ",
+         r"\[conditions\.tactile\]\.window_samples = 40: expected window_s \* \[calibration\]\.sample_rate_hz = 45"),
+        ("exit = 0.8 ", "exit = 0.99 ", r"filter_params\.evidence: output filter parameter exit=0\.99"),
+    ],
+)
+def test_responsive_settings_are_checked(tmp_path: Path, old: str, new: str, message: str) -> None:
+    text = RESPONSIVE.read_text()
+    assert old in text
+    bad = tmp_path / "r.toml"
+    bad.write_text(text.replace(old, new, 1))
+    with pytest.raises(ProtocolError, match=message):
+        load_protocol(bad)

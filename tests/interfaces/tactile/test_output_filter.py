@@ -79,7 +79,7 @@ def test_hysteresis_uses_scores_and_survives_nan() -> None:
 
 
 def test_registry_and_bad_names() -> None:
-    assert set(OUTPUT_FILTERS) == {"unanimous", "asymmetric", "hysteresis"}
+    assert set(OUTPUT_FILTERS) == {"unanimous", "asymmetric", "hysteresis", "evidence"}
     assert isinstance(make_output_filter("unanimous", {"length": 5}), UnanimousFilter)
     with pytest.raises(ValueError, match=r"'majority' is not one of \['asymmetric'"):
         make_output_filter("majority")

@@ -41,24 +41,56 @@ class CodeClassifier:
         return np.array([int(abs(X[0, -1, 0, 0]) * 10) % 5])
 
 
-def taxels(intent: Intent | None, grip: float = 1.0) -> np.ndarray:
-    """A frame: taxel (0, 0) codes the intent, the others hold ``grip`` (total = 54 * grip)."""
-    out = np.full((11, 5), 0.0 if intent is None else grip)
-    out[0, 0] = (N if intent is None else intent).label / 10 + 0.05
+def taxels(intent: Intent | None | str, grip: float = 1.0) -> np.ndarray:
+    """A frame: taxel (0, 0) codes the intent, the others hold ``grip`` (total = 54 * grip).
+
+    ``"unsure"`` codes 0.95 (no opinion, held); ``"off"`` is a released hand coded 0.95 too.
+    """
+    out = np.full((11, 5), 0.0 if intent in (None, "off") else grip)
+    out[0, 0] = 0.95 if intent in ("unsure", "off") else (N if intent is None else intent).label / 10 + 0.05
     return out
+
+
+class CodeStreamModel:
+    """A responsive-model stand-in: the code of the window's newest frame is held; a code that differs
+    from the oldest frame's is a change to it (a code of 0.95 is "no opinion": uniform, nothing changed).
+    """
+
+    n_scores = 11
+    window_samples = 27
+
+    def _code(self, frame: np.ndarray) -> int | None:
+        value = abs(frame[0, 0])
+        return None if value > 0.9 else int(value * 10) % 5
+
+    def decision_function(self, X: np.ndarray) -> np.ndarray:
+        now, before = self._code(X[0, -1]), self._code(X[0, 0])
+        hold = np.full(5, 0.2) if now is None else np.where(np.arange(5) == now, 0.9, 0.025)
+        change = np.zeros(6)
+        if now is None or now == before:
+            change[5] = 1.0
+        else:
+            change[4 if now == N.label else now] = 0.9
+            change[5] = 0.1
+        return np.concatenate([hold, change])[None]
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        return self.decision_function(X)[:, :5].argmax(axis=1)
 
 
 class Rig:
     """A controller on a manual clock, frames at 50 Hz, polls at 20 Hz."""
 
-    def __init__(self, config: TactileConfig | None = None, **kwargs: object) -> None:
+    def __init__(self, config: TactileConfig | None = None, model: object = None, **kwargs: object) -> None:
         self.events = EventRecorder()
-        self.ctl = TactileController(config or TactileConfig(), CodeClassifier(), events=self.events, **kwargs)
+        self.ctl = TactileController(
+            config or TactileConfig(), model or CodeClassifier(), events=self.events, **kwargs  # type: ignore[arg-type]
+        )
         self.clock = ManualClock()
         self.seq = 0
         self.ctl.start()
 
-    def hold(self, intent: Intent | None, seconds: float, grip: float = 1.0) -> list[Velocity]:
+    def hold(self, intent: Intent | None | str, seconds: float, grip: float = 1.0) -> list[Velocity]:
         """Frames of ``intent`` for ``seconds``; returns the velocities polled meanwhile (20 Hz)."""
         out = []
         for k in range(round(seconds * 50)):
@@ -141,6 +173,29 @@ def test_grip_release_stops_after_300_ms_and_is_logged_once() -> None:
     assert rig.clock.now() - released_at < 0.7
     rig.hold(S, 3.0)  # re-grip: starts again from zero
     assert 0 < rig.ctl.poll(rig.clock.now()).linear < 0.15
+
+
+RESPONSIVE = TactileConfig.from_mapping({"model": "responsive", "output_filter": "evidence"})
+
+
+def test_responsive_decoder_grip_release_halts_at_once_and_forgets_the_belief() -> None:
+    rig = Rig(RESPONSIVE, CodeStreamModel())
+    rig.hold(N, 1.5)
+    v = rig.hold(L, 1.5)
+    assert v[-1].angular > 0  # the change to turn_left came through
+    assert rig.hold("unsure", 0.5)[-1].angular > 0  # a doubtful window does not interrupt a held turn
+    v = rig.hold("off", 0.58)  # hand off (and the windows say nothing)
+    assert v[-1] == Velocity.ZERO
+    assert [e["reason"] for e in rig.events.of_kind("safety")] == ["grip_released"]
+    events_before = len(rig.events.of_kind("intent"))
+    v = rig.hold("unsure", 2.0)  # re-grip, the windows say nothing: the turn is not remembered
+    assert all(x == Velocity.ZERO for x in v)
+    assert {e["intent"] for e in rig.events.of_kind("intent")[events_before:]} == {"neutral"}
+
+
+def test_responsive_config_refuses_the_paper_model() -> None:
+    with pytest.raises(ValueError, match="reads 11 scores per step but the model gives 5"):
+        Rig(RESPONSIVE, CodeClassifier())
 
 
 def test_grip_threshold_from_the_calibration_wins() -> None:
