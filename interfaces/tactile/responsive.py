@@ -11,10 +11,11 @@ decoder sees, from the same calibration recordings, and has two parts:
 * the **hold classifier** (CK-SVM on the paper's four feature maps) looks at
   the last ``recent_samples`` (9 = 0.2 s) of the decoder window and says which
   intent is held. It is trained on every such sub-window inside each prompted
-  recording that ends ``first_end_samples`` (15 = 0.33 s: the participant's
-  reaction plus most of the press's rise) or more after the prompt, labelled
-  with the prompted intent; earlier sub-windows are mostly the hand before
-  the press and are left out.
+  recording that ends once the press is formed (``press_margin_samples`` =
+  4 frames after it is half formed, found per recording against the hand
+  before the prompt, so a slow or a quick participant alike), labelled with
+  the prompted intent; earlier sub-windows show the hand before the press
+  and are left out.
 * the **change classifier** (CK-SVM on three maps: pressure added and pressure
   removed between the first ``reference_samples`` (18 = 0.4 s) and the last
   ``recent_samples`` of the decoder window, and the recent mean for context)
@@ -65,6 +66,7 @@ from interfaces.tactile.stream_training import (
     check_windows,
     hold_subwindows,
     pairwise_margins,
+    press_frames,
 )
 
 __all__ = ["RESPONSIVE_GRID", "ResponsiveIntentModel"]
@@ -115,9 +117,13 @@ class ResponsiveIntentModel(ClassifierMixin, BaseEstimator):
     reference_samples : int
         Frames at the start of the decoder window the change classifier
         compares with the recent frames (18 = 0.4 s).
+    press_margin_samples : int
+        Hold sub-windows of a command end at least this many frames (4 =
+        0.09 s) after its press is half formed (:func:`~interfaces.tactile.stream_training.press_frames`,
+        measured per recording against the hand before the prompt).
     first_end_samples : int
-        Hold sub-windows end at this frame of a recording or later (15 =
-        0.33 s after the prompt).
+        Where no press is seen (neutral), sub-windows end at this frame or
+        later (15 = 0.33 s after the prompt).
     hop_samples : int
         Spacing of the hold sub-windows' ends, frames.
     switches_per_pair : int
@@ -149,6 +155,7 @@ class ResponsiveIntentModel(ClassifierMixin, BaseEstimator):
         self,
         recent_samples: int = 9,
         reference_samples: int = 18,
+        press_margin_samples: int = 4,
         first_end_samples: int = 15,
         hop_samples: int = 6,
         switches_per_pair: int = 15,
@@ -156,6 +163,7 @@ class ResponsiveIntentModel(ClassifierMixin, BaseEstimator):
     ) -> None:
         self.recent_samples = recent_samples
         self.reference_samples = reference_samples
+        self.press_margin_samples = press_margin_samples
         self.first_end_samples = first_end_samples
         self.hop_samples = hop_samples
         self.switches_per_pair = switches_per_pair
@@ -179,20 +187,17 @@ class ResponsiveIntentModel(ClassifierMixin, BaseEstimator):
         if labels.shape != (x.shape[0],) or not set(labels.tolist()) <= set(range(N_INTENTS)):
             raise ValueError(f"labels must be {x.shape[0]} integers 0..4, got {labels!r}")
         rng = np.random.default_rng(self.random_state)
-        hw, hy, hg = hold_subwindows(x, labels, self.recent_samples, self.first_end_samples, self.hop_samples)
+        before = self._before(x, lead_in)
+        pressed = press_frames(x, labels, before, self.recent_samples)
+        first_end = np.where(pressed > 0, pressed + self.press_margin_samples, self.first_end_samples)
+        hw, hy, hg = hold_subwindows(x, labels, self.recent_samples, first_end, self.hop_samples)
         self.hold_ = Pipeline([
             ("recent", RecentWindow(self.recent_samples)),
             ("features", FeatureExtractor()),
             ("scale", MapStandardizer()),
             ("svm", _search(self.random_state)),
         ]).fit(hw, hy, svm__groups=hg)
-        if lead_in is None:  # the recording's first frames, cycled to the reference's length
-            before = x[:, np.arange(self.reference_samples) % _FALLBACK_BEFORE]
-        else:
-            before = check_windows(lead_in, self.reference_samples)[:, -self.reference_samples :]
-        cw, cy, cg = change_examples(
-            x, labels, before, self.recent_samples, rng, self.switches_per_pair
-        )
+        cw, cy, cg = change_examples(x, labels, before, self.recent_samples, rng, self.switches_per_pair)
         self.change_ = Pipeline([
             ("transition", TransitionFeatures(self.recent_samples, self.reference_samples)),
             ("scale", MapStandardizer()),
@@ -213,6 +218,20 @@ class ResponsiveIntentModel(ClassifierMixin, BaseEstimator):
             self.cv_accuracy_, len(hy), self.change_cv_accuracy_, len(cy), *self.temperatures_,
         )
         return self
+
+    def _before(self, x: NDArray[np.float64], lead_in: ArrayLike | None) -> NDArray[np.float64]:
+        """The hand before each press: the lead-in's last frames, or the recording's first frames
+        (cycled to ``reference_samples``) without a lead-in or where it shows the hand off the handle
+        (its total pressure under half the recording's start)."""
+        fallback = x[:, np.arange(self.reference_samples) % _FALLBACK_BEFORE]
+        if lead_in is None:
+            return fallback
+        before = check_windows(lead_in, self.reference_samples)[:, -self.reference_samples :].copy()
+        if before.shape[0] != x.shape[0] or before.shape[2:] != x.shape[2:]:
+            raise ValueError(f"lead_in has shape {before.shape!r}: expected ({x.shape[0]}, L, {x.shape[2]}, {x.shape[3]})")
+        off = before.sum(axis=(2, 3)).mean(axis=1) < 0.5 * fallback.sum(axis=(2, 3)).mean(axis=1)
+        before[off] = fallback[off]
+        return before
 
     def _out_of_fold(
         self, pipe: Pipeline, X: NDArray[np.float64], y: NDArray[np.int64],  # noqa: N803

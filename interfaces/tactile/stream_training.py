@@ -4,8 +4,9 @@ Used by :class:`~interfaces.tactile.responsive.ResponsiveIntentModel` (see its
 module docstring for why). All windows are on the calibration's sample grid
 (45 Hz): a recording ``x_i`` of one prompted intent is (T, rows, cols).
 
-* :func:`hold_subwindows`: every short sub-window inside each recording from
-  ``first_end`` on (the press formed), labelled with the prompted intent;
+* :func:`hold_subwindows`: every short sub-window inside each recording once
+  the press is formed (:func:`press_frames` finds when, against the hand
+  before the prompt), labelled with the prompted intent;
 * :func:`change_examples`: reference frames + recent frames, labelled with
   what changed between them (:data:`CHANGE_LABELS`);
 * :class:`RecentWindow` and :class:`TransitionFeatures`: the scikit-learn
@@ -30,6 +31,7 @@ __all__ = [
     "change_examples",
     "hold_subwindows",
     "pairwise_margins",
+    "press_frames",
 ]
 
 #: Classes of the change classifier: the four commands (labels 0..3 as Intent),
@@ -123,14 +125,42 @@ def pairwise_margins(ovo: NDArray[np.floating], n_classes: int) -> NDArray[np.fl
     return out
 
 
+def press_frames(
+    X: ArrayLike, y: ArrayLike, before: ArrayLike, recent: int, neutral: int = 4  # noqa: N803
+) -> NDArray[np.int64]:
+    """Per recording, the frame (1-based) by which the prompted press is half formed; 0 if none is seen.
+
+    The press of recording ``i`` is ``p = mean(x_i[-recent:]) - mean(before_i)``;
+    frame ``t`` is ``s(t) = <x_i[t] - mean(before_i), p> / <p, p>`` of the way
+    there (0 before the press, 1 once it is held), averaged over three frames.
+    The answer is the first frame with ``s >= 0.5``. Neutral recordings, and a
+    press no larger than the difference between two neutral halves would be
+    (``||p||`` under a third of the median press), give 0.
+    """
+    x = check_windows(X, recent)
+    labels = np.asarray(y, dtype=np.int64)
+    b = np.asarray(before, dtype=np.float64).mean(axis=1)
+    press = x[:, -recent:].mean(axis=1) - b
+    size = np.sqrt((press**2).sum(axis=(1, 2)))
+    typical = np.median(size[labels != neutral]) if np.any(labels != neutral) else 0.0
+    out = np.zeros(len(labels), dtype=np.int64)
+    for i in np.flatnonzero((labels != neutral) & (size > typical / 3.0) & (size > 0)):
+        share = np.einsum("tij,ij->t", x[i] - b[i], press[i]) / size[i] ** 2
+        smooth = np.convolve(share, np.ones(3) / 3.0, mode="same")
+        reached = np.flatnonzero(smooth >= 0.5)
+        out[i] = int(reached[0]) + 1 if reached.size else 0
+    return out
+
+
 def hold_subwindows(
-    X: ArrayLike, y: ArrayLike, samples: int, first_end: int, hop: int  # noqa: N803
+    X: ArrayLike, y: ArrayLike, samples: int, first_end: int | ArrayLike, hop: int  # noqa: N803
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
     """Sub-windows of ``samples`` frames inside each prompted recording.
 
     Ends run back from the recording's last frame every ``hop`` frames down
     to frame ``first_end`` (1-based: a sub-window ending at frame ``e`` holds
-    frames ``e - samples + 1 .. e``).
+    frames ``e - samples + 1 .. e``); ``first_end`` may be one frame per
+    recording.
 
     Returns
     -------
@@ -140,16 +170,16 @@ def hold_subwindows(
     """
     x = check_windows(X, samples)
     labels = np.asarray(y, dtype=np.int64)
-    ends = [e for e in range(x.shape[1], max(first_end, samples) - 1, -hop)]
-    if not ends:
+    firsts = np.broadcast_to(np.asarray(first_end, dtype=np.int64), labels.shape)
+    windows, out_y, groups = [], [], []
+    for i, first in enumerate(firsts):
+        for e in range(x.shape[1], max(int(first), samples) - 1, -hop):
+            windows.append(x[i, e - samples : e])
+            out_y.append(labels[i])
+            groups.append(i)
+    if not windows:
         raise ValueError(f"recordings of {x.shape[1]} frames hold no sub-window ending at frame >= {first_end}")
-    windows = np.stack([x[:, e - samples : e] for e in ends], axis=1)  # (n, n_ends, samples, r, c)
-    n, k = windows.shape[:2]
-    return (
-        windows.reshape(n * k, *windows.shape[2:]),
-        np.repeat(labels, k),
-        np.repeat(np.arange(n, dtype=np.int64), k),
-    )
+    return np.stack(windows), np.asarray(out_y, dtype=np.int64), np.asarray(groups, dtype=np.int64)
 
 
 def _best_shift(a: NDArray[np.float64], b: NDArray[np.float64]) -> int:
@@ -173,7 +203,7 @@ def change_examples(
     R frames), ``held = x_i[-recent:]`` and ``press = mean(held) - mean(pre)``.
 
     * onset: ``pre + held`` -> the prompted command (``none`` for neutral);
-    * steady: ``x_i[-recent-R:-recent] + held`` -> ``none``;
+    * steady: ``x_i[-R:] + held`` -> ``none`` (both parts after the press);
     * release: ``x_i[-R:] + (held - press)`` -> ``release``;
     * switch a -> b: ``x_i[-R:] + (held_i - press_i + roll(press_j, s))`` for
       ``per_pair`` random recordings i of a and j of b, ``s`` the cylindrical
@@ -218,7 +248,7 @@ def change_examples(
 
     commands = [c for c in range(N_INTENTS) if c != neutral]
     for i, label in enumerate(labels):
-        add(x[i, -recent - reference : -recent], held[i], NONE, i)  # steady: the press is already held
+        add(x[i, -reference:], held[i], NONE, i)  # steady: the press is already held
         if label == neutral:
             add(pre[i], held[i], NONE, i)
             continue

@@ -12,6 +12,7 @@ from interfaces.tactile.stream_training import (
     change_examples,
     hold_subwindows,
     pairwise_margins,
+    press_frames,
 )
 
 
@@ -35,6 +36,33 @@ def test_hold_subwindows_are_exact_slices_ending_from_the_last_frame_back() -> N
         assert label == y[g]
 
 
+def test_hold_subwindows_take_a_first_end_per_recording() -> None:
+    X, y = recordings(n_per=1)
+    _, _, groups = hold_subwindows(X, y, samples=9, first_end=[45, 40, 33, 15, 9], hop=6)
+    np.testing.assert_array_equal(np.bincount(groups), [1, 1, 3, 6, 7])
+
+
+def ramps(onsets: list[int], frames: int = 45, rise: int = 6) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Command recordings whose one taxel rises linearly from 0 to 1 over ``rise`` frames from each onset."""
+    X = np.zeros((len(onsets), frames, 11, 5))
+    for i, onset in enumerate(onsets):
+        X[i, :, 3, 2] = np.clip((np.arange(frames) - onset) / rise, 0.0, 1.0)
+    return X, np.zeros(len(onsets), dtype=np.int64), np.zeros((len(onsets), 18, 11, 5))
+
+
+def test_press_frames_find_where_each_press_is_half_formed() -> None:
+    X, y, before = ramps([5, 12, 30])
+    # half formed 3 frames into a 6-frame rise: frame onset + 3 (0-based), reported 1-based
+    np.testing.assert_array_equal(press_frames(X, y, before, recent=9), [9, 16, 34])
+
+
+def test_press_frames_give_zero_for_neutral_and_for_no_press() -> None:
+    X, y, before = ramps([5, 5, 5])
+    y[1] = 4  # neutral: no press expected
+    X[2] *= 0.1  # a press far smaller than the median one: not seen
+    np.testing.assert_array_equal(press_frames(X, y, before, recent=9), [9, 0, 0])
+
+
 def test_hold_subwindows_refuse_recordings_too_short() -> None:
     X, y = recordings(frames=8)
     with pytest.raises(ValueError, match=r"T >= 9"):
@@ -52,8 +80,8 @@ def test_change_examples_compose_the_documented_windows() -> None:
     assert names.count("none") == len(y) + int(np.sum(y == 4))
     assert names.count("release") == n_commands
     assert len(labels) == len(y) + len(y) + n_commands + 12 * 2  # + switches: 12 ordered pairs x 2
-    first = W[0]  # recording 0 (turn_left): its steady example comes first
-    np.testing.assert_array_equal(first[:18, 0, 0], np.arange(18, 36))
+    first = W[0]  # recording 0 (turn_left): its steady example (the last 18 frames + the last 9) comes first
+    np.testing.assert_array_equal(first[:18, 0, 0], np.arange(27, 45))
     np.testing.assert_array_equal(first[18:, 0, 0], np.arange(36, 45))
     onset = W[1]
     np.testing.assert_array_equal(onset[:18], before[0])
