@@ -94,6 +94,10 @@ class ParticipantModel:
     calibration_reaction_s: float = 0.15
     adapt_after_s: float = 2.0
     steer_full_rad: float = 0.5  # joystick: full sideways deflection from this bearing error
+    wall_contact_m: float = 0.03  # "touching": footprint this close to a wall or obstacle
+    wall_clear_m: float = 0.08  # recovered: at least this clear ...
+    wall_ahead_m: float = 0.15  # ... with a step this long straight ahead still clear
+    wall_probe_rad: float = 0.15  # the turn tried each way to see which side gains clearance
     rating_noise_sd: float = 0.8
     rating_bias_sd: float = 0.6
 
@@ -112,6 +116,10 @@ class Navigator:
     """
 
     def __init__(self, protocol: Any, model: ParticipantModel) -> None:
+        from interfaces.stretch.room import Room
+
+        self.room = Room.from_mapping(protocol.raw)
+        self.recovering = 0  # +1 / -1: turning in place left / right, away from a wall; 0: not
         room = protocol.section("room")
         task = protocol.task
         self.model = model
@@ -169,6 +177,9 @@ class Navigator:
             break
         bearing = _wrap(math.atan2(ty - pose.y, tx - pose.x) - pose.yaw)
         m = self.model
+        recovery = self._wall_recovery(pose, speed)
+        if recovery is not None:
+            return recovery, (math.pi if recovery == "turn_left" else -math.pi), marks
         if abs(bearing) > m.turn_start_rad or (self.turning and abs(bearing) > m.turn_end_rad):
             self.turning = True
             if abs(bearing) > m.turn_in_place_rad and abs(speed) > m.stopped_speed:
@@ -176,6 +187,27 @@ class Navigator:
             return ("turn_left" if bearing > 0 else "turn_right"), bearing, marks
         self.turning = False
         return "forward", bearing, marks
+
+    def _wall_recovery(self, pose: Pose2D, speed: float) -> str | None:
+        """The action while getting away from a wall the robot touches, or None (navigate as usual)."""
+        m = self.model
+        clearance = self.room.clearance(pose)
+        if not self.recovering:
+            if clearance >= m.wall_contact_m:
+                return None
+            left = self.room.clearance((pose.x, pose.y, pose.yaw + m.wall_probe_rad))
+            right = self.room.clearance((pose.x, pose.y, pose.yaw - m.wall_probe_rad))
+            self.recovering = 1 if left >= right else -1
+            self.turning = False
+        ahead = self.room.clearance(
+            (pose.x + m.wall_ahead_m * math.cos(pose.yaw), pose.y + m.wall_ahead_m * math.sin(pose.yaw), pose.yaw)
+        )
+        if clearance >= m.wall_clear_m and ahead >= m.wall_contact_m:
+            self.recovering = 0
+            return None
+        if abs(speed) > m.stopped_speed:
+            return "stop"
+        return "turn_left" if self.recovering > 0 else "turn_right"
 
 
 class SimulatedParticipant:

@@ -44,6 +44,21 @@ def test_navigator_picks_up_then_returns(protocol) -> None:  # noqa: ANN001
     assert marks == ["picked_bottle"] and nav.leg == "back" and nav.target == (2.6, 2.25)
 
 
+def test_navigator_touching_a_wall_turns_in_place_away_from_it(protocol) -> None:  # noqa: ANN001
+    nav = Navigator(protocol, ParticipantModel())
+    nav._targets = [(1.4, 1.2)]  # the table, straight ahead behind the passage's lower wall (x 3.3..3.7)
+    touching = Pose2D(3.7 + 0.17 + 0.01, 1.2, math.pi)  # footprint's front 1 cm from the wall, facing it
+    assert nav.decide(0.0, Pose2D(5.0, 1.2, math.pi), 0.0)[0] == "forward"  # clear: straight at the table
+    assert nav.decide(1.0, touching, 0.1)[0] == "stop"  # moving: stop first, never reverse
+    turn = nav.decide(2.0, touching, 0.0)[0]
+    assert turn in ("turn_left", "turn_right")
+    half_way = Pose2D(touching.x, touching.y, math.pi + (0.6 if turn == "turn_left" else -0.6))
+    assert nav.decide(3.0, half_way, 0.0)[0] == turn  # the wall still ahead: keep turning the same way
+    along = Pose2D(touching.x + 0.1, touching.y, math.pi + (math.pi / 2 if turn == "turn_left" else -math.pi / 2))
+    nav.decide(4.0, along, 0.0)
+    assert nav.recovering == 0  # clear, the way ahead too: navigating as usual again
+
+
 def test_decisions_take_effect_after_the_reaction_time() -> None:
     d = _Delayed(Intent.NEUTRAL)
     d.decide(1.0, Intent.TURN_LEFT, 0.4)
