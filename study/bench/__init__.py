@@ -8,5 +8,7 @@ SUITES: dict[str, str] = {
     "cksvm": "study.bench.cksvm",
     "decoder": "study.bench.decoder",
     "robot_link": "study.bench.robot_link",
+    "stream": "study.bench.stream",
+    "study": "study.bench.study_sim",
     "voice": "study.bench.voice",
 }
