@@ -49,7 +49,7 @@ th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 figure{margin:1em 0}figure img{max-width:100%;max-height:80vh;border:1px solid #ddd}
 figcaption{font-size:.9em;color:#555}
 details{margin:.5em 0 1em}pre{white-space:pre-wrap;margin:0}summary{cursor:pointer;font-weight:600}
-.wide{overflow-x:auto}.wide table{font-size:.78em}
+.wide{overflow-x:auto}.wide table{font-size:.78em}.integrity td{text-align:left}
 h2{border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:1.6em}
 """
 
@@ -180,13 +180,28 @@ def _first_screen(result: Analysis) -> str:
         ("Report", f"generated {_e(result.generated)} from <code>{_e(study.root)}</code>"),
     ]
     rows = "".join(f"<dt>{k}</dt><dd>{v}</dd>" for k, v in facts)
+    integrity = _integrity(result)
     notes = ""
     if study.notes:
         notes = '<div class="notes"><strong>Notes on the data:</strong><ul>' + "".join(
             f"<li>{_e(n)}</li>" for n in study.notes) + "</ul></div>"
     return (f'<header class="banner {kind}"><div><span class="badge">{badge}</span>'
-            f"<h1>Tac-Nav study report</h1><dl class=\"facts\">{rows}</dl></div></header><main>{notes}"
+            f"<h1>Tac-Nav study report</h1><dl class=\"facts\">{rows}</dl>{integrity}</div></header><main>{notes}"
             f"{_caveat(result)}")
+
+
+def _integrity(result: Analysis) -> str:
+    """The data-integrity facts per participant (tables/data_integrity.csv), on the first screen."""
+    table = result.tables.get("data_integrity")
+    if table is None or table.empty:
+        return ""
+    shown = table.rename(columns={
+        "participant_id": "participant", "data": "data", "simulated_parts": "simulated parts",
+        "preflight": "preflight", "faults": "faults", "estops": "e-stops", "resumes": "resumes",
+        "restarted": "restarted conditions",
+    })
+    return ('<h2 class="integrity">Data integrity per participant</h2><div class="wide integrity">'
+            f"{_table(shown)}</div>")
 
 
 def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:

@@ -104,6 +104,10 @@ class Study:
         Things the reader noticed and the report should show.
     interviews : dict of str to str
         Participant id -> the experimenter's interview notes (``sub-<ID>_interview.txt``).
+    sessions : dict of str to dict
+        Participant id -> ``session.json`` (state, restarts, provenance); absent ones are left out.
+    session_events : dict of str to list of dict
+        Participant id -> the session log (``sub-<ID>_events.jsonl``: state changes, resumes).
     """
 
     root: Path
@@ -116,6 +120,8 @@ class Study:
     aborted: list[Path] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     interviews: dict[str, str] = field(default_factory=dict)
+    sessions: dict[str, dict[str, Any]] = field(default_factory=dict)
+    session_events: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
 
     @property
     def simulated(self) -> bool:
@@ -200,6 +206,8 @@ def load_study(root: Path | str) -> Study:
     aborted: list[Path] = []
     rating_frames: list[pd.DataFrame] = []
     interviews: dict[str, str] = {}
+    sessions: dict[str, dict[str, Any]] = {}
+    session_events: dict[str, list[dict[str, Any]]] = {}
     for pid in participants["participant_id"]:
         sub = root / pid
         if not sub.is_dir():
@@ -209,6 +217,7 @@ def load_study(root: Path | str) -> Study:
         interview = sub / f"{pid}_interview.txt"
         if interview.is_file():
             interviews[pid] = interview.read_text(encoding="utf-8", errors="replace")
+        _read_session(sub, pid, sessions, session_events, notes)
         for condition in conditions:
             folder = sub / f"cond-{condition}"
             if not folder.is_dir():
@@ -240,6 +249,8 @@ def load_study(root: Path | str) -> Study:
         aborted=aborted,
         notes=notes,
         interviews=interviews,
+        sessions=sessions,
+        session_events=session_events,
     )
     if not study.protocol_hash_matches:
         notes.insert(
@@ -378,6 +389,23 @@ def _read_ratings(path: Path, pid: str, condition: str, protocol: Mapping[str, A
     frame["value"] = values.astype(int)
     frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
     return frame[list(RATING_COLUMNS)]
+
+
+def _read_session(sub: Path, pid: str, sessions: dict[str, dict[str, Any]],
+                  session_events: dict[str, list[dict[str, Any]]], notes: list[str]) -> None:
+    """``session.json`` and the session log of one participant, where they exist (a bad one is a note)."""
+    path = sub / "session.json"
+    if path.is_file():
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            notes.append(f"{pid}: session.json is not readable JSON ({exc}); its records are not shown")
+        else:
+            if isinstance(data, dict):
+                sessions[pid] = data
+    log_path = sub / f"{pid}_events.jsonl"
+    if log_path.is_file():
+        session_events[pid] = read_events(log_path)
 
 
 def _read_run(folder: Path, pid: str, condition: str) -> ConditionRun:

@@ -20,6 +20,7 @@ from matplotlib.lines import Line2D
 
 from analysis import plots
 from analysis.classification import ClassificationSummary, summarize_classification
+from analysis.integrity import integrity_table
 from analysis.loading import Study, load_study
 from analysis.ratings import oriented_ratings, raw_tlx, summarize_ratings
 from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
@@ -150,6 +151,7 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         tables["classification_confusion"] = classification.confusion_frame().reset_index()
 
     tables["participants"] = study.participants
+    tables["data_integrity"] = integrity_table(study)
     return Analysis(
         study=study,
         conditions=conditions,
