@@ -8,8 +8,10 @@ closes it and returns a :class:`~study.preflight.CheckResult`. Thresholds:
   that is never reported is a warning);
 - tactile sensor: tare (no touch), then frames at no less than 90 % of
   ``[calibration].sample_rate_hz``, at most 1 % of frames lost to CRC,
-  length or format errors and 1 % to sequence gaps; dead taxels (saturated at
-  the tare, or silent while others respond) are a warning;
+  length or format errors and 1 % to sequence gaps, none silent for
+  :data:`SENSOR_SILENT_S`; dead taxels (saturated at the tare, or silent while
+  others respond) and a gap between frames longer than the tactile
+  condition's ``sensor_silence_s`` (where the robot would stop) are warnings;
 - joystick: the protocol's device found, with the axes the protocol uses;
 - microphone: opens and gives a level (dBFS);
 - display: SDL opens a real display (its dummy driver is a warning);
@@ -40,6 +42,8 @@ MIN_FREE_BYTES = 1 << 30
 """Free disk a session needs (1 GiB; a session's folder is about 15 MB)."""
 
 _MEASURE_S = 1.0
+SENSOR_SILENT_S = 1.0
+"""A sensor that sends no valid frame for this long fails the preflight (s)."""
 
 
 def _odometry_rate(link: Any, seconds: float) -> float:
@@ -107,7 +111,7 @@ def check_sensor(protocol: Any, url: str) -> CheckResult:
 
     figures: dict[str, Any] = {"url": url}
     try:
-        with SerialTactileSensor(url) as sensor:
+        with SerialTactileSensor(url, timeout_s=SENSOR_SILENT_S) as sensor:
             sensor.reset_input()  # what piled up before the port was opened is not the frame rate
             sensor.record_tare(50)
             stamps = []
@@ -118,13 +122,14 @@ def check_sensor(protocol: Any, url: str) -> CheckResult:
     except SensorError as exc:
         return CheckResult("sensor", FAIL, f"{exc}; check the cable and the --sensor URL", figures)
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 1 and stamps[-1] > stamps[0] else 0.0
+    gap = max((b - a for a, b in zip(stamps, stamps[1:], strict=False)), default=0.0)
     bad = stats.crc_errors + stats.length_errors + stats.malformed
-    figures.update(frame_hz=round(rate, 2), frames=stats.frames, crc_errors=stats.crc_errors,
+    figures.update(frame_hz=round(rate, 2), longest_gap_s=round(gap, 3), frames=stats.frames, crc_errors=stats.crc_errors,
                    length_errors=stats.length_errors, malformed=stats.malformed, seq_gaps=stats.seq_gaps,
                    frames_lost=stats.frames_lost, dead_taxels=[list(d) for d in dead])
-    facts = (f"{url}: {rate:.1f} Hz, {stats.crc_errors} CRC errors, {stats.seq_gaps} gaps "
-             f"({stats.frames_lost} frames lost) in {stats.frames} frames; dead taxels after the tare: "
-             f"{', '.join(f'({r}, {c})' for r, c in dead) or 'none'}")
+    facts = (f"{url}: {rate:.1f} Hz (longest gap {1000 * gap:.0f} ms), {stats.crc_errors} CRC errors, "
+             f"{stats.seq_gaps} gaps ({stats.frames_lost} frames lost) in {stats.frames} frames; dead taxels "
+             f"after the tare: {', '.join(f'({r}, {c})' for r, c in dead) or 'none'}")
     needed = 0.9 * protocol.calibration.sample_rate_hz
     problems = []
     if rate < needed:
@@ -135,7 +140,16 @@ def check_sensor(protocol: Any, url: str) -> CheckResult:
         problems.append(f"{stats.frames_lost} frames lost: more than 1 %")
     if problems:
         return CheckResult("sensor", FAIL, f"{facts}: {'; '.join(problems)}", figures)
+    silence = _sensor_silence_s(protocol)
+    if gap > silence:
+        return CheckResult("sensor", WARN, f"{facts}: a gap longer than sensor_silence_s = {silence:g} s "
+                                           "(the robot would stop)", figures)
     return CheckResult("sensor", WARN if dead else PASS, facts, figures)
+
+
+def _sensor_silence_s(protocol: Any) -> float:
+    config = _condition_config(protocol, "tactile")
+    return float(config.sensor_silence_s) if config is not None else 0.2
 
 
 def _condition_config(protocol: Any, kind: str) -> Any:

@@ -132,6 +132,17 @@ def test_a_silent_or_missing_sensor_and_missing_devices_fail(tmp_path: Path, cap
     assert _row(report, "robot")["summary"].startswith("simulated robot")
 
 
+def test_a_silent_sensor_fails(capsys: pytest.CaptureFixture[str]) -> None:
+    master, slave = os.openpty()  # a port that is there but sends nothing
+    try:
+        code, report = _check(capsys, "--robot", "sim", "--sensor", os.ttyname(slave))
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert code == 4 and "no valid tactile frame" in _row(report, "sensor")["summary"] and "for 1 s" in _row(
+        report, "sensor")["summary"]
+
+
 def test_joystick_check_names_the_stick() -> None:
     from interfaces.sdl_virtual import VirtualJoystick
     from study.preflight_checks import check_joystick
