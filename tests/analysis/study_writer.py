@@ -175,7 +175,8 @@ def write_run(study: StudyFolder, pid: str, condition: str, plan: RunPlan) -> No
         TsvAppender(layout.cond_file(pid, condition, "trajectory.csv"), TRAJECTORY_COLUMNS),
     )
     samples, phases = _samples(plan, study.protocol.task.timeout_s)
-    rec("trial_start", condition=condition, participant_id=pid, simulated=True)
+    time_base = rec.begin(clock)  # as run_trial does: the trial's one clock offset, before anything is recorded
+    rec("trial_start", condition=condition, participant_id=pid, simulated=True, **time_base.record())
     rec("phase", name="start", source="trial")
     pending = sorted((t, name) for name, t in phases.items() if name != "start")
     phase, last = "start", None
