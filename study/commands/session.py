@@ -62,12 +62,42 @@ def _preflight(args: argparse.Namespace, protocol: Any, mode: Any, out: Path, re
     return report
 
 
+def _register(study: Any, pid: str, protocol: Any, mode: Any) -> Any:
+    """Register the participant (a Latin-square row is spent) and say which order it got."""
+    import sys
+
+    from study.counterbalance import participant_count_warning
+
+    row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run)
+    n = len(study.participants())
+    dry = " (DRY RUN: marked dry-run and simulated)" if mode.dry_run else ""
+    print(f"participant {pid}: order {', '.join(row.condition_order)} (participant #{n} of this study){dry}")
+    note = participant_count_warning(protocol.study.conditions, n)
+    if note:
+        print(f"note: {note}", file=sys.stderr)
+    return row
+
+
+def _environment(args: argparse.Namespace, protocol: Any, mode: Any, order_index: int) -> Any:
+    """The simulated participant's environment, or the live one (real devices and screens)."""
+    if args.simulate_participant:
+        from study.participant_sim import SimulatedParticipant
+        from study.sim_env import SimEnvironment
+
+        return SimEnvironment(protocol, SimulatedParticipant(order_index, args.seed), pace=args.pace or None,
+                              dry_run=True)
+    from study.live_env import LiveEnvironment
+
+    return LiveEnvironment(protocol, robot=args.robot, sensor=mode.sensor, domain=args.domain,
+                           fullscreen=args.fullscreen, dry_run=mode.dry_run)
+
+
 def run(args: argparse.Namespace) -> int:
     import logging
-    import sys
 
     from study.errors import ParticipantError, ParticipantExistsError, UsageError
     from study.protocol import load_protocol
+    from study.provenance import collect_provenance
     from study.registry import StudyFolder
     from study.run_mode import default_out, run_mode
     from study.runner import run_participant
@@ -96,39 +126,18 @@ def run(args: argparse.Namespace) -> int:
         )
     report = _preflight(args, protocol, mode, out, remaining, calibrated)
     study = existing or StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
-    if not args.resume:
-        row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run)
-        n = len(study.participants())
-        from study.counterbalance import participant_count_warning
-
-        note = participant_count_warning(protocol.study.conditions, n)
-        dry = " (DRY RUN: marked dry-run and simulated)" if mode.dry_run else ""
-        print(f"participant {pid}: order {', '.join(row.condition_order)} (participant #{n} of this study){dry}")
-        if note:
-            print(f"note: {note}", file=sys.stderr)
-    assert row is not None
+    if row is None:
+        row = _register(study, pid, protocol, mode)
 
     def on_stage(stage: str, condition: str | None) -> None:
         line = f"stage: {stage}" + (f" {condition}" if condition else "")
         print(line, flush=True)
         log.info("%s", line)
 
-    if args.simulate_participant:
-        from study.participant_sim import SimulatedParticipant
-        from study.sim_env import SimEnvironment
-
-        env: Any = SimEnvironment(protocol, SimulatedParticipant(row.order_index, args.seed),
-                                  pace=args.pace or None, dry_run=True)
-    else:
-        from study.live_env import LiveEnvironment
-
-        env = LiveEnvironment(protocol, robot=args.robot, sensor=mode.sensor, domain=args.domain,
-                              fullscreen=args.fullscreen, dry_run=mode.dry_run)
-    from study.provenance import collect_provenance
-
     provenance = collect_provenance(protocol=protocol, link=args.robot, sensor=mode.sensor, domain=args.domain,
                                     simulated_components=mode.simulated_components, dry_run=mode.dry_run,
                                     preflight=report)
+    env = _environment(args, protocol, mode, row.order_index)
     model = run_participant(study, pid, env, resume=args.resume, on_stage=on_stage, provenance=provenance)
     print(f"session {pid}: {model.state}; data in {study.layout.sub(pid)}")
     return 0
