@@ -40,6 +40,12 @@ log = logging.getLogger(__name__)
 class ThreadedFeed:
     """A :class:`~study.trial.FrameFeed` over a blocking tactile source, read by a thread.
 
+    The thread puts each frame in a queue; a :class:`~interfaces.errors.SensorError`
+    (unplugged, silent) ends it and is raised by the next :meth:`frames`, so the
+    trial loop stops the robot, logs the fault and calls :meth:`reconnect`. Any
+    other exception in the thread (a bug) is logged with its traceback and
+    reported the same way, as a ``SensorError`` naming it.
+
     Parameters
     ----------
     open_source : callable
@@ -52,6 +58,7 @@ class ThreadedFeed:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._source: TactileSource | None = None
+        self._error: BaseException | None = None
         self._start()
 
     def _start(self) -> None:
@@ -69,8 +76,18 @@ class ThreadedFeed:
                 self._queue.put(frame)
         except SensorError as exc:
             self._queue.put(exc)
+        except Exception as exc:  # noqa: BLE001 - a reader bug must stop the robot and be logged, not end the thread quietly
+            if self._stop.is_set():  # close() pulled the port from under a read: expected
+                log.debug("tactile reader stopped while reading: %r", exc)
+                return
+            log.exception("tactile reader thread failed")
+            self._queue.put(SensorError(f"tactile reader failed: {type(exc).__name__}: {exc}"))
 
     def frames(self, now: float) -> list[TactileFrame]:
+        """The frames read since the last call; the reader's error once they are all handed out."""
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
         out: list[TactileFrame] = []
         while True:
             try:
@@ -78,11 +95,15 @@ class ThreadedFeed:
             except queue.Empty:
                 return out
             if isinstance(item, BaseException):
-                raise item
+                if not out:
+                    raise item
+                self._error = item  # the frames that came before it are recorded first
+                return out
             out.append(item)
 
     def reconnect(self, now: float) -> bool:
         self.close()
+        self._error = None
         try:
             self._start()
         except SensorError as exc:

@@ -8,7 +8,11 @@ inherits the environment) uses the project's loopback profile.
 from __future__ import annotations
 
 import os
+import queue
+import re
 import selectors
+import signal
+import threading
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
@@ -66,6 +70,75 @@ def fake_stretch(dds_domain: int) -> Iterator[Callable[..., subprocess.Popen[str
         proc = start_fake_stretch(dds_domain, *extra, timeout=timeout)
         procs.append(proc)
         return proc
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(timeout=10)
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
+
+
+_FAKE_SKIN_READY = re.compile(r"^fake-skin: ready on (\S+) \(")
+
+
+class FakeSkinProcess:
+    """A running ``tacnav fake-skin``: ``url`` is the port it printed; :meth:`next_line` what it printed after."""
+
+    def __init__(self, proc: subprocess.Popen[str], timeout: float) -> None:
+        self.proc = proc
+        self._lines: queue.Queue[str] = queue.Queue()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        try:
+            line = self.next_line(timeout)
+        except AssertionError:
+            line = ""
+        match = _FAKE_SKIN_READY.match(line)
+        if match is None:
+            proc.kill()
+            raise AssertionError(f"fake-skin did not start: {line!r} {proc.communicate(timeout=10)}")
+        self.url = match.group(1)
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self._lines.put(line)
+
+    def next_line(self, timeout: float = 10.0) -> str:
+        """The next line it prints (waiting at most ``timeout`` s)."""
+        try:
+            return self._lines.get(timeout=timeout)
+        except queue.Empty:
+            raise AssertionError(f"fake-skin printed nothing within {timeout} s") from None
+
+    def interrupt(self) -> tuple[int, str]:
+        """Ctrl-C; the exit code and the rest of its output."""
+        self.proc.send_signal(signal.SIGINT)
+        return self.wait()
+
+    def wait(self, timeout: float = 20.0) -> tuple[int, str]:
+        """Wait for it to end: the exit code and the rest of its output."""
+        self.proc.wait(timeout=timeout)
+        self._reader.join(timeout=10)
+        rest = []
+        while not self._lines.empty():
+            rest.append(self._lines.get())
+        return self.proc.returncode, "".join(rest)
+
+
+@pytest.fixture
+def fake_skin() -> Iterator[Callable[..., FakeSkinProcess]]:
+    """Factory: ``fake_skin(*args, stdin=...)`` starts ``tacnav fake-skin`` and waits for its port; killed after."""
+    procs: list[subprocess.Popen[str]] = []
+
+    def start(*args: str, stdin: int | None = subprocess.DEVNULL, timeout: float = 30.0) -> FakeSkinProcess:
+        proc = subprocess.Popen([sys.executable, "-m", "study.cli", "fake-skin", *args], stdin=stdin,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        procs.append(proc)
+        return FakeSkinProcess(proc, timeout)
 
     yield start
     for proc in procs:

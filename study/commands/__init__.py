@@ -11,6 +11,7 @@ COMMANDS: dict[str, str] = {
     "session": "study.commands.session",
     "analyze": "study.commands.analyze",
     "fake-stretch": "study.commands.fake_stretch",
+    "fake-skin": "study.commands.fake_skin",
     "voice": "study.commands.voice",
     "bench": "study.commands.bench",
 }

@@ -111,3 +111,102 @@ def test_voice_trial_enrols_the_participant_once_and_reuses_it(tmp_path: Path, m
     again = env.trial("voice", EventRecorder(), {"paths": {"voice_enrolment": saved}})
     again.cleanup()
     assert asked == [] and again.controller.enrolment == parts.controller.enrolment
+
+
+def _tactile_calibration(tmp_path: Path, participant: int) -> dict[str, object]:
+    """A calibration as a session saves it: the participant's CK-SVM, and the tare beside the report."""
+    import io
+
+    import numpy as np
+
+    from interfaces.tactile import grip_dataset, make_intent_classifier
+    from interfaces.tactile.sim_source import sim_tare
+
+    X, y = grip_dataset(participant)
+    model = make_intent_classifier("ck-svm", random_state=0).fit(X, y)
+    report = tmp_path / "calib" / "sub-P01_calib-report.json"
+    report.parent.mkdir()
+    tare = sim_tare()  # what the fake skin's counts need: 200 + 1000 * pressure
+    buf = io.BytesIO()
+    np.savez(buf, baseline=tare.baseline, scale=tare.scale)
+    (report.parent / "sub-P01_calib-tare.npz").write_bytes(buf.getvalue())
+    return {"model": model, "report": {}, "paths": {"report": report}}
+
+
+def test_threaded_feed_through_a_pty_stops_the_robot_on_an_unplug_and_resumes(
+    tmp_path: Path, fake_skin  # noqa: ANN001
+) -> None:
+    """The session's own tactile feed (ThreadedFeed, serial driver, tare) against `tacnav fake-skin` on a pty."""
+    import csv
+    import re
+
+    calibration = _tactile_calibration(tmp_path, participant=2)
+    script = tmp_path / "hand.txt"
+    script.write_text("0 neutral\n1 speed_up\n")
+    # Seed 2: a hand placement this CK-SVM reads right for every intent (not all placements are: its
+    # per-placement accuracy is about 0.9 on simulated participant 2; the classifier is not what is tested here).
+    skin = fake_skin("--participant", "2", "--seed", "2", "--script", str(script), "--link", str(tmp_path / "skin"),
+                     "--unplug-after", "7", "--unplug-for", "1.5")
+    env = LiveEnvironment(load_protocol(PILOT), robot="sim", sensor=skin.url)
+    rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", env.session_clock()), BagRecorder(tmp_path / "bag"),
+                        TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
+    parts = env.trial("tactile", rec, calibration)
+    setup = TrialSetup("P01", "tactile", parts.controller, parts.link, parts.clock, room=None, console=None,
+                       timeout_s=12.0, feed=parts.feed)
+    try:
+        with parts.link:
+            out = run_trial(setup, rec)
+    finally:
+        parts.cleanup()
+        rec.close()
+    assert out.reason == "timeout" and out.faults == 1
+    printed = [skin.next_line() for _ in range(3)]
+    unplugged = next(line for line in printed if "unplugged" in line)
+    t_unplug = float(re.search(r"\[t_mono ([\d.]+)\]", unplugged).group(1))  # type: ignore[union-attr]
+    events = read_events(tmp_path / "e.jsonl")
+    [lost] = [e for e in events if e["kind"] == "fault" and e["reason"] == "sensor_disconnected"]
+    [back] = [e for e in events if e["kind"] == "fault" and e["reason"] == "sensor_reconnected"]
+    assert skin.url in lost["detail"] and t_unplug <= lost["t_mono"] < back["t_mono"]
+    commands = [e for e in events if e["kind"] == "command"]
+    before = [c for c in commands if c["t_mono"] < t_unplug]
+    assert before and before[-1]["linear"] > 0.05, before  # it was moving when the cable was pulled
+    zero = next(c for c in commands if c["t_mono"] >= t_unplug)
+    assert zero["linear"] == 0.0 and zero["angular"] == 0.0
+    assert zero["t_mono"] - t_unplug <= 0.5  # stopped within half a second, on the log's clock
+    rows = list(csv.DictReader((tmp_path / "t.csv").open()))
+    away = [r for r in rows if zero["t_mono"] <= float(r["t"]) <= back["t_mono"]]
+    assert away and all(float(r["cmd_linear"]) == 0.0 and float(r["cmd_angular"]) == 0.0 for r in away)
+    intents = [e for e in events if e["kind"] == "intent" and e["t_mono"] > back["t_mono"]]
+    assert intents  # frames flow again after the re-plug: the decoder runs on fresh windows
+
+
+def test_threaded_feed_reports_a_reader_bug_as_a_sensor_fault(caplog: pytest.LogCaptureFixture) -> None:
+    """An unexpected error in the reader thread is logged with its traceback and stops the robot like an unplug."""
+    import threading
+
+    from interfaces.errors import SensorError
+    from interfaces.types import TactileFrame
+    from study.live_env import ThreadedFeed
+
+    done = threading.Event()
+
+    class Broken:
+        def __iter__(self):  # noqa: ANN204
+            import numpy as np
+
+            yield TactileFrame(1.0, np.zeros((11, 5)), 0)
+            done.set()
+            raise ValueError("decoder bug")
+
+        def close(self) -> None:
+            pass
+
+    with caplog.at_level("ERROR"):
+        feed = ThreadedFeed(Broken)
+        assert done.wait(10.0)
+        feed._thread.join(timeout=10.0)  # type: ignore[union-attr]
+    assert len(feed.frames(0.0)) == 1  # the frame that came before the failure is handed out first
+    with pytest.raises(SensorError, match=r"tactile reader failed: ValueError: decoder bug"):
+        feed.frames(0.0)
+    assert any("tactile reader thread failed" in r.message and r.exc_info for r in caplog.records)
+    feed.close()
