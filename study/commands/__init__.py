@@ -14,4 +14,5 @@ COMMANDS: dict[str, str] = {
     "fake-skin": "study.commands.fake_skin",
     "voice": "study.commands.voice",
     "bench": "study.commands.bench",
+    "protocol": "study.commands.protocol",
 }
