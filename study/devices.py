@@ -25,9 +25,15 @@ __all__ = ["live_joystick", "live_voice", "make_sim_joystick", "make_sim_voice"]
 log = logging.getLogger(__name__)
 
 
-def make_sim_joystick(protocol: Any, condition: str, clock: Clock, sink: Any) -> tuple[Any, Any, Callable[[], None]]:
-    """(controller, virtual stick, cleanup) for a simulated joystick condition."""
-    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # the demo opens no window
+def make_sim_joystick(protocol: Any, condition: str, clock: Clock, sink: Any, *,
+                      headless: bool = True) -> tuple[Any, Any, Callable[[], None]]:
+    """(controller, virtual stick, cleanup) for a simulated joystick condition.
+
+    ``headless``: SDL's dummy video driver unless one is chosen (the demo opens
+    no window); a dry run with the real screens passes False.
+    """
+    if headless:
+        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")  # read when SDL starts its joysticks
     from interfaces.joystick import JoystickController
     from interfaces.sdl_virtual import VirtualJoystick

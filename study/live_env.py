@@ -180,9 +180,13 @@ class LiveEnvironment:
 
         return SerialTactileSensor(self.sensor, tare=self._tare)
 
-    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
+    def _calibration_screen(self) -> Any:
+        """The participant's calibration screen (a context manager)."""
         from study.ui.calibration_screen import CalibrationScreen
 
+        return CalibrationScreen(fullscreen=self.fullscreen)
+
+    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
         spec = self.protocol.calibration
         sensor_box: dict[str, Any] = {}
         if self.sensor != "sim":
@@ -209,7 +213,7 @@ class LiveEnvironment:
             dead = getattr(sensor, "dead_taxels", [])  # a property of the serial sensor
             return list(dead() if callable(dead) else dead)
 
-        with CalibrationScreen(fullscreen=self.fullscreen) as screen:
+        with self._calibration_screen() as screen:
             try:
                 return run_calibration(open_source, spec, screen, paths, simulated=False, events=sink,
                                        dead_taxels=dead)
@@ -230,19 +234,30 @@ class LiveEnvironment:
                 self._tare = Tare(baseline=data["baseline"], scale=data["scale"])
 
     # -- trials -------------------------------------------------------------------
-    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+    def _open_link(self, condition: str, sink: Any) -> Any:
+        """The robot link for one trial (its safety gate takes the condition's limits)."""
         from interfaces.stretch import open_robot_link
-        from study.ui.console import Console
 
         kwargs: dict[str, Any] = {"clock": self._clock, "events": sink}
         if self.robot == "dds" and self.domain is not None:
             kwargs["domain"] = self.domain
-        link = open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+        return open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+
+    def _console(self, condition: str) -> Any:
+        """The experimenter console for one trial."""
+        from study.ui.console import Console
+
         cond = self.protocol.condition(condition)
-        console = Console(
+        return Console(
             self.protocol.raw["room"], max_linear=float(cond["max_linear"]), max_angular=float(cond["max_angular"]),
-            phase_keys=dict(self.protocol.task.phase_keys), footprint=self.protocol.raw["robot"].get("footprint"), phases=self.protocol.task.phases,
+            phase_keys=dict(self.protocol.task.phase_keys), footprint=self.protocol.raw["robot"].get("footprint"),
+            phases=self.protocol.task.phases,
         )
+
+    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+        link = self._open_link(condition, sink)
+        console = self._console(condition)
+        cond = self.protocol.condition(condition)
         kind = cond["controller"]
         if kind == "tactile":
             from interfaces.tactile.controller import TactileController

@@ -22,6 +22,8 @@ import socket
 import tty
 from pathlib import Path
 
+from interfaces.errors import DeviceError
+
 __all__ = ["ListenPort", "PtyPort", "parse_listen_address"]
 
 log = logging.getLogger(__name__)
@@ -148,7 +150,7 @@ class ListenPort:
             server.bind((self._host, self._port))
         except OSError as exc:
             server.close()
-            raise OSError(f"cannot listen on {self._host}:{self._port}: {exc.strerror or exc}") from exc
+            raise DeviceError(f"cannot listen on {self._host}:{self._port}: {exc.strerror or exc}") from exc
         server.listen(1)
         server.setblocking(False)
         self._port = server.getsockname()[1]
