@@ -177,6 +177,8 @@ def run(args: argparse.Namespace) -> int:
     faults = _faults(args)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise ValueError(f"--duration {args.duration!r}: expected a positive number of seconds")
+    if args.keys and (args.script is not None or args.follow_prompts is not None):
+        raise ValueError("--keys is a hand of its own: give it alone, or --script, or --follow-prompts [--script]")
     keys_wanted = args.keys or (args.script is None and args.follow_prompts is None and sys.stdin.isatty())
     if keys_wanted and not sys.stdin.isatty():
         raise ValueError("--keys needs a terminal on stdin")
@@ -202,6 +204,9 @@ def run(args: argparse.Namespace) -> int:
             threading.Timer(args.duration, stop.set).start()
         print(f"fake-skin: ready on {port.url} ({fmt} frames at {args.rate:g} Hz; hand: {hand_text}; "
               f"grip of simulated participant {args.participant})", flush=True)
+        if args.unplug_after is not None and args.listen is None and args.link is None:
+            print("fake-skin: note: without --link the pseudo-terminal's name changes when it is plugged in "
+                  "again; a session will not find it", file=sys.stderr, flush=True)
         keys = _key_reader(hand, stop) if isinstance(hand, KeyHand) else contextlib.nullcontext()
         with keys:
             skin.run(stop)

@@ -72,6 +72,7 @@ def test_a_non_loopback_address_is_refused_with_one_line() -> None:
         (["--text", "--crc-errors", "0.1"], r"--crc-errors needs binary frames"),
         (["--dead-taxels", "12,0"], r"dead taxel '12,0': expected ROW,COL"),
         (["--keys"], r"--keys needs a terminal on stdin"),
+        (["--keys", "--script", "h.txt"], r"--keys is a hand of its own"),
         (["--script", "/nonexistent/hand.txt"], r"cannot read the hand script '/nonexistent/hand\.txt'"),
         (["--rate", "0"], r"frame rate 0\.0 Hz: expected 1 to 1000"),
     ],
