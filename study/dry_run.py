@@ -233,35 +233,41 @@ class _ScriptedCalibrationScreen:
         return list(self.screen.show_prompt(intent, **kwargs))
 
     def ask_accept(self, cv_accuracy: float, confusion: Any, **kwargs: Any) -> Any:
-        log.info("calibration accept screen: pressing %s (scripted experimenter)", self.keys)
-        post_keys(self.keys)  # the screen's window is open (it showed the prompts)
+        if self.keys:
+            log.info("calibration accept screen: pressing %s (scripted experimenter)", self.keys)
+            post_keys(self.keys)  # the screen's window is open (it showed the prompts)
         return self.screen.ask_accept(cv_accuracy, confusion, **kwargs)
 
 
 class DryRunEnvironment(LiveEnvironment):
-    """The live environment with the experimenter scripted (and, optionally, the participant simulated).
+    """The live environment with the experimenter scripted and / or the participant simulated.
 
     Parameters
     ----------
     protocol : study.protocol.Protocol
-    experimenter : ExperimenterScript
+    experimenter : ExperimenterScript, optional
+        The scripted experimenter; None: a person at the terminal and the console.
     participant : SimulatedParticipant, optional
-        Drives the joystick and voice conditions and answers the questionnaire.
+        Drives the joystick and voice conditions and answers the questionnaire;
+        None: a person does (on the fake skin's ``--keys``, say).
     cues : path, optional
         The cue file for ``tacnav fake-skin --follow-prompts``.
     **live
-        ``robot``, ``sensor``, ``domain``, ``fullscreen`` of :class:`LiveEnvironment`.
+        ``robot``, ``sensor``, ``domain``, ``fullscreen``, ``dry_run`` of :class:`LiveEnvironment`.
     """
 
-    def __init__(self, protocol: Any, *, experimenter: ExperimenterScript, participant: Any | None = None,
-                 cues: str | Path | None = None, **live: Any) -> None:
-        super().__init__(protocol, ask=experimenter.ask, **live)
+    def __init__(self, protocol: Any, *, experimenter: ExperimenterScript | None = None,
+                 participant: Any | None = None, cues: str | Path | None = None, **live: Any) -> None:
+        if experimenter is not None:
+            live["ask"] = experimenter.ask
+        super().__init__(protocol, **live)
         self.experimenter = experimenter
         self.participant = participant
         self.cues = None if cues is None else CueWriter(cues)
 
     def _calibration_screen(self) -> Any:
-        return _ScriptedCalibrationScreen(super()._calibration_screen(), self.experimenter.calibration_keys, self.cues)
+        keys = self.experimenter.calibration_keys if self.experimenter is not None else ()
+        return _ScriptedCalibrationScreen(super()._calibration_screen(), keys, self.cues)
 
     def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
         kind = self.protocol.condition(condition)["controller"]
@@ -269,7 +275,8 @@ class DryRunEnvironment(LiveEnvironment):
             parts = self._simulated_trial(condition, kind, sink)
         else:
             parts = super().trial(condition, sink, calibration)
-        parts.console = ScriptedConsole(parts.console, self.experimenter.keys_for(condition))
+        if self.experimenter is not None:
+            parts.console = ScriptedConsole(parts.console, self.experimenter.keys_for(condition))
         if self.cues is not None:
             self.cues("trial_start", condition=condition)
         done = parts.cleanup
