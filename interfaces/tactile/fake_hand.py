@@ -370,7 +370,17 @@ class GripRenderer:
     Each change blends from the previous intent's contact over the grip
     model's rise time (:meth:`GripModel.frame`); taking the handle again
     after letting go is a new hand placement (:meth:`GripModel.draw_hold`),
-    as in :meth:`GripModel.stream`.
+    as in :meth:`GripModel.stream`. Placements come from ``hold_rng``, the
+    sensor noise from ``rng``, so the n-th placement does not depend on how
+    many frames came before it (timing on a busy machine).
+
+    Parameters
+    ----------
+    grip : GripModel
+    rng : Generator
+        Sensor noise.
+    hold_rng : Generator, optional
+        Hand placements; default a stream seeded from ``rng``.
 
     Attributes
     ----------
@@ -378,10 +388,11 @@ class GripRenderer:
         The current hand placement.
     """
 
-    def __init__(self, grip: GripModel, rng: np.random.Generator) -> None:
+    def __init__(self, grip: GripModel, rng: np.random.Generator, hold_rng: np.random.Generator | None = None) -> None:
         self.grip = grip
         self._rng = rng
-        self.hold: Hold = grip.draw_hold(rng)
+        self._hold_rng = hold_rng if hold_rng is not None else np.random.default_rng(int(rng.integers(2**63)))
+        self.hold: Hold = grip.draw_hold(self._hold_rng)
         self._current: Intent | None = None
         self._previous: Intent | None = None
         self._onset = -math.inf
@@ -390,7 +401,7 @@ class GripRenderer:
         """The sensed pressures at ``now`` (s) while the hand holds ``intent``."""
         if intent is not self._current:
             if self._current is None and intent is not None:
-                self.hold = self.grip.draw_hold(self._rng)
+                self.hold = self.grip.draw_hold(self._hold_rng)
             self._previous, self._current, self._onset = self._current, intent, now
         return self.grip.frame(self._current, now - self._onset, self._rng, previous=self._previous,
                                hold=self.hold)

@@ -185,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
     start = time.monotonic()
     hand, hand_text = _hand(args, start, keys_wanted)
     # One stream each, so the hand's placements do not change with the faults or the jitter asked for.
-    hand_rng, board_rng, timing_rng = (np.random.default_rng([args.seed, k]) for k in (0x68, 0x62, 0x74))
+    noise_rng, hold_rng, board_rng, timing_rng = (np.random.default_rng([args.seed, k]) for k in (0x6E, 0x68, 0x62, 0x74))
     fmt = "text" if args.text else "binary"
     board = FakeBoard(fmt, faults, board_rng)
     stop = threading.Event()
@@ -196,7 +196,7 @@ def run(args: argparse.Namespace) -> int:
 
     port = _port(args)
     try:
-        skin = FakeSkin(port, board, hand, GripRenderer(participant_grip(args.participant), hand_rng),
+        skin = FakeSkin(port, board, hand, GripRenderer(participant_grip(args.participant), noise_rng, hold_rng),
                         rate_hz=args.rate, jitter_s=args.jitter_ms / 1000.0, rng=timing_rng, on_event=say)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.set())
