@@ -113,6 +113,17 @@ def test_voice_trial_enrols_the_participant_once_and_reuses_it(tmp_path: Path, m
     assert asked == [] and again.controller.enrolment == parts.controller.enrolment
 
 
+def test_the_live_environment_marks_what_is_simulated() -> None:
+    protocol = load_protocol(PILOT)
+    real = LiveEnvironment(protocol, robot="dds", sensor="/dev/ttyACM0")
+    assert (real.simulated, real.dry_run, real.simulated_components) == (False, False, ())
+    calibration_only = LiveEnvironment(protocol, robot=None, sensor="/dev/ttyACM0")
+    assert not calibration_only.simulated
+    assert LiveEnvironment(protocol, robot="sim", sensor="/dev/ttyACM0").simulated_components == ("robot",)
+    dry = LiveEnvironment(protocol, robot="dds", sensor="socket://127.0.0.1:7000", dry_run=True)
+    assert dry.simulated and dry.simulated_components == ()
+
+
 def _tactile_calibration(tmp_path: Path, participant: int) -> dict[str, object]:
     """A calibration as a session saves it: the participant's CK-SVM, and the tare beside the report."""
     import io
