@@ -265,6 +265,11 @@ class DryRunEnvironment(LiveEnvironment):
         self.participant = participant
         self.cues = None if cues is None else CueWriter(cues)
 
+    @property
+    def simulated_components(self) -> tuple[str, ...]:
+        """As the live environment's, plus "participant" when the participant is simulated."""
+        return super().simulated_components + (("participant",) if self.participant is not None else ())
+
     def _calibration_screen(self) -> Any:
         keys = self.experimenter.calibration_keys if self.experimenter is not None else ()
         return _ScriptedCalibrationScreen(super()._calibration_screen(), keys, self.cues)

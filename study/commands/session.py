@@ -36,7 +36,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true",
                         help="continue this participant's interrupted session (the condition it was in restarts)")
     parser.add_argument("--simulate-participant", action="store_true",
-                        help="a simulated participant does the session (a dry run; needs --robot sim; no windows)")
+                        help="a simulated participant does the session (a dry run): with --robot sim --sensor sim "
+                             "all simulated, no windows; otherwise on the real path (its hand is tacnav fake-skin "
+                             "on --sensor; it moves a virtual joystick, says voice commands as text, answers the "
+                             "questionnaire on its window)")
+    parser.add_argument("--experimenter", type=Path, default=None, metavar="FILE",
+                        help="with --dry-run: a scripted experimenter (terminal answers, calibration and console "
+                             "keys at trial times; format in study/dry_run.py and docs/running-a-session.md)")
+    parser.add_argument("--prompt-cues", type=Path, default=None, metavar="FILE",
+                        help="with --dry-run: write the calibration prompts and trial starts here for "
+                             "tacnav fake-skin --follow-prompts FILE")
     parser.add_argument("--pace", type=float, default=1.0, metavar="K",
                         help="with --simulate-participant: run K times faster than real time (0 = as fast as possible)")
     parser.add_argument("--seed", type=int, default=0, help="with --simulate-participant: its seed")
@@ -45,21 +54,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _preflight(args: argparse.Namespace, protocol: Any, mode: Any, out: Path, remaining: list[str],
-               calibrated: bool) -> Any:
+               calibrated: bool, *, screens: bool) -> Any:
     """The preflight of the devices the rest of the session needs; PreflightError when one fails."""
     from study.errors import PreflightError
     from study.preflight import PreflightRequest, devices_for, run_preflight
 
-    live = not args.simulate_participant  # a simulated participant needs no stick, microphone or screen
+    live = not args.simulate_participant  # a simulated participant needs no stick or microphone
     needs = devices_for(protocol, remaining, calibrated=calibrated)
     report = run_preflight(PreflightRequest(
         protocol=protocol, robot=args.robot, sensor=mode.sensor if needs["sensor"] else None, domain=args.domain,
-        joystick=live and needs["joystick"], microphone=live and needs["microphone"], display=live, out=out,
+        joystick=live and needs["joystick"], microphone=live and needs["microphone"], display=screens, out=out,
     ))
     print(report.table(), flush=True)
     if not report.ok:
         raise PreflightError(f"preflight failed, nothing was registered: {report.one_line()}", report)
     return report
+
+
+def _scripted_parts(args: argparse.Namespace, mode: Any) -> dict[str, Any]:
+    """The dry run's stand-ins asked for (experimenter script, cue file, participant), checked.
+
+    Empty for a session without them. Each needs ``--dry-run``, so a real
+    session never takes its keys from a script or writes cues.
+    """
+    from study.errors import UsageError
+
+    given = [name for name, value in (("--experimenter", args.experimenter), ("--prompt-cues", args.prompt_cues))
+             if value is not None]
+    all_simulated = args.simulate_participant and args.robot == "sim" and mode.sensor == "sim"
+    if given and not mode.dry_run:
+        raise UsageError(f"{' and '.join(given)}: only for a dry run (add --dry-run; its data is marked dry-run)")
+    if given and all_simulated:
+        raise UsageError(f"{' and '.join(given)}: for a dry run on the real path; with --robot sim --sensor sim "
+                         "--simulate-participant nothing is shown or typed")
+    if not given and not (args.simulate_participant and not all_simulated):
+        return {}
+    from study.dry_run import ExperimenterScript
+
+    experimenter = ExperimenterScript.load(args.experimenter) if args.experimenter is not None else None
+    return {"experimenter": experimenter, "cues": args.prompt_cues}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,8 +113,11 @@ def run(args: argparse.Namespace) -> int:
     protocol = load_protocol(args.protocol)
     pid = validate_participant_id(args.participant)
     out = args.out if args.out is not None else default_out(protocol.study.name, mode)
-    if args.simulate_participant and (args.robot != "sim" or mode.sensor != "sim"):
-        raise UsageError("--simulate-participant needs --robot sim and --sensor sim")
+    scripted = _scripted_parts(args, mode)
+    sim_env = args.simulate_participant and args.robot == "sim" and mode.sensor == "sim"
+    if args.simulate_participant and not sim_env and mode.sensor == "sim":
+        raise UsageError("--simulate-participant on the real path needs --sensor PORT (tacnav fake-skin); "
+                         "with --sensor sim it needs --robot sim too")
     existing = StudyFolder.open_existing(out, protocol, simulated=mode.simulated)
     row = existing.find(pid) if existing is not None else None
     remaining, calibrated = list(protocol.study.conditions), False
@@ -94,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParticipantExistsError(
             f"participant {pid!r} already exists in {str(out)!r}: use --resume to continue, or a new ID"
         )
-    report = _preflight(args, protocol, mode, out, remaining, calibrated)
+    report = _preflight(args, protocol, mode, out, remaining, calibrated, screens=not sim_env)
     study = existing or StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
     if not args.resume:
         row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run)
@@ -113,12 +149,19 @@ def run(args: argparse.Namespace) -> int:
         print(line, flush=True)
         log.info("%s", line)
 
-    if args.simulate_participant:
+    if sim_env:
         from study.participant_sim import SimulatedParticipant
         from study.sim_env import SimEnvironment
 
         env: Any = SimEnvironment(protocol, SimulatedParticipant(row.order_index, args.seed),
                                   pace=args.pace or None, dry_run=True)
+    elif scripted:
+        from study.dry_run import DryRunEnvironment
+        from study.participant_sim import SimulatedParticipant
+
+        participant = SimulatedParticipant(row.order_index, args.seed) if args.simulate_participant else None
+        env = DryRunEnvironment(protocol, participant=participant, robot=args.robot, sensor=mode.sensor,
+                                domain=args.domain, fullscreen=args.fullscreen, dry_run=True, **scripted)
     else:
         from study.live_env import LiveEnvironment
 
