@@ -122,3 +122,13 @@ def test_the_simulated_participant_answers_on_the_real_questionnaire_window() ->
     low, high = protocol.questionnaire.scale
     assert list(ratings) == [item.key for item in protocol.questionnaire.items]
     assert all(low <= v <= high for v in ratings.values())  # and equal to the keys pressed (checked inside)
+
+
+def test_the_documented_dry_run_files_load() -> None:
+    from interfaces.tactile.fake_hand import HandScript
+
+    docs = PILOT.parents[1] / "docs" / "dry-run"
+    script = ExperimenterScript.load(docs / "experimenter.toml")
+    assert script.calibration_keys == ("a",) and [k for _, k in script.keys_for("tactile")] == ["t", "b", "r"]
+    hand = HandScript.load(docs / "tactile-hand.txt")
+    assert hand.intent_at(2.0) is Intent.SPEED_UP and hand.intent_at(3.05) is None

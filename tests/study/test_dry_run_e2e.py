@@ -76,10 +76,9 @@ def path_length(trajectory: list[dict[str, str]]) -> float:
 
 def test_dry_run_of_the_real_path(tmp_path: Path, fake_stretch: Any, fake_skin: Any, dds_domain: int) -> None:
     protocol = short_protocol(tmp_path)
-    hand = tmp_path / "hand.txt"
-    # Speed up, letting go for 0.15 s every 2 s (shorter than the 0.3 s grip release): each re-grip is a new
-    # hand placement, and the CK-SVM of a 40-window calibration misreads some placements (as neutral, mostly).
-    hand.write_text("0 neutral\n1 speed_up\n3 release\n3.15 speed_up\n5 release\n5.15 speed_up\n")
+    # The documented hand: speed up, letting go for 0.15 s every 2 s (shorter than the 0.3 s grip release):
+    # each re-grip is a new hand placement, and a CK-SVM of 40 windows misreads some (as neutral, mostly).
+    hand = ROOT / "docs" / "dry-run" / "tactile-hand.txt"
     cues = tmp_path / "cues.jsonl"
     experimenter = tmp_path / "experimenter.toml"
     experimenter.write_text(EXPERIMENTER)
