@@ -45,7 +45,8 @@ def test_protocol_missing_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]
 def test_simulated_participant_needs_sim_devices(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["session", "--protocol", str(PILOT), "--participant", "P01", "--robot", "dds",
                  "--simulate-participant", "--out", str(tmp_path / "s")])
-    assert code == 2 and "--simulate-participant needs --robot sim" in _one_line_error(capsys)
+    # on the real path it needs the fake skin's port (tests/study/test_dry_run_e2e.py); never the simulated skin
+    assert code == 2 and "--simulate-participant on the real path needs --sensor PORT" in _one_line_error(capsys)
 
 
 def test_demo_out_is_never_replaced_silently(tmp_path: Path) -> None:

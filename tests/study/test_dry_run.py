@@ -132,3 +132,29 @@ def test_the_documented_dry_run_files_load() -> None:
     assert script.calibration_keys == ("a",) and [k for _, k in script.keys_for("tactile")] == ["t", "b", "r"]
     hand = HandScript.load(docs / "tactile-hand.txt")
     assert hand.intent_at(2.0) is Intent.SPEED_UP and hand.intent_at(3.05) is None
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--robot", "dds", "--sensor", "/dev/ttyACM0", "--experimenter", "x.toml"],
+         r"--experimenter: only for a dry run \(add --dry-run"),
+        (["--robot", "dds", "--sensor", "/dev/ttyACM0", "--prompt-cues", "c.jsonl"],
+         r"--prompt-cues: only for a dry run"),
+        (["--robot", "sim", "--sensor", "sim", "--simulate-participant", "--prompt-cues", "c.jsonl"],
+         r"--prompt-cues: for a dry run on the real path"),
+        (["--robot", "dds", "--sensor", "/dev/ttyACM0", "--dry-run", "--experimenter", "missing.toml"],
+         r"cannot read the experimenter script 'missing\.toml'"),
+    ],
+)
+def test_the_scripted_parts_are_for_dry_runs_only(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                  extra: list[str], message: str) -> None:
+    import re
+
+    from study.cli import main
+
+    out = tmp_path / "study"
+    code = main(["session", "--protocol", str(PILOT), "--participant", "P01", "--out", str(out), *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and re.search(message, err), err
+    assert not out.exists()  # refused before anything was registered
