@@ -107,6 +107,10 @@ def test_dry_run_of_the_real_path(tmp_path: Path, fake_stretch: Any, fake_skin: 
         ratings = rows(sub / f"cond-{condition}" / f"sub-{PID}_cond-{condition}_ratings.tsv")
         assert len(ratings) == 6 and all(1 <= int(r["value"]) <= 10 for r in ratings)
     assert (sub / f"sub-{PID}_interview.txt").read_text().strip() == "dry run of the real path"
+    provenance = model["provenance"][-1] if isinstance(model["provenance"], list) else model["provenance"]
+    assert provenance["sensor"] == skin.url and provenance["simulated_components"] == ["participant"]
+    assert provenance["sensor_preflight"]["dead_taxels"] == [[3, 2]]  # the preflight read the fake board too
+    assert "tactile sensor lost" in (sub / f"sub-{PID}_session.log").read_text()
 
     # Calibration from serial frames: raw ADC counts in the tare, the board's dead taxel found, 40 windows.
     report = json.loads((sub / "calib" / f"sub-{PID}_calib-report.json").read_text())
@@ -144,3 +148,9 @@ def test_dry_run_of_the_real_path(tmp_path: Path, fake_stretch: Any, fake_skin: 
     assert path_length(joystick) > 0.1
     voice = read_events(sub / "cond-voice" / f"sub-{PID}_cond-voice_events.jsonl")
     assert any(e["kind"] == "command" and e["linear"] > 0 for e in voice)
+
+    # The report reads the folder and says on its first screen that it is a dry run.
+    from study.cli import main
+
+    assert main(["analyze", str(study_dir), "--no-evaluate", "--out", str(tmp_path / "report")]) == 0
+    assert f"DRY RUN: 1 participant(s) (sub-{PID})" in (tmp_path / "report" / "report.html").read_text()
