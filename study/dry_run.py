@@ -1,27 +1,33 @@
 """Dry runs of the real path: a scripted experimenter, a simulated participant, and cues for the fake skin.
 
-``tacnav session --dry-run --experimenter FILE`` runs the live environment
+``tacnav session --dry-run`` on a real link and a sensor port (``tacnav
+fake-stretch``, ``tacnav fake-skin``) runs the live environment
 (:class:`~study.live_env.LiveEnvironment`: the robot link, the serial sensor,
-the pygame screens) with nobody at the keyboard and nobody at the robot:
+the pygame screens); :class:`DryRunEnvironment` lets each person in it be
+stood in for:
 
-* **The experimenter** is an :class:`ExperimenterScript`: what is typed at
-  the terminal's prompts (Enter for the tare and each briefing, a line of
-  interview notes), the keys pressed on the calibration accept screen, and
-  console keys at set times of each trial. Keys become pygame key events
-  posted to the screens' own queue, so the screens' real key handling runs.
-  The command line accepts ``--experimenter`` only with ``--dry-run``, which
-  marks the data as a dry run: a real session cannot pick it up by accident.
-* **The participant** is the demo's :class:`~study.participant_sim.SimulatedParticipant`:
-  it moves an SDL virtual joystick (the real joystick controller reads it
-  through pygame), says its voice commands as text into the real voice
-  controller (no microphone or recogniser, so no voice enrolment), and
-  answers the questionnaire by key presses on the real questionnaire window.
-  Its hand on the tactile skin is ``tacnav fake-skin`` in a process of its
-  own, on the port given to ``--sensor``.
+* **The experimenter** (``--experimenter FILE``) is an :class:`ExperimenterScript`:
+  what is typed at the terminal's prompts (Enter for the tare and each
+  briefing, a line of interview notes), the keys pressed on the calibration
+  accept screen, and console keys at set times of each trial. Keys become
+  pygame key events posted to the screens' own queue, so the screens' real
+  key handling runs. Without it, a person types and presses them.
+* **The participant** (``--simulate-participant``) is the demo's
+  :class:`~study.participant_sim.SimulatedParticipant`: it moves an SDL
+  virtual joystick (the real joystick controller reads it through pygame),
+  says its voice commands as text into the real voice controller (no
+  microphone or recogniser, so no voice enrolment), and answers the
+  questionnaire by key presses on the real questionnaire window. Its hand on
+  the tactile skin is ``tacnav fake-skin`` in a process of its own, on the
+  port given to ``--sensor``.
 * **Cues** (``--prompt-cues FILE``) tell that fake skin what the screens show:
   each calibration prompt, the calibration's end, and each trial's start and
   end, as lines of :func:`interfaces.tactile.fake_hand.format_cue` that
   ``tacnav fake-skin --follow-prompts FILE`` reads.
+
+The command line takes ``--experimenter`` and ``--prompt-cues`` only with
+``--dry-run`` (a simulated participant is a dry run by itself), which marks
+the data as a dry run: a real session never takes its keys from a script.
 
 Experimenter script (TOML), every key optional::
 
