@@ -61,6 +61,17 @@ def start_fake_stretch(domain: int, *extra: str, timeout: float = 20.0) -> subpr
     return proc
 
 
+def _kill_all(procs: list[subprocess.Popen[str]]) -> None:
+    """End the stand-ins a test started (those still running) and close their pipes."""
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(timeout=10)
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
+
+
 @pytest.fixture
 def fake_stretch(dds_domain: int) -> Iterator[Callable[..., subprocess.Popen[str]]]:
     """Factory: ``fake_stretch(*args)`` starts a stand-in on this run's domain; all are killed after."""
@@ -72,13 +83,7 @@ def fake_stretch(dds_domain: int) -> Iterator[Callable[..., subprocess.Popen[str
         return proc
 
     yield start
-    for proc in procs:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait(timeout=10)
-        for stream in (proc.stdout, proc.stderr):
-            if stream is not None:
-                stream.close()
+    _kill_all(procs)
 
 
 _FAKE_SKIN_READY = re.compile(r"^fake-skin: ready on (\S+) \(")
@@ -141,10 +146,4 @@ def fake_skin() -> Iterator[Callable[..., FakeSkinProcess]]:
         return FakeSkinProcess(proc, timeout)
 
     yield start
-    for proc in procs:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait(timeout=10)
-        for stream in (proc.stdout, proc.stderr):
-            if stream is not None:
-                stream.close()
+    _kill_all(procs)
