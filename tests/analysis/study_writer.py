@@ -174,7 +174,6 @@ def write_run(study: StudyFolder, pid: str, condition: str, plan: RunPlan) -> No
         BagRecorder(layout.cond_file(pid, condition, "bag")),
         TsvAppender(layout.cond_file(pid, condition, "trajectory.csv"), TRAJECTORY_COLUMNS),
     )
-    rec.begin(clock)  # the trial's time base, as run_trial fixes it
     samples, phases = _samples(plan, study.protocol.task.timeout_s)
     time_base = rec.begin(clock)  # as run_trial does: the trial's one clock offset, before anything is recorded
     rec("trial_start", condition=condition, participant_id=pid, simulated=True, **time_base.record())
