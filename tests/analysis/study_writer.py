@@ -192,7 +192,7 @@ def write_run(study: StudyFolder, pid: str, condition: str, plan: RunPlan) -> No
             rec("command", linear=command.linear, angular=command.angular, source=condition)
             last = command
         rec.bag.write_odometry(t, OdometrySample(t, x, y, yaw, v, w))
-        rec.trajectory.append({"t": t, "x": x, "y": y, "yaw": yaw, "linear": v, "angular": w,
+        rec.append_trajectory({"t": t, "x": x, "y": y, "yaw": yaw, "linear": v, "angular": w,
                                "cmd_linear": v, "cmd_angular": 0.0, "intent": "neutral", "phase": phase})
     if plan.end == "killed":
         _kill(rec)
