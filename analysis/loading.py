@@ -12,7 +12,6 @@ import json
 import logging
 import math
 import re
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +19,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from interfaces.compat import tomllib
 
 __all__ = [
     "ConditionRun",

@@ -11,7 +11,7 @@ from __future__ import annotations
 import io
 import logging
 from dataclasses import asdict, dataclass, field
-from datetime import UTC, datetime
+from datetime import datetime, timezone
 from pathlib import Path
 
 import pandas as pd
@@ -64,7 +64,7 @@ class Analysis:
     classification: ClassificationSummary | None
     n_complete: int
     room: object = None
-    generated: str = field(default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
+    generated: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
     @property
     def min_holm_p(self) -> float:

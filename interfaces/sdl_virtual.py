@@ -21,8 +21,8 @@ import glob
 import logging
 from pathlib import Path
 from types import TracebackType
-from typing import Self
 
+from interfaces.compat import Self
 from interfaces.errors import DeviceError
 
 __all__ = ["VirtualJoystick", "sdl_library"]

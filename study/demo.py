@@ -23,7 +23,7 @@ from typing import Any
 from study.counterbalance import participant_count_warning
 from study.errors import StorageError
 from study.participant_sim import SimulatedParticipant, model_record
-from study.protocol import Protocol, load_protocol
+from study.protocol import DEFAULT_PROTOCOL, Protocol, load_protocol
 from study.registry import StudyFolder
 from study.runner import run_participant
 from study.sim_env import SimEnvironment
@@ -33,7 +33,6 @@ __all__ = ["DEFAULT_PROTOCOL", "DemoResult", "prepare_out", "run_demo"]
 
 log = logging.getLogger(__name__)
 
-DEFAULT_PROTOCOL = Path(__file__).resolve().parents[1] / "protocols" / "pilot.toml"
 
 
 @dataclass

@@ -12,13 +12,13 @@ from __future__ import annotations
 import hashlib
 import importlib
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from interfaces.compat import tomllib
 from interfaces.types import Intent
 from study.errors import ProtocolError
 
@@ -30,6 +30,8 @@ __all__ = [
     "QuestionnaireSpec",
     "StudySpec",
     "TaskSpec",
+    "DEFAULT_PROTOCOL",
+    "PROTOCOLS_DIR",
     "load_protocol",
 ]
 
@@ -40,6 +42,11 @@ CONTROLLERS: dict[str, tuple[str, str]] = {
     "voice": ("interfaces.voice", "VoiceConfig"),
 }
 _PHASES = ("start", "reached_table", "picked_bottle", "returned")
+
+#: The protocols that ship with the package (``protocols/`` of a clone; package data of an install).
+PROTOCOLS_DIR = Path(__file__).resolve().parent / "protocols"
+#: The pilot study's protocol: the default of ``tacnav demo``.
+DEFAULT_PROTOCOL = PROTOCOLS_DIR / "pilot.toml"
 
 
 class _Section:

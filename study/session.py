@@ -21,10 +21,10 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
+from interfaces.compat import StrEnum
 from study.errors import SessionStateError, StorageError
 from study.storage import atomic_write, to_json
 

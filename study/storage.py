@@ -144,7 +144,7 @@ def to_json(value: Any) -> str:
 
 def wall_now() -> str:
     """Current wall-clock time, ISO 8601 UTC with microseconds."""
-    return dt.datetime.now(dt.UTC).isoformat(timespec="microseconds").replace("+00:00", "Z")
+    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="microseconds").replace("+00:00", "Z")
 
 
 class _AppendFile:

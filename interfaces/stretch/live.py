@@ -30,9 +30,9 @@ import logging
 import math
 import threading
 from types import TracebackType
-from typing import Self
 
 from interfaces.clock import Clock, MonotonicClock
+from interfaces.compat import Self
 from interfaces.errors import RobotLinkError
 from interfaces.events import EventSink, null_sink
 from interfaces.stretch.health import OdometryMonitor

@@ -35,9 +35,9 @@ from __future__ import annotations
 
 import logging
 from types import TracebackType
-from typing import Self
 
 from interfaces.clock import Clock, ManualClock
+from interfaces.compat import Self
 from interfaces.errors import RobotLinkError
 from interfaces.events import EventSink, null_sink
 from interfaces.stretch.kinematics import BaseParams, DiffDriveBase, relative

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from typing import Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -25,6 +24,7 @@ from sklearn.svm import SVC
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from interfaces.compat import Self
 from interfaces.tactile.kernel import cylindrical_distances, min_over_shifts, shift_penalty, shifted_sq_distances
 
 __all__ = ["CylindricalKernelSVC", "CylindricalKernelSearchCV"]

@@ -7,12 +7,12 @@ around the circumference (and wrap), columns along the handle's axis.
 
 from __future__ import annotations
 
-from typing import Self
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
+
+from interfaces.compat import Self
 
 __all__ = ["FEATURE_NAMES", "FeatureExtractor", "Flattener", "MapStandardizer", "extract_features"]
 

@@ -45,6 +45,9 @@ ALLOWED_TYPES: tuple[str, ...] = (
     "pyriemann.estimation.Covariances",
     "sklearn.metrics._scorer._PassthroughScorer",
     "sklearn.model_selection._split.StratifiedKFold",
+    # scikit-learn 1.7 (the last release for Python 3.10) keeps these plain records in fitted pipelines
+    "sklearn.utils._metadata_requests.MetadataRequest",
+    "sklearn.utils._metadata_requests.MethodMetadataRequest",
 )
 
 _FORMAT = "tacnav-classifier"

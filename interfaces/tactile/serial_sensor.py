@@ -18,12 +18,13 @@ from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from interfaces.clock import Clock, MonotonicClock
+from interfaces.compat import Self
 from interfaces.errors import SensorDisconnectedError, SensorTimeoutError
 from interfaces.tactile.wire import N_COLS, N_ROWS, RawFrame, WireStats, make_decoder
 from interfaces.types import TactileFrame

@@ -307,9 +307,8 @@ def _filter_params(f: OutputFilter) -> dict[str, Any]:
 
 def _pilot_tactile() -> dict[str, Any]:
     """``[conditions.tactile]`` of the shipped pilot protocol."""
-    import tomllib
-    from pathlib import Path
+    from interfaces.compat import tomllib
+    from study.protocol import DEFAULT_PROTOCOL
 
-    path = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
-    return dict(tomllib.loads(path.read_text())["conditions"]["tactile"])
+    return dict(tomllib.loads(DEFAULT_PROTOCOL.read_text())["conditions"]["tactile"])
 

@@ -22,13 +22,13 @@ import subprocess
 import sys
 import threading
 import time
-import tomllib
 from collections.abc import Callable, Sequence
-from pathlib import Path
 
+from interfaces.compat import tomllib
 from interfaces.types import Pose2D, Velocity
+from study.protocol import DEFAULT_PROTOCOL
 
-PROTOCOL = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
+PROTOCOL = DEFAULT_PROTOCOL
 PERIOD = 0.05  # 20 Hz control
 
 # (command, seconds): straight, arc left, turn right in place, straight, stop.

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
         use_loopback_profile()
     params = BaseParams()
     if args.protocol:
-        import tomllib
+        from interfaces.compat import tomllib
 
         with open(args.protocol, "rb") as f:
             params = BaseParams.from_mapping(tomllib.load(f))

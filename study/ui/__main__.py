@@ -13,16 +13,17 @@ import math
 import statistics
 import sys
 import time
-import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from interfaces.compat import tomllib
 from interfaces.types import Intent, OdometrySample, Pose2D, Velocity
 from study.live import LiveSnapshot
+from study.protocol import DEFAULT_PROTOCOL
 
-_PROTOCOL = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
+_PROTOCOL = DEFAULT_PROTOCOL
 
 
 def _preview_console(protocol: dict, args: argparse.Namespace) -> None:

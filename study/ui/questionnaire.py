@@ -18,8 +18,9 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Mapping, Sequence
-from typing import Any, Self
+from typing import Any
 
+from interfaces.compat import Self
 from interfaces.sdl_events import get_events
 from study.ui import draw
 from study.ui.ratings import (

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
+from interfaces.compat import Self
 from study.ui import draw
 
 __all__ = ["Window"]

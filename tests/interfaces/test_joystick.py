@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 import pytest
 
+from interfaces.compat import tomllib
 from interfaces.errors import JoystickError
 from interfaces.events import EventRecorder
 from interfaces.joystick import JoystickConfig, JoystickController, axes_to_velocity

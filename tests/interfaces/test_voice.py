@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import csv
 import math
-import tomllib
 from pathlib import Path
 
 import pytest
 
 from interfaces.clock import ManualClock
+from interfaces.compat import tomllib
 from interfaces.events import EventRecorder
 from interfaces.types import Controller, Intent, OdometrySample, Velocity
 from interfaces.voice import Recognition, VoiceConfig, VoiceController, parse_command

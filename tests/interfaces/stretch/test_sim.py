@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import math
 import time
-import tomllib
 from pathlib import Path
 
 import pytest
 
 from interfaces.clock import ManualClock
+from interfaces.compat import tomllib
 from interfaces.errors import RobotLinkError
 from interfaces.events import EventRecorder
 from interfaces.stretch import open_robot_link

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 
 import numpy as np
@@ -14,6 +15,11 @@ from interfaces.errors import OptionalDependencyError
 from interfaces.tactile import make_intent_classifier
 from interfaces.tactile.cnn import TactileCNN
 from interfaces.tactile.skin import grip_dataset
+
+#: torch is the `cnn` extra; the Python 3.10 run has none (PyPI has only a multi-GB CUDA build there).
+needs_torch = pytest.mark.skipif(
+    importlib.util.find_spec("torch") is None, reason="torch not installed (the cnn extra; no CPU wheel for this Python)"
+)
 
 
 @pytest.fixture(autouse=True)
@@ -33,6 +39,7 @@ def _fast(model, **params):  # fewer epochs keeps the tests quick
     return model.set_params(**{f"cnn__{k}": v for k, v in params.items()})
 
 
+@needs_torch
 @pytest.mark.parametrize("method", ["cnn", "cnn-circular"])
 def test_cnn_beats_chance(method: str, split: tuple[np.ndarray, ...]) -> None:
     X_tr, X_te, y_tr, y_te = split
@@ -46,6 +53,7 @@ def test_cnn_beats_chance(method: str, split: tuple[np.ndarray, ...]) -> None:
     assert np.mean(model.predict(X_te) == y_te) >= 0.4  # chance 0.2, 40 windows
 
 
+@needs_torch
 def test_cnn_is_deterministic_for_a_seed(split: tuple[np.ndarray, ...]) -> None:
     X_tr, X_te, y_tr, _ = split
     base = _fast(make_intent_classifier("cnn", random_state=7), max_epochs=25, weight_decays=(1e-3,))
@@ -57,6 +65,7 @@ def test_cnn_is_deterministic_for_a_seed(split: tuple[np.ndarray, ...]) -> None:
     assert not np.array_equal(other.fit(X_tr, y_tr).predict_proba(X_te), first.predict_proba(X_te))
 
 
+@needs_torch
 def test_fit_leaves_global_torch_state_alone(split: tuple[np.ndarray, ...]) -> None:
     import torch
 
@@ -68,6 +77,7 @@ def test_fit_leaves_global_torch_state_alone(split: tuple[np.ndarray, ...]) -> N
     assert torch.equal(torch.random.get_rng_state(), state)
 
 
+@needs_torch
 def test_circular_padding_wraps_rows_only() -> None:
     import torch
 
@@ -82,6 +92,7 @@ def test_circular_padding_wraps_rows_only() -> None:
     assert torch.all(padded[0, 0, :, 0] == 0) and torch.all(padded[0, 0, :, -1] == 0)
 
 
+@needs_torch
 def test_cnn_input_errors() -> None:
     with pytest.raises(ValueError, match=r"feature maps of shape \(n, C, rows, cols\), got shape \(3, 55\)"):
         TactileCNN().fit(np.zeros((3, 55)), np.arange(3))
@@ -95,6 +106,7 @@ def test_without_torch_cnn_says_how_to_install(monkeypatch: pytest.MonkeyPatch) 
         make_intent_classifier("cnn")
 
 
+@needs_torch
 def test_shift_augmentation_is_a_row_roll_per_sample() -> None:
     import torch
 

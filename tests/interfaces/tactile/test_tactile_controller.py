@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import threading
-import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -14,6 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from interfaces.clock import ManualClock
+from interfaces.compat import tomllib
 from interfaces.errors import SensorDisconnectedError
 from interfaces.events import EventRecorder
 from interfaces.tactile.controller import (

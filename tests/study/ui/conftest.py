@@ -6,7 +6,6 @@ here is a real pygame display surface without a screen.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -14,6 +13,8 @@ from typing import Any
 import numpy as np
 import pygame
 import pytest
+
+from interfaces.compat import tomllib
 
 ROOT = Path(__file__).resolve().parents[3]
 DOCS_IMG = ROOT / "docs" / "img"
