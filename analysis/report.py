@@ -21,9 +21,10 @@ from matplotlib.lines import Line2D
 from analysis import plots
 from analysis.classification import ClassificationSummary, summarize_classification
 from analysis.loading import Study, load_study
-from analysis.ratings import oriented_ratings, raw_tlx, summarize_ratings
+from analysis.ratings import oriented_ratings, rating_items, raw_tlx, summarize_ratings
 from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
 from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
+from analysis.wide import ratings_wide, wide_by_condition
 
 __all__ = ["Analysis", "FigureFile", "analyze", "build_report", "default_out_dir"]
 
@@ -107,6 +108,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     tables["ratings_summary"] = summarize_ratings(study.ratings, study.protocol, conditions)
     tlx = raw_tlx(study.ratings, conditions)
     tables["raw_tlx_per_participant"] = tlx
+    items = [item.key for item in rating_items(study.protocol)]
+    tables["ratings_wide"] = ratings_wide(study.ratings, tlx, study.participants, items=items, conditions=conditions)
     tests_long = pd.concat(
         [
             scored[["participant_id", "condition", "item", "score"]].rename(columns={"item": "metric", "score": "value"}),
@@ -124,6 +127,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     traces = load_traces(study, room)
     metrics = task_metrics(study, room, traces)
     tables["task_metrics_per_run"] = metrics
+    tables["task_metrics_wide"] = wide_by_condition(metrics, study.participants, metrics=list(METRICS),
+                                                    conditions=conditions)
     summary_rows = []
     for key, info in METRICS.items():
         for condition in conditions:
