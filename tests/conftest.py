@@ -26,6 +26,16 @@ os.environ["CYCLONEDDS_URI"] = _PROFILE.as_uri()
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+@pytest.fixture(scope="session")
+def demo_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``tacnav demo --participants 6 --seed 3`` run once per test session (treat as read-only)."""
+    from study.cli import main
+
+    out = tmp_path_factory.mktemp("demo") / "study"
+    assert main(["demo", "--participants", "6", "--seed", "3", "--out", str(out)]) == 0
+    return out
+
+
 @pytest.fixture
 def dds_domain() -> int:
     """A DDS domain id of this test run's own (loopback profile already set).

@@ -14,4 +14,5 @@ COMMANDS: dict[str, str] = {
     "voice": "study.commands.voice",
     "bench": "study.commands.bench",
     "protocol": "study.commands.protocol",
+    "export": "study.commands.export",
 }

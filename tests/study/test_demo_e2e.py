@@ -20,10 +20,9 @@ ITEMS = ("mental", "physical", "temporal", "performance", "frustration", "intuit
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("demo") / "study"
-    assert main(["demo", "--participants", "6", "--seed", "3", "--out", str(out)]) == 0
-    return out
+def demo(demo_study: Path) -> Path:
+    """The session's ``tacnav demo --participants 6 --seed 3`` (tests/conftest.py)."""
+    return demo_study
 
 
 def test_layout_and_description(demo: Path) -> None:
