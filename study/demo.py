@@ -77,6 +77,7 @@ def run_demo(
     report: bool = True,
     jobs: int = 1,
     on_progress: Callable[[str, str, str | None], None] | None = None,
+    lsl: bool = False,
 ) -> DemoResult:
     """Run the simulated study into ``out``.
 
@@ -93,10 +94,18 @@ def run_demo(
         data depends only on ``seed`` and its index, not on ``jobs``).
     on_progress : callable, optional
         ``on_progress(participant_id, stage, condition)``.
+    lsl : bool
+        Open LabStreamingLayer outlets for every trial (``study.lsl``), on
+        127.0.0.1 only: the demo points liblsl at the shipped loopback config.
     """
     if isinstance(participants, bool) or not isinstance(participants, int) or participants < 1:
         raise UsageError(f"--participants {participants!r}: expected an integer >= 1")
     protocol = protocol or load_protocol(DEFAULT_PROTOCOL)
+    if lsl:
+        from interfaces.lsl import require_pylsl, use_loopback_config
+
+        require_pylsl()
+        use_loopback_config()  # before any outlet; inherited by the worker processes
     started = time.perf_counter()
     prepare_out(out, force=force)
     study = StudyFolder.open_or_create(out, protocol, simulated=True)
@@ -113,9 +122,10 @@ def run_demo(
     jobs = max(1, min(jobs, participants))
     if jobs == 1:
         for index, pid in enumerate(ids):
-            _run_one(out, protocol.path, pid, index, seed, None if on_progress is None else _Direct(on_progress))
+            progress = None if on_progress is None else _Direct(on_progress)
+            _run_one(out, protocol.path, pid, index, seed, progress, lsl)
     else:
-        _run_parallel(out, protocol.path, ids, seed, jobs, on_progress)
+        _run_parallel(out, protocol.path, ids, seed, jobs, on_progress, lsl)
     report_path = None
     if report:
         if on_progress:
@@ -134,13 +144,20 @@ class _Direct:
         self.callback(*item)
 
 
-def _run_one(out: Path, protocol_path: Path, pid: str, index: int, seed: int, progress: Any) -> str:
+def _run_one(
+    out: Path, protocol_path: Path, pid: str, index: int, seed: int, progress: Any, lsl: bool = False
+) -> str:
     """One participant's whole session (in this process or a worker)."""
     protocol = load_protocol(protocol_path)
     study = StudyFolder.open_or_create(out, protocol, simulated=True)
     env = SimEnvironment(protocol, SimulatedParticipant(index, seed))
     notify = None if progress is None else (lambda stage, cond: progress.put((pid, stage, cond)))
-    run_participant(study, pid, env, on_stage=notify)
+    streams = None
+    if lsl:
+        from study.lsl import lsl_streams
+
+        streams = lsl_streams(protocol, simulated=True)
+    run_participant(study, pid, env, on_stage=notify, streams=streams)
     return pid
 
 
@@ -158,7 +175,7 @@ def _single_threaded_blas() -> None:
 
 def _run_parallel(
     out: Path, protocol_path: Path, ids: list[str], seed: int, jobs: int,
-    on_progress: Callable[[str, str, str | None], None] | None,
+    on_progress: Callable[[str, str, str | None], None] | None, lsl: bool = False,
 ) -> None:
     """Participants in ``jobs`` worker processes (spawned: no SDL or thread state is inherited)."""
     import multiprocessing as mp
@@ -171,7 +188,9 @@ def _run_parallel(
         ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_single_threaded_blas) as pool,
     ):
         progress = manager.Queue()
-        pending = {pool.submit(_run_one, out, protocol_path, pid, i, seed, progress) for i, pid in enumerate(ids)}
+        pending = {
+            pool.submit(_run_one, out, protocol_path, pid, i, seed, progress, lsl) for i, pid in enumerate(ids)
+        }
         while pending:
             done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             for future in done:

@@ -29,12 +29,13 @@ from study.storage import (
     write_participants,
 )
 
-__all__ = ["StudyFolder"]
+__all__ = ["StudyFolder", "tacnav_version"]
 
 log = logging.getLogger(__name__)
 
 
-def _tacnav_version() -> str:
+def tacnav_version() -> str:
+    """The installed tacnav's version ("unknown" from a bare checkout)."""
     try:
         return version("tacnav")
     except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
@@ -81,7 +82,7 @@ class StudyFolder:
                     "simulated": simulated,
                     "protocol_file": protocol.path.name,
                     "protocol_sha256": protocol.sha256,
-                    "tacnav_version": _tacnav_version(),
+                    "tacnav_version": tacnav_version(),
                     "created_wall": wall_now(),
                 },
                 indent=2,

@@ -32,7 +32,7 @@ from study.errors import DataRefusalError
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
 from study.storage import EventLog, StudyLayout, TsvAppender, atomic_write, make_dirs, read_events
-from study.trial import TRAJECTORY_COLUMNS, TrialOutcome, TrialRecorder, TrialSetup, run_trial
+from study.trial import TRAJECTORY_COLUMNS, StreamFactory, TrialOutcome, TrialRecorder, TrialSetup, run_trial
 
 __all__ = ["Environment", "TrialParts", "run_participant", "trial_outcome_from_events"]
 
@@ -143,6 +143,7 @@ def run_participant(
     resume: bool = False,
     on_stage: Callable[[str, str | None], None] | None = None,
     until: State = State.DONE,
+    streams: StreamFactory | None = None,
 ) -> SessionModel:
     """Run (or resume) a participant's session to ``done``.
 
@@ -159,6 +160,9 @@ def run_participant(
     until : State
         Stop when the session reaches this state (``State.BRIEFING``: only
         calibrate, as ``tacnav calibrate`` does).
+    streams : callable, optional
+        ``streams(participant_id, condition, trial_clock)`` opens live streams
+        for each trial (``study.lsl.lsl_streams``: LabStreamingLayer outlets).
 
     Raises
     ------
@@ -221,7 +225,7 @@ def run_participant(
                 notify("running", cond)
                 if calibration is None and protocol.condition(cond)["controller"] == "tactile":
                     calibration = _load_calibration(calib_paths)
-                outcome = _run_condition(study, pid, cond, env, calibration or {"paths": calib_paths})
+                outcome = _run_condition(study, pid, cond, env, calibration or {"paths": calib_paths}, streams)
                 session.send("end_trial", reason=outcome.reason)
             elif state is State.QUESTIONNAIRE:
                 cond = model.current
@@ -243,7 +247,8 @@ def run_participant(
 
 
 def _run_condition(
-    study: StudyFolder, pid: str, cond: str, env: Environment, calibration: Mapping[str, Any]
+    study: StudyFolder, pid: str, cond: str, env: Environment, calibration: Mapping[str, Any],
+    streams: StreamFactory | None = None,
 ) -> TrialOutcome:
     layout = study.layout
     protocol = study.protocol
@@ -267,6 +272,8 @@ def _run_condition(
         parts = env.trial(cond, rec, calibration)
         parts_holder["parts"] = parts
         clock_box["clock"] = parts.clock
+        if streams is not None:
+            rec.attach(streams(pid, cond, parts.clock))
         setup = TrialSetup(
             participant_id=pid,
             condition=cond,

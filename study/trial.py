@@ -20,11 +20,12 @@ import logging
 import math
 import time
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from interfaces.clock import Clock, ManualClock
 from interfaces.errors import DeviceError, RobotLinkError, SensorError
@@ -33,7 +34,10 @@ from study.bag import BagRecorder
 from study.live import LiveSnapshot
 from study.storage import EventLog, TsvAppender
 
-__all__ = ["TRAJECTORY_COLUMNS", "FrameFeed", "TrialActor", "TrialOutcome", "TrialRecorder", "TrialSetup", "run_trial"]
+__all__ = [
+    "TRAJECTORY_COLUMNS", "FrameFeed", "TrialActor", "TrialOutcome", "TrialRecorder", "TrialSetup", "TrialStream",
+    "StreamFactory", "run_trial",
+]
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +71,32 @@ class TrialActor(Protocol):
     """
 
     def act(self, now: float, pose: Pose2D | None, phase: str) -> list[str]: ...
+
+
+class TrialStream(Protocol):
+    """Something else that records a trial as it runs (LabStreamingLayer outlets: ``interfaces.lsl``).
+
+    The :class:`TrialRecorder` hands it every event and every command,
+    odometry sample and tactile frame it records, stamped on the trial clock
+    (s). ``opened_event()`` is the event the recorder logs right after
+    ``trial_start`` (its clock offsets).
+    """
+
+    def opened_event(self) -> tuple[str, dict[str, Any]]: ...
+
+    def event(self, t: float, kind: str, fields: Mapping[str, Any]) -> None: ...
+
+    def command(self, t: float, velocity: Velocity) -> None: ...
+
+    def odometry(self, t: float, odom: OdometrySample) -> None: ...
+
+    def tactile(self, t: float, taxels: NDArray[np.floating]) -> None: ...
+
+    def close(self) -> None: ...
+
+
+#: ``open(participant_id, condition, trial_clock)`` -> a trial's stream (attached to its recorder).
+StreamFactory = Callable[[str, str, Clock], TrialStream]
 
 
 class ConsoleLike(Protocol):
@@ -151,22 +181,37 @@ class TrialOutcome:
 
 
 class TrialRecorder:
-    """The files of one condition: event log, bag, trajectory CSV.
+    """The files of one condition: event log, bag, trajectory CSV; and any live streams.
 
     It is also the event sink handed to the controller and the link, so their
-    events land in the log and the ``intent`` ones also in the bag.
+    events land in the log and the ``intent`` ones also in the bag. Commands,
+    odometry and tactile frames go to the bag and to every attached
+    :class:`TrialStream` (:meth:`attach`).
     """
 
     def __init__(self, events: EventLog, bag: BagRecorder, trajectory: TsvAppender) -> None:
         self.events, self.bag, self.trajectory = events, bag, trajectory
+        self.streams: list[TrialStream] = []
+        self._unannounced: list[TrialStream] = []
         self.intent: Intent | None = None  # last emitted
         self.raw: Intent | None = None
         self.buffer: tuple[Intent, ...] = ()
         self.counts: dict[str, int] = {}
 
+    def attach(self, stream: TrialStream) -> None:
+        """Also send everything from now on to ``stream``; its ``opened_event`` is logged after ``trial_start``."""
+        self.streams.append(stream)
+        self._unannounced.append(stream)
+
     def __call__(self, kind: str, /, **fields: Any) -> None:
         self.events(kind, **fields)
+        for stream in self.streams:
+            stream.event(self.events.clock.now(), kind, fields)
         self.counts[kind] = self.counts.get(kind, 0) + 1
+        if kind == "trial_start":  # the log opens with trial_start; the streams' clocks follow it
+            while self._unannounced:
+                opened_kind, opened = self._unannounced.pop(0).opened_event()
+                self(opened_kind, **opened)
         if kind == "intent":
             emitted = fields.get("intent")
             raw = fields.get("raw")
@@ -181,6 +226,24 @@ class TrialRecorder:
             self.bag.write_intent(self.events.clock.now(), str(fields["command"]))
             self.intent = Intent(fields["command"]) if fields["command"] in Intent._value2member_map_ else None
 
+    def command(self, t: float, velocity: Velocity) -> None:
+        """What left the safety gate at trial time ``t`` (s): the bag's ``/stretch/cmd_vel`` and the streams."""
+        self.bag.write_command(t, velocity)
+        for stream in self.streams:
+            stream.command(t, velocity)
+
+    def odometry(self, t: float, odom: OdometrySample) -> None:
+        """A new odometry sample, read at trial time ``t`` (s)."""
+        self.bag.write_odometry(t, odom)
+        for stream in self.streams:
+            stream.odometry(t, odom)
+
+    def tactile(self, frame: TactileFrame) -> None:
+        """A tactile frame, at its own arrival time."""
+        self.bag.write_tactile(frame.t, frame.taxels)
+        for stream in self.streams:
+            stream.tactile(frame.t, frame.taxels)
+
     def boundary(self) -> None:
         """A task boundary: everything so far to disk (events, bag chunk, trajectory)."""
         self.events.sync()
@@ -188,9 +251,13 @@ class TrialRecorder:
         self.trajectory.sync()
 
     def close(self) -> None:
-        self.bag.close()
-        self.trajectory.close()
-        self.events.close()
+        try:
+            for stream in self.streams:
+                stream.close()
+        finally:
+            self.bag.close()
+            self.trajectory.close()
+            self.events.close()
 
 
 def _frame_sink(controller: Any) -> Callable[[TactileFrame], Any]:
@@ -281,7 +348,7 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                     try:
                         for frame in s.feed.frames(now):
                             feed_frame(frame)
-                            rec.bag.write_tactile(frame.t, frame.taxels)
+                            rec.tactile(frame)
                             if publish_tactile is not None:
                                 publish_tactile(frame)
                             taxels = frame.taxels
@@ -319,14 +386,14 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                 if rec.intent is not None:
                     publish_intent(rec.intent)  # lab tools can watch /tacnav/intent live
             # 4. record command and odometry
-            rec.bag.write_command(now, sent)
+            rec.command(now, sent)
             if last_cmd is None or (sent.linear, sent.angular) != (last_cmd.linear, last_cmd.angular):
                 rec("command", linear=sent.linear, angular=sent.angular, source=s.condition)
                 outcome.n_commands += 1
                 last_cmd = sent
             if odom is not None and odom.t != last_odom_t:
                 last_odom_t = odom.t
-                rec.bag.write_odometry(now, odom)
+                rec.odometry(now, odom)
                 if origin is None:
                     origin = odom.pose
                 pose = s.room.locate(odom.pose, origin) if s.room is not None else odom.pose

@@ -1,8 +1,9 @@
-"""Test-wide setup: headless SDL, and DDS on loopback only.
+"""Test-wide setup: headless SDL, and DDS and LabStreamingLayer on loopback only.
 
-These variables are set before any test module imports pygame or cyclonedds:
-every DDS participant a test creates (in this process or in a subprocess that
-inherits the environment) uses the project's loopback profile.
+These variables are set before any test module imports pygame, cyclonedds or
+pylsl: every DDS participant a test creates (in this process or in a subprocess
+that inherits the environment) uses the project's loopback profile, and every
+LSL outlet and resolver the project's ``lsl_api.cfg`` (127.0.0.1 only).
 """
 
 from __future__ import annotations
@@ -17,22 +18,28 @@ from pathlib import Path
 import pytest
 
 _PROFILE = Path(__file__).resolve().parents[1] / "interfaces" / "stretch" / "cyclonedds-loopback.xml"
+_LSL_CONFIG = Path(__file__).resolve().parents[1] / "interfaces" / "lsl_api.cfg"
 
 os.environ["SDL_VIDEODRIVER"] = "dummy"
 os.environ["SDL_AUDIODRIVER"] = "dummy"
 os.environ["SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS"] = "1"  # joysticks read with a (dummy) window open
 os.environ["PYGAME_HIDE_SUPPORT_PROMPT"] = "1"
 os.environ["CYCLONEDDS_URI"] = _PROFILE.as_uri()
+os.environ["LSLAPICFG"] = str(_LSL_CONFIG)  # liblsl on 127.0.0.1 only, before any test makes an outlet
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
 @pytest.fixture(scope="session")
 def demo_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """``tacnav demo --participants 6 --seed 3`` run once per test session (treat as read-only)."""
+    """``tacnav demo --participants 6 --seed 3 --lsl`` run once per test session (treat as read-only).
+
+    With ``--lsl`` every trial also opens its LabStreamingLayer outlets (on
+    127.0.0.1, nobody listening), so the demo's data is checked with them on.
+    """
     from study.cli import main
 
     out = tmp_path_factory.mktemp("demo") / "study"
-    assert main(["demo", "--participants", "6", "--seed", "3", "--out", str(out)]) == 0
+    assert main(["demo", "--participants", "6", "--seed", "3", "--lsl", "--out", str(out)]) == 0
     return out
 
 

@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "BINARY_FRAME_SIZE",
+    "NOMINAL_RATE_HZ",
     "N_COLS",
     "N_ROWS",
     "N_TAXELS",
@@ -65,6 +66,7 @@ logger = logging.getLogger(__name__)
 N_ROWS = 11
 N_COLS = 5
 N_TAXELS = N_ROWS * N_COLS
+NOMINAL_RATE_HZ = 50.0  # the board streams about 50 frames per second (the rate a stream of frames advertises)
 SYNC = b"\xaa\x55"
 SEQ_MODULUS = 1 << 16
 _HEADER = struct.Struct("<2sBH")  # sync, n_taxels, seq

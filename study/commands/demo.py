@@ -20,6 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-report", action="store_true", help="skip the analysis")
     parser.add_argument("--jobs", type=int, default=None, metavar="J",
                         help="participants simulated in parallel processes (default: min(2, CPUs))")
+    parser.add_argument("--lsl", action="store_true",
+                        help="stream every trial to LabStreamingLayer (needs tacnav[lsl]; 127.0.0.1 only, docs/lsl.md)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
         result = run_demo(
             args.out, participants=args.participants, seed=args.seed, protocol=protocol,
             force=args.force, report=not args.no_report, on_progress=on_progress,
-            jobs=args.jobs if args.jobs is not None else min(2, os.cpu_count() or 1),
+            jobs=args.jobs if args.jobs is not None else min(2, os.cpu_count() or 1), lsl=args.lsl,
         )
         progress.update(task, completed=total, description="done")
     if result.warning:

@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="with --simulate-participant: its seed")
     parser.add_argument("--domain", type=int, default=None, help="DDS domain id for --robot dds")
     parser.add_argument("--fullscreen", action="store_true", help="participant screens fill the display")
+    parser.add_argument("--lsl", action="store_true",
+                        help="stream every trial to LabStreamingLayer (needs tacnav[lsl]; liblsl's own config: "
+                             "LSLAPICFG or lsl_api.cfg, docs/lsl.md)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,6 +48,11 @@ def run(args: argparse.Namespace) -> int:
     simulated = bool(args.simulate_participant)
     if simulated and (args.robot != "sim" or args.sensor != "sim"):
         raise UsageError("--simulate-participant needs --robot sim and --sensor sim")
+    streams = None
+    if args.lsl:  # before anything is registered: a missing pylsl costs no participant
+        from study.lsl import lsl_streams
+
+        streams = lsl_streams(protocol, simulated=simulated)
     study = StudyFolder.open_or_create(out, protocol, simulated=simulated)
     row = study.find(pid)
     if args.resume:
@@ -80,6 +88,6 @@ def run(args: argparse.Namespace) -> int:
 
         env = LiveEnvironment(protocol, robot=args.robot, sensor=args.sensor, domain=args.domain,
                               fullscreen=args.fullscreen)
-    model = run_participant(study, pid, env, resume=args.resume, on_stage=on_stage)
+    model = run_participant(study, pid, env, resume=args.resume, on_stage=on_stage, streams=streams)
     print(f"session {pid}: {model.state}; data in {study.layout.sub(pid)}")
     return 0

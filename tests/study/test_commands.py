@@ -82,3 +82,16 @@ def test_new_session_refuses_existing_participant(tmp_path: Path, capsys: pytest
                  "--simulate-participant", "--out", str(tmp_path / "s")])
     assert code == 5 and "participant 'P01' already exists" in _one_line_error(capsys)
     assert (tmp_path / "s" / "participants.tsv").read_bytes() == before
+
+
+def test_lsl_without_pylsl_fails_before_anything_is_registered(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(__import__("sys").modules, "pylsl", None)  # `import pylsl` raises ImportError
+    code = main(["session", "--protocol", str(PILOT), "--participant", "P01", "--robot", "sim",
+                 "--simulate-participant", "--lsl", "--out", str(tmp_path / "s")])
+    assert code == 3 and 'pip install "tacnav[lsl]"' in _one_line_error(capsys)
+    assert not (tmp_path / "s").exists()  # no study folder, no participant, no spent order
+    code = main(["demo", "--participants", "1", "--lsl", "--out", str(tmp_path / "d")])
+    assert code == 3 and 'pip install "tacnav[lsl]"' in _one_line_error(capsys)
+    assert not (tmp_path / "d").exists()

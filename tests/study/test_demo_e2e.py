@@ -91,6 +91,16 @@ def test_bags_read_back_with_mcap(demo: Path) -> None:
         assert events[0]["simulated"] is True
 
 
+def test_every_trial_recorded_its_lsl_clock_offset(demo: Path) -> None:
+    for path in sorted(demo.glob("sub-*/cond-*/*_events.jsonl")):
+        events = read_events(path)
+        (clock,) = [e for e in events if e["kind"] == "lsl_clock"]
+        pid, cond = path.parent.parent.name, path.parent.name.removeprefix("cond-")
+        assert clock["streams"]["TacNav-Command"] == f"tacnav/tacnav-pilot/{pid}/{cond}/command"
+        assert isinstance(clock["lsl_minus_trial_s"], float) and isinstance(clock["wall_minus_lsl_s"], float)
+        assert events[0]["kind"] == "trial_start" and events[1] is clock  # logged right after the start
+
+
 def test_ratings_table(demo: Path) -> None:
     rows = []
     for path in sorted(demo.glob("sub-*/cond-*/*_ratings.tsv")):
