@@ -213,7 +213,7 @@ def export_bids(study_dir: str | Path, out_dir: str | Path) -> BidsExport:
     rate = float(study.protocol["study"].get("control_rate_hz", 20.0))
     task_description = str(study.protocol["study"].get("description", "")) or "Tac-Nav navigation task"
     recorded_by = str(study.description.get("tacnav_version", "unknown"))
-    n_runs, skipped = 0, []
+    n_runs, skipped, kinds = 0, [], set()
     for pid in study.participant_ids:
         scans = []
         for condition in conditions:
@@ -225,6 +225,7 @@ def export_bids(study_dir: str | Path, out_dir: str | Path) -> BidsExport:
             for name, text in run_files(run, rate_hz=rate, simulated=study.simulated, task_description=task_description,
                                         software_version=recorded_by).items():
                 _write(out / pid / "motion" / name, text)
+            kinds.update(str(e.get("kind")) for e in run.events)
             start = next((e for e in run.events if e.get("kind") == "trial_start"), run.events[0])
             scans.append((f"motion/{run_stems(pid, condition)[0]}_motion.tsv", start.get("t_wall", "n/a")))
             n_runs += 1
@@ -239,7 +240,7 @@ def export_bids(study_dir: str | Path, out_dir: str | Path) -> BidsExport:
     tsv, sidecar = _phenotype(study, conditions)
     _write(out / "phenotype" / "ratings.tsv", tsv)
     _write_json(out / "phenotype" / "ratings.json", sidecar)
-    _write_json(out / f"task-{TASK}_events.json", events_sidecar())
+    _write_json(out / f"task-{TASK}_events.json", events_sidecar(kinds))
     _write_json(out / f"task-{TASK}_tracksys-{TRACKSYS}_channels.json", channels_sidecar())
     _copy_source(study, out)
     log.info("BIDS dataset of %s written to %s (%d runs)", study.root, out, n_runs)

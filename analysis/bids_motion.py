@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -126,14 +126,24 @@ def events_table(events: Sequence[Mapping[str, Any]], t_first: float) -> str:
     return _tsv(EVENT_COLUMNS, rows)
 
 
-def events_sidecar() -> dict[str, Any]:
-    """The ``task-navigation_events.json`` sidecar shared by every run (dataset root)."""
+def events_sidecar(kinds: Iterable[str]) -> dict[str, Any]:
+    """The ``task-navigation_events.json`` sidecar shared by every run (dataset root).
+
+    Parameters
+    ----------
+    kinds : iterable of str
+        Every event kind in the exported runs: each is a level of
+        ``trial_type`` (the validator refuses a value that is not), described
+        from docs/data-format.md, or generically for a kind tacnav does not know.
+    """
+    levels = {kind: _EVENT_KINDS.get(kind, f"{kind}: an event of tacnav's event log (docs/data-format.md)")
+              for kind in sorted(set(kinds))}
     return {
         "onset": {"Description": "time of the event since the first row of the run's motion recording", "Units": "s"},
         "duration": {"Description": "how long it lasted: the trial for trial_start, the time to the next phase "
                                     "for phase, 0 for point events", "Units": "s"},
         "trial_type": {"Description": "the event's kind in tacnav's event log (docs/data-format.md)",
-                       "Levels": dict(_EVENT_KINDS)},
+                       "Levels": levels},
         "value": {"Description": "the event's main value: phase name, end reason, intent, command, fault reason"},
         "t_mono": {"Description": "the trial clock as logged: monotonic time in a live session, simulated "
                                   "time in the demo", "Units": "s"},

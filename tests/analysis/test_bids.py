@@ -53,6 +53,12 @@ def exported(study_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     parts["handedness"] = ["right", "left", "right", ""]
     parts.to_csv(study / "participants.tsv", sep="\t", index=False)
     (study / "participants.json").write_text(json.dumps({"handedness": {"Description": "dominant hand"}}))
+    # an event kind tacnav does not describe (another part of the lab logs it): still a declared level
+    log = study / "sub-P01" / "cond-voice" / "sub-P01_cond-voice_events.jsonl"
+    lines = log.read_text().splitlines(keepends=True)
+    lines.insert(2, json.dumps({"t_mono": json.loads(lines[1])["t_mono"], "t_wall": "2026-12-12T12:00:01Z",
+                                "kind": "eye_tracker_sync", "pulse": 1}) + "\n")
+    log.write_text("".join(lines))
     out = tmp_path_factory.mktemp("bids") / "dataset"
     assert main(["export", "bids", str(study), str(out)]) == 0
     return out
@@ -110,6 +116,16 @@ def test_phenotype_has_every_rating_and_describes_items(exported: Path) -> None:
     assert "How mentally demanding" in mental["Description"] and "inverted: higher is worse" in mental["Description"]
     assert "not inverted" in sidecar["intuitiveness_voice"]["Description"]
     assert all(f"{item}_voice" in sidecar for item in ITEMS)
+
+
+def test_every_event_kind_is_a_described_level(exported: Path) -> None:
+    levels = json.loads((exported / "task-navigation_events.json").read_text())["trial_type"]["Levels"]
+    present = set()
+    for path in exported.glob("sub-*/motion/*_events.tsv"):
+        present |= set(pd.read_csv(path, sep="\t")["trial_type"])
+    assert set(levels) == present and "eye_tracker_sync" in present
+    assert levels["phase"].startswith("a task phase was reached")
+    assert levels["eye_tracker_sync"].startswith("eye_tracker_sync: an event of tacnav's event log")
 
 
 def test_motion_and_events_of_a_run(exported: Path, study_dir: Path) -> None:
