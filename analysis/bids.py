@@ -123,8 +123,13 @@ def _participants(study: Study) -> tuple[str, dict[str, Any]]:
     sidecar: dict[str, Any] = {}
     for column in frame.columns:
         described = own.get(column) or _PARTICIPANT_COLUMNS.get(column)
-        sidecar[column] = described or {"Description": f"{column}: recorded with the participant "
-                                                       "(no description in the study folder)"}
+        sidecar[column] = dict(described or {"Description": f"{column}: recorded with the participant "
+                                                            "(no description in the study folder)"})
+        levels = sidecar[column].get("Levels")
+        if isinstance(levels, dict):  # a value the levels do not list is an error for the validator
+            present = set(frame[column]) - {"", "n/a"}
+            sidecar[column]["Levels"] = {**{v: levels[v] for v in sorted(present & set(levels))},
+                                         **{v: f"{v} (as recorded)" for v in sorted(present - set(levels))}}
     frame = frame.replace("", "n/a")
     return frame.to_csv(sep="\t", index=False, lineterminator="\n"), sidecar
 

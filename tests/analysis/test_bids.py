@@ -50,9 +50,10 @@ def exported(study_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     shutil.copytree(study_dir, study)
     # a column another part of the lab adds (issue 14's demographics), with its own description
     parts = pd.read_csv(study / "participants.tsv", sep="\t", dtype=str)
-    parts["handedness"] = ["right", "left", "right", ""]
+    parts["handedness"] = ["right", "left", "ambidextrous", ""]
     parts.to_csv(study / "participants.tsv", sep="\t", index=False)
-    (study / "participants.json").write_text(json.dumps({"handedness": {"Description": "dominant hand"}}))
+    (study / "participants.json").write_text(json.dumps(
+        {"handedness": {"Description": "dominant hand", "Levels": {"right": "right hand", "left": "left hand"}}}))
     # an event kind tacnav does not describe (another part of the lab logs it): still a declared level
     log = study / "sub-P01" / "cond-voice" / "sub-P01_cond-voice_events.jsonl"
     lines = log.read_text().splitlines(keepends=True)
@@ -96,11 +97,13 @@ def test_description_names_version_and_commit(exported: Path) -> None:
 def test_participants_pass_through_every_column(exported: Path) -> None:
     parts = pd.read_csv(exported / "participants.tsv", sep="\t", dtype=str, keep_default_na=False)
     assert list(parts.columns) == ["participant_id", "order_index", "condition_order", "simulated", "handedness"]
-    assert parts["handedness"].tolist() == ["right", "left", "right", "n/a"]
+    assert parts["handedness"].tolist() == ["right", "left", "ambidextrous", "n/a"]
     sidecar = json.loads((exported / "participants.json").read_text())
     assert set(sidecar) == set(parts.columns)
-    assert sidecar["handedness"] == {"Description": "dominant hand"}  # the study's own description wins
-    assert set(sidecar["simulated"]["Levels"]) == {"true", "false"}
+    assert sidecar["handedness"] == {  # the study's own description wins; a value it does not list is added
+        "Description": "dominant hand",
+        "Levels": {"left": "left hand", "right": "right hand", "ambidextrous": "ambidextrous (as recorded)"}}
+    assert set(sidecar["simulated"]["Levels"]) == {"true"}  # the levels present (the fixture is all simulated)
 
 
 def test_phenotype_has_every_rating_and_describes_items(exported: Path) -> None:
