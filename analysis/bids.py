@@ -218,7 +218,8 @@ def export_bids(study_dir: str | Path, out_dir: str | Path) -> BidsExport:
     rate = float(study.protocol["study"].get("control_rate_hz", 20.0))
     task_description = str(study.protocol["study"].get("description", "")) or "Tac-Nav navigation task"
     recorded_by = str(study.description.get("tacnav_version", "unknown"))
-    n_runs, skipped, kinds = 0, [], set()
+    n_runs, skipped = 0, []
+    kinds: set[str] = set()
     for pid in study.participant_ids:
         scans = []
         for condition in conditions:

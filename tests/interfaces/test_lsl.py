@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from interfaces.clock import ManualClock
-from interfaces.lsl import LOOPBACK_CONFIG, MARKER_KINDS, STREAMS
+from interfaces.lsl import LOOPBACK_CONFIG, MARKER_KINDS, STREAMS, LslOutlets
 from interfaces.stretch import open_robot_link
 from interfaces.types import TactileFrame, Velocity
 from study.bag import BagRecorder, read_bag
@@ -149,6 +149,7 @@ def test_four_streams_reach_a_second_process(tmp_path: Path) -> None:
     rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", clock), BagRecorder(tmp_path / "bag"),
                         TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
     outlets = lsl_streams(protocol, simulated=True)(pid, "tactile", clock)
+    assert isinstance(outlets, LslOutlets)
     rec.attach(outlets)
     reader = _start_reader(f"tacnav/{protocol.study.name}/sub-{pid}/tactile")
     try:
