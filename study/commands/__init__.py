@@ -14,5 +14,6 @@ COMMANDS: dict[str, str] = {
     "voice": "study.commands.voice",
     "bench": "study.commands.bench",
     "protocol": "study.commands.protocol",
+    "check": "study.commands.check",
     "export": "study.commands.export",
 }
