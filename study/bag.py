@@ -3,8 +3,13 @@
 Topics (``docs/data-format.md``): ``/stretch/cmd_vel`` (geometry_msgs/msg/Twist),
 ``/odom`` (nav_msgs/msg/Odometry), ``/tacnav/intent`` (std_msgs/msg/String)
 and ``/tacnav/tactile`` (std_msgs/msg/Float32MultiArray, 11 x 5, row-major,
-rows around the circumference). A new topic is one entry in :data:`TOPICS`
-and one ``write_*`` method calling :meth:`BagRecorder.write_message`.
+rows around the circumference); for Foxglove and ``ros2 bag`` also ``/tf``
+and ``/tf_static`` (``map -> odom -> base_link``), ``/tacnav/room`` (the room
+as a latched visualization_msgs/msg/MarkerArray), ``/tacnav/tactile/image``
+(sensor_msgs/msg/Image, 11 x 5 ``32FC1``), ``/joy`` (sensor_msgs/msg/Joy) and
+the driver's ``/mode`` and ``/is_runstopped`` where the link sees them
+(``study.bag_scene``). A new topic is one entry in :data:`TOPICS` and one
+``write_*`` method calling :meth:`BagRecorder.write_message`.
 
 Time: log times are ROS time (ns since the Unix epoch) through the trial's
 :class:`~study.timebase.TimeBase` (one offset from the trial clock, kept in
@@ -29,18 +34,20 @@ import logging
 import math
 import os
 import struct
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from interfaces.types import OdometrySample, Velocity
+from interfaces.stretch.room import Room
+from interfaces.types import OdometrySample, Pose2D, Velocity
+from study.bag_scene import MAP_FRAME, SceneBuilder, map_to_odom
 from study.errors import DataRefusalError, StorageError
 from study.timebase import TimeBase
 
-__all__ = ["BAG_VERSION", "TOPICS", "BagMessage", "BagRecorder", "is_complete", "read_bag", "recover_bag"]
+__all__ = ["BAG_VERSION", "LATCHED", "TOPICS", "BagMessage", "BagRecorder", "is_complete", "read_bag", "recover_bag"]
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +57,16 @@ TOPICS: dict[str, str] = {
     "/odom": "nav_msgs/msg/Odometry",
     "/tacnav/intent": "std_msgs/msg/String",
     "/tacnav/tactile": "std_msgs/msg/Float32MultiArray",
+    "/tf": "tf2_msgs/msg/TFMessage",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
+    "/tacnav/room": "visualization_msgs/msg/MarkerArray",
+    "/tacnav/tactile/image": "sensor_msgs/msg/Image",
+    "/joy": "sensor_msgs/msg/Joy",
+    "/mode": "std_msgs/msg/String",
+    "/is_runstopped": "std_msgs/msg/Bool",
 }
+#: Written once and offered transient-local (latched), as tf2 and RViz/Foxglove expect of them.
+LATCHED = frozenset({"/tf_static", "/tacnav/room"})
 BAG_VERSION = 8  # rosbag2 metadata version: read by Humble and Jazzy (see the module docstring)
 
 
@@ -58,6 +74,20 @@ def _typestore() -> Any:
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def _connections(writer: Any, typestore: Any) -> dict[str, Any]:
+    """One connection per topic of :data:`TOPICS`; the :data:`LATCHED` ones offered transient-local."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    never = QosTime(sec=2147483647, nsec=4294967295)  # rosbag2's "infinite" (the QoS defaults)
+    latched = Qos(history=QosHistory.KEEP_LAST, depth=1, reliability=QosReliability.RELIABLE,
+                  durability=QosDurability.TRANSIENT_LOCAL, deadline=never, lifespan=never,
+                  liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=never,
+                  avoid_ros_namespace_conventions=False)
+    return {topic: writer.add_connection(topic, msgtype, typestore=typestore,
+                                         offered_qos_profiles=[latched] if topic in LATCHED else ())
+            for topic, msgtype in TOPICS.items()}
 
 
 class BagRecorder:
@@ -72,6 +102,10 @@ class BagRecorder:
     time_base : TimeBase, optional
         The trial's time base; else set it with :meth:`set_time_base` before
         the first message (a trial does, at its start).
+    room : Room, optional
+        The study room: with it the bag holds the TF tree ``map -> odom ->
+        base_link`` (``map`` anchored so that the first odometry pose is the
+        room's start pose) and the room as markers (``study.bag_scene``).
 
     Raises
     ------
@@ -81,7 +115,8 @@ class BagRecorder:
         If it cannot be made.
     """
 
-    def __init__(self, path: str | Path, frame_id: str = "odom", time_base: TimeBase | None = None) -> None:
+    def __init__(self, path: str | Path, frame_id: str = "odom", time_base: TimeBase | None = None,
+                 room: Room | None = None) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         self.path = Path(path)
@@ -95,9 +130,8 @@ class BagRecorder:
             self._writer.open()
         except OSError as exc:
             raise StorageError(f"cannot create bag {str(self.path)!r}: {exc.strerror or exc}") from exc
-        self._conn = {
-            topic: self._writer.add_connection(topic, msgtype, typestore=self._ts) for topic, msgtype in TOPICS.items()
-        }
+        self._conn = _connections(self._writer, self._ts)
+        self._scene, self._room, self._anchored = SceneBuilder(self._ts), room, False
         t = self._ts.types
         self._Twist, self._Vector3 = t["geometry_msgs/msg/Twist"], t["geometry_msgs/msg/Vector3"]
         self._Odometry, self._Header, self._Time = t["nav_msgs/msg/Odometry"], t["std_msgs/msg/Header"], t["builtin_interfaces/msg/Time"]
@@ -163,6 +197,15 @@ class BagRecorder:
             twist=self._TwistCov(twist=self._twist(float(odom.linear), float(odom.angular)), covariance=self._cov),
         )
         self.write_message("/odom", t, msg)
+        if self._room is None:
+            return
+        pose = Pose2D(float(odom.x), float(odom.y), float(odom.yaw))
+        if not self._anchored:  # the first pose is the room's start (as the trial loop places the trajectory)
+            self._anchored = True
+            anchor = map_to_odom(self._room.start, pose)
+            self.write_message("/tf_static", t, self._scene.transforms(ns, (MAP_FRAME, self._frame_id, anchor)))
+            self.write_message("/tacnav/room", t, self._scene.room_markers(self._room, ns))
+        self.write_message("/tf", t, self._scene.transforms(ns, (self._frame_id, "base_link", pose)))
 
     def write_intent(self, t: float, intent: str) -> None:
         """``/tacnav/intent``: the emitted intent (or voice command) as text."""
@@ -174,6 +217,18 @@ class BagRecorder:
         if data.size != 55:
             raise ValueError(f"tactile frame has {data.size} values, expected 55 (11 x 5)")
         self.write_message("/tacnav/tactile", t, self._F32(layout=self._layout, data=data))
+        self.write_message("/tacnav/tactile/image", t, self._scene.tactile_image(taxels, self._ros_ns(t)))
+
+    def write_joy(self, t: float, axes: Sequence[float]) -> None:
+        """``/joy``: the joystick's axes as read (-1..1), header stamped at ``t``."""
+        self.write_message("/joy", t, self._scene.joy([float(a) for a in axes], self._ros_ns(t)))
+
+    def write_robot_state(self, t: float, *, mode: str | None = None, runstopped: bool | None = None) -> None:
+        """The driver's ``/mode`` and ``/is_runstopped``, as the link saw them."""
+        if mode is not None:
+            self.write_message("/mode", t, self._String(data=str(mode)))
+        if runstopped is not None:
+            self.write_message("/is_runstopped", t, self._ts.types["std_msgs/msg/Bool"](data=bool(runstopped)))
 
     def boundary(self) -> None:
         """A task boundary: put everything written so far into a chunk on disk (fsync)."""
@@ -289,7 +344,7 @@ def recover_bag(bag_dir: str | Path, out_dir: str | Path | None = None, time_bas
         if time_base is not None:
             writer.set_custom_data("tacnav.clock", time_base.clock)
             writer.set_custom_data("tacnav.clock_offset_ns", str(time_base.offset_ns))
-        conns = {topic: writer.add_connection(topic, msgtype, typestore=ts) for topic, msgtype in TOPICS.items()}
+        conns = _connections(writer, ts)
         for m in messages:
             writer.write(conns[m.topic], m.log_time, m.data)
     log.info("recovered %d messages of %s into %s", len(messages), bag_dir.name, out.name)

@@ -307,7 +307,7 @@ def _run_condition(
     events = EventLog(layout.cond_file(pid, cond, "events.jsonl"), _Clock())
     rec = TrialRecorder(
         events,
-        BagRecorder(layout.cond_file(pid, cond, "bag")),
+        BagRecorder(layout.cond_file(pid, cond, "bag"), room=_room(protocol)),
         open_trajectory(layout.cond_file(pid, cond, "trajectory.csv")),
     )
     try:

@@ -224,6 +224,7 @@ class TrialRecorder:
         self.streams: list[TrialStream] = []
         self._unannounced: list[TrialStream] = []
         self.time_base: TimeBase | None = None
+        self._robot_states: deque[tuple[str | None, bool | None]] = deque()
         self.intent: Intent | None = None  # last emitted
         self.raw: Intent | None = None
         self.buffer: tuple[Intent, ...] = ()
@@ -256,6 +257,10 @@ class TrialRecorder:
         elif kind == "voice_heard" and fields.get("command"):
             self._bag_intent(str(fields["command"]))
             self.intent = Intent(fields["command"]) if fields["command"] in Intent._value2member_map_ else None
+        elif kind == "input" and fields.get("axes") is not None and self.time_base is not None:
+            self.bag.write_joy(self.events.clock.now(), fields["axes"])  # the controller's poll: the loop's thread
+        elif kind == "robot_state":  # from the link's middleware thread: into the bag on the loop's next tick
+            self._robot_states.append((fields.get("mode"), fields.get("runstopped")))
 
     def _bag_intent(self, intent: str) -> None:
         if self.time_base is not None:  # before the trial starts nothing goes to the bag (the log has it)
@@ -279,6 +284,9 @@ class TrialRecorder:
         self.bag.write_command(t, velocity)
         for stream in self.streams:
             stream.command(t, velocity)
+        while self._robot_states:
+            mode, runstopped = self._robot_states.popleft()
+            self.bag.write_robot_state(t, mode=mode, runstopped=runstopped)
 
     def odometry(self, t: float, odom: OdometrySample) -> None:
         """A new odometry sample, read at trial time ``t`` (s)."""

@@ -16,6 +16,7 @@ ROS 2                             DDS topic / type                       QoS her
 ``/tacnav/tactile`` (out)         ``std_msgs::msg::dds_::                reliable, keep last 5
                                   Float32MultiArray_`` (11 x 5)
 ``/is_runstopped`` (in)           ``std_msgs::msg::dds_::Bool_``         best effort, keep last 10
+``/mode`` (in)                    ``std_msgs::msg::dds_::String_``       best effort, keep last 10
 ``/switch_to_navigation_mode``    ``rq/...Request`` / ``rr/...Reply``    rmw's service defaults
 ================================  =====================================  =========================
 
@@ -63,6 +64,7 @@ ODOM_TOPIC = "/odom"
 INTENT_TOPIC = "/tacnav/intent"
 TACTILE_TOPIC = "/tacnav/tactile"
 RUNSTOP_TOPIC = "/is_runstopped"
+MODE_TOPIC = "/mode"
 RUNSTOP_SERVICE = "/runstop"
 NAVIGATION_SERVICE = "/switch_to_navigation_mode"
 NAVIGATION_COMMAND = "ros2 service call /switch_to_navigation_mode std_srvs/srv/Trigger"
@@ -193,6 +195,12 @@ class DdsLink(LiveLink):
                 odom_qos,
                 listener=Listener(on_data_available=self._on_runstop_data),
             )
+            self._mode = DataReader(
+                dp,
+                Topic(dp, dds_topic(MODE_TOPIC), msg.String),
+                odom_qos,
+                listener=Listener(on_data_available=self._on_mode_data),
+            )
             self._odom = DataReader(
                 dp,
                 Topic(dp, dds_topic(ODOM_TOPIC), msg.Odometry),
@@ -270,6 +278,11 @@ class DdsLink(LiveLink):
             if isinstance(sample, self._msg.Bool):
                 self._on_runstop(sample.data)
 
+    def _on_mode_data(self, reader: object) -> None:
+        for sample in reader.take(N=10):  # type: ignore[attr-defined]
+            if isinstance(sample, self._msg.String):
+                self._on_mode(sample.data)
+
     def _write_twist(self, velocity: Velocity) -> None:
         if not self._entities_up:
             return
@@ -290,7 +303,8 @@ class DdsLink(LiveLink):
         self._entities_up = False
         self._odom.set_listener(None)  # no callbacks into a half-closed link
         self._runstop.set_listener(None)
-        for name in ("_odom", "_runstop", "_cmd", "_intent", "_tactile", "_participant", "_domain"):
+        self._mode.set_listener(None)
+        for name in ("_odom", "_runstop", "_mode", "_cmd", "_intent", "_tactile", "_participant", "_domain"):
             setattr(self, name, None)
 
 

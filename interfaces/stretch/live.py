@@ -90,6 +90,7 @@ class LiveLink:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._write_failed = False
+        self.mode: str | None = None  # the driver's /mode, None until reported
         self.runstopped: bool | None = None  # the robot's runstop state, None until reported
         self._runstop_reported = threading.Event()
 
@@ -144,6 +145,8 @@ class LiveLink:
         :meth:`clear_estop`.
         """
         runstopped = bool(runstopped)
+        if runstopped != self.runstopped:
+            self._events("robot_state", runstopped=runstopped)
         if runstopped and not self.runstopped:
             self.gate.estop("runstop")
         elif self.runstopped and not runstopped:
@@ -151,6 +154,12 @@ class LiveLink:
             self._events("safety", reason="runstop_released", detail="the gate stays latched until clear_estop()")
         self.runstopped = runstopped
         self._runstop_reported.set()
+
+    def _on_mode(self, mode: str) -> None:
+        """The driver reports its mode (``/mode``: navigation, position, ...)."""
+        if mode != self.mode:
+            self.mode = mode
+            self._events("robot_state", mode=mode)
 
     def wait_runstop_state(self, timeout: float) -> bool | None:
         """The robot's runstop state, waiting at most ``timeout`` s for its first report (None: none came)."""

@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 from rosbags.typesys import Stores, get_typestore
 
 from interfaces.types import OdometrySample, Velocity
-from study.bag import BagRecorder, is_complete, read_bag, recover_bag
+from study.bag import TOPICS, BagRecorder, is_complete, read_bag, recover_bag
 from study.errors import StorageError
 from study.timebase import TimeBase
 
@@ -100,7 +100,7 @@ def test_metadata_is_version_8_with_every_field_humble_reads(tmp_path: Path) -> 
     assert info["relative_file_paths"] == [next(bag.glob("*.mcap")).name]
     assert isinstance(info["compression_format"], str) and isinstance(info["compression_mode"], str)
     topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
-    assert set(topics) == {"/stretch/cmd_vel", "/odom", "/tacnav/intent", "/tacnav/tactile"}
+    assert set(topics) == set(TOPICS)  # every topic, the latched ones with their QoS as a string too
     for entry in topics.values():
         meta = entry["topic_metadata"]
         assert isinstance(meta["type"], str) and meta["serialization_format"] == "cdr"

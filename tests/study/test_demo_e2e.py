@@ -91,6 +91,45 @@ def test_bags_read_back_with_mcap(demo: Path) -> None:
         assert events[0]["simulated"] is True
 
 
+def _bag_topics(bag: Path) -> dict[str, tuple[str, int]]:
+    """topic -> (schema name, message count) of a bag, as the mcap library reads its summary."""
+    (mcap_file,) = bag.glob("*.mcap")
+    with mcap_file.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    return {c.topic: (summary.schemas[c.schema_id].name, summary.statistics.channel_message_counts.get(cid, 0))
+            for cid, c in summary.channels.items()}
+
+
+def test_bags_hold_what_foxglove_shows(demo: Path) -> None:
+    tactile = _bag_topics(demo / "sub-S01" / "cond-tactile" / "sub-S01_cond-tactile_bag")
+    joystick = _bag_topics(demo / "sub-S01" / "cond-joystick" / "sub-S01_cond-joystick_bag")
+    assert tactile["/tf_static"] == ("tf2_msgs/msg/TFMessage", 1)
+    assert tactile["/tacnav/room"] == ("visualization_msgs/msg/MarkerArray", 1)
+    assert tactile["/tf"][1] == tactile["/odom"][1] > 100  # odom -> base_link with every odometry sample
+    assert tactile["/tacnav/tactile/image"] == ("sensor_msgs/msg/Image", tactile["/tacnav/tactile"][1])
+    assert tactile["/joy"][1] == 0 and joystick["/joy"][0] == "sensor_msgs/msg/Joy" and joystick["/joy"][1] > 0
+    assert tactile["/mode"][1] == tactile["/is_runstopped"][1] == 0  # the sim link has no driver to report them
+
+
+def test_the_foxglove_layout_names_only_what_the_bags_hold(demo: Path) -> None:
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    layout = json.loads((Path(__file__).resolve().parents[2] / "docs" / "foxglove-layout.json").read_text())
+    topics = _bag_topics(demo / "sub-S01" / "cond-tactile" / "sub-S01_cond-tactile_bag")
+    panels = layout["configById"]
+    assert {name.split("!")[0] for name in panels} == {"3D", "Image", "Plot", "StateTransitions"}
+    paths = [p["value"] for cfg in panels.values() for p in cfg.get("paths", [])]
+    paths.append(panels["Image!tacnav-tactile"]["imageMode"]["imageTopic"])
+    paths += list(panels["3D!tacnav-room"]["topics"])
+    for path in paths:
+        topic, *fields = path.split(".")
+        assert topic in topics, path
+        fields_of = ts.fielddefs[topics[topic][0]][1]  # walk the message definition: each field exists
+        for name in fields:
+            (kind,) = [f[1] for f in fields_of if f[0] == name]
+            fields_of = ts.fielddefs[kind[1]][1] if kind[0] == 2 else []  # 2: a nested message
+
+
 def test_every_trial_recorded_its_lsl_clock_offset(demo: Path) -> None:
     for path in sorted(demo.glob("sub-*/cond-*/*_events.jsonl")):
         events = read_events(path)

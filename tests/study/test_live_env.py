@@ -71,6 +71,14 @@ def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, fake_stretch, 
     assert [e["axes"] for e in events if e["kind"] == "input"][-1] == [-1.0, 0.0], events
     moved = [float(r["x"]) for r in rows if r["x"]]
     assert moved and moved[-1] > 0.1, events  # odometry from the other process: it drove forward
+    from rosbags.typesys import Stores, get_typestore
+
+    from study.bag import read_bag
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    seen = {m.topic: ts.deserialize_cdr(m.data, m.msgtype).data for m in read_bag(tmp_path / "bag")
+            if m.topic in ("/mode", "/is_runstopped")}
+    assert seen == {"/mode": "navigation", "/is_runstopped": False}  # the driver's state, as the link saw it
 
 
 def test_voice_trial_enrols_the_participant_once_and_reuses_it(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
