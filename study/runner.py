@@ -34,7 +34,7 @@ from study.session import Session, SessionModel, State
 from study.session_log import session_log
 from study.storage import EventLog, StudyLayout, atomic_write, make_dirs, read_events, wall_now
 from study.timebase import TimeBase
-from study.trial import TrialOutcome, TrialRecorder, TrialSetup, open_trajectory, run_trial
+from study.trial import StreamFactory, TrialOutcome, TrialRecorder, TrialSetup, open_trajectory, run_trial
 
 __all__ = ["Environment", "TrialParts", "run_participant", "trial_outcome_from_events"]
 
@@ -157,6 +157,7 @@ def run_participant(
     on_stage: Callable[[str, str | None], None] | None = None,
     until: State = State.DONE,
     provenance: Mapping[str, Any] | None = None,
+    streams: StreamFactory | None = None,
 ) -> SessionModel:
     """Run (or resume) a participant's session to ``done``.
 
@@ -177,6 +178,9 @@ def run_participant(
         This run's provenance record (``study.provenance.collect_provenance``),
         appended to ``session.json``; default: the software, the protocol and
         what the environment simulates. The run also logs to ``sub-<ID>_session.log``.
+    streams : callable, optional
+        ``streams(participant_id, condition, trial_clock)`` opens live streams
+        for each trial (``study.lsl.lsl_streams``: LabStreamingLayer outlets).
 
     Raises
     ------
@@ -188,7 +192,7 @@ def run_participant(
     pid = study.require(participant_id).participant_id
     with session_log(study.layout.session_log(pid)):
         return _run(study, pid, env, resume=resume, notify=on_stage or (lambda stage, cond: None), until=until,
-                    provenance=provenance)
+                    provenance=provenance, streams=streams)
 
 
 def _run(
@@ -200,6 +204,7 @@ def _run(
     notify: Callable[[str, str | None], None],
     until: State,
     provenance: Mapping[str, Any] | None,
+    streams: StreamFactory | None,
 ) -> SessionModel:
     layout = study.layout
     protocol = study.protocol
@@ -254,7 +259,7 @@ def _run(
                 notify("running", cond)
                 if calibration is None and protocol.condition(cond)["controller"] == "tactile":
                     calibration = _load_calibration(calib_paths)
-                outcome = _run_condition(study, pid, cond, env, calibration or {"paths": calib_paths})
+                outcome = _run_condition(study, pid, cond, env, calibration or {"paths": calib_paths}, streams)
                 session.send("end_trial", reason=outcome.reason)
             elif state is State.QUESTIONNAIRE:
                 cond = model.current
@@ -284,7 +289,8 @@ def _default_provenance(protocol: Any, env: Environment) -> dict[str, Any]:
 
 
 def _run_condition(
-    study: StudyFolder, pid: str, cond: str, env: Environment, calibration: Mapping[str, Any]
+    study: StudyFolder, pid: str, cond: str, env: Environment, calibration: Mapping[str, Any],
+    streams: StreamFactory | None = None,
 ) -> TrialOutcome:
     layout = study.layout
     protocol = study.protocol
@@ -301,13 +307,15 @@ def _run_condition(
     events = EventLog(layout.cond_file(pid, cond, "events.jsonl"), _Clock())
     rec = TrialRecorder(
         events,
-        BagRecorder(layout.cond_file(pid, cond, "bag")),
+        BagRecorder(layout.cond_file(pid, cond, "bag"), room=_room(protocol)),
         open_trajectory(layout.cond_file(pid, cond, "trajectory.csv")),
     )
     try:
         parts = env.trial(cond, rec, calibration)
         parts_holder["parts"] = parts
         clock_box["clock"] = parts.clock
+        if streams is not None:
+            rec.attach(streams(pid, cond, parts.clock))
         setup = TrialSetup(
             participant_id=pid,
             condition=cond,

@@ -51,6 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="with --simulate-participant: its seed")
     parser.add_argument("--domain", type=domain_option, default=None, help="DDS domain id for --robot dds")
     parser.add_argument("--fullscreen", action="store_true", help="participant screens fill the display")
+    parser.add_argument("--lsl", action="store_true",
+                        help="stream every trial to LabStreamingLayer (needs tacnav[lsl]; liblsl's own config: "
+                             "LSLAPICFG or lsl_api.cfg, docs/lsl.md)")
 
 
 def _preflight(args: argparse.Namespace, protocol: Any, mode: Any, out: Path, remaining: list[str],
@@ -156,6 +159,11 @@ def run(args: argparse.Namespace) -> int:
     if args.simulate_participant and not sim_env and mode.sensor == "sim":
         raise UsageError("--simulate-participant on the real path needs --sensor PORT (tacnav fake-skin); "
                          "with --sensor sim it needs --robot sim too")
+    streams = None
+    if args.lsl:  # before anything is registered: a missing pylsl costs no participant
+        from study.lsl import lsl_streams
+
+        streams = lsl_streams(protocol, simulated=mode.simulated)
     existing = StudyFolder.open_existing(out, protocol, simulated=mode.simulated)
     row = existing.find(pid) if existing is not None else None
     remaining, calibrated = list(protocol.study.conditions), False
@@ -182,6 +190,7 @@ def run(args: argparse.Namespace) -> int:
     provenance = collect_provenance(protocol=protocol, link=args.robot, sensor=mode.sensor, domain=args.domain,
                                     simulated_components=mode.simulated_components, dry_run=mode.dry_run,
                                     preflight=report)
-    model = run_participant(study, pid, env, resume=args.resume, on_stage=on_stage, provenance=provenance)
+    model = run_participant(study, pid, env, resume=args.resume, on_stage=on_stage, provenance=provenance,
+                            streams=streams)
     print(f"session {pid}: {model.state}; data in {study.layout.sub(pid)}")
     return 0
