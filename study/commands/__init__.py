@@ -16,4 +16,5 @@ COMMANDS: dict[str, str] = {
     "bench": "study.commands.bench",
     "protocol": "study.commands.protocol",
     "check": "study.commands.check",
+    "export": "study.commands.export",
 }
