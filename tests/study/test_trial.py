@@ -173,7 +173,7 @@ def test_disk_full_mid_trial_stops_robot_and_keeps_whole_lines(tmp_path: Path, m
 def test_one_time_base_for_trajectory_events_and_bag_at_any_uptime(tmp_path: Path) -> None:
     """A day of uptime: ``t`` keeps every 20 Hz tick apart (``%.6g`` gave four rows one stamp), and
     ``t_wall``, the events' ``t_wall`` and the bag's log times all come from the trial's one offset."""
-    from datetime import UTC, datetime
+    from datetime import datetime, timezone
 
     from study.trial import open_trajectory
 
@@ -195,7 +195,7 @@ def test_one_time_base_for_trajectory_events_and_bag_at_any_uptime(tmp_path: Pat
         assert r["t_wall"] == f"{(round(float(r['t']) * 1e9) + offset) / 1e9:.6f}"
     for e in events:  # to the microsecond, by integers: ISO time of round(t_mono * 1e9) + offset
         ns = round(e["t_mono"] * 1e9) + offset
-        wall = datetime.fromtimestamp(ns // 10**9, UTC).replace(microsecond=ns % 10**9 // 1000)
+        wall = datetime.fromtimestamp(ns // 10**9, timezone.utc).replace(microsecond=ns % 10**9 // 1000)
         assert e["t_wall"] == wall.isoformat(timespec="microseconds").replace("+00:00", "Z")
     cmd = [m.log_time for m in read_bag(tmp_path / "bag") if m.topic == "/stretch/cmd_vel"]
     assert [(ns - offset) / 1e9 for ns in cmd] == pytest.approx(t, abs=1e-9)
