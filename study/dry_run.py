@@ -49,13 +49,13 @@ from __future__ import annotations
 
 import logging
 import math
-import tomllib
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from interfaces.compat import tomllib
 from study.errors import StudyError
 from study.live import LiveSnapshot
 from study.live_env import LiveEnvironment
