@@ -11,7 +11,7 @@ from __future__ import annotations
 import io
 import logging
 from dataclasses import asdict, dataclass, field
-from datetime import UTC, datetime
+from datetime import datetime, timezone
 from pathlib import Path
 
 import pandas as pd
@@ -20,10 +20,12 @@ from matplotlib.lines import Line2D
 
 from analysis import plots
 from analysis.classification import ClassificationSummary, summarize_classification
+from analysis.integrity import integrity_table
 from analysis.loading import Study, load_study
 from analysis.ratings import oriented_ratings, rating_items, raw_tlx, summarize_ratings
 from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
 from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
+from analysis.wide import ratings_wide, wide_by_condition
 
 __all__ = ["Analysis", "FigureFile", "analyze", "build_report", "default_out_dir"]
 
@@ -64,7 +66,7 @@ class Analysis:
     classification: ClassificationSummary | None
     n_complete: int
     room: object = None
-    generated: str = field(default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
+    generated: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
     @property
     def min_holm_p(self) -> float:
@@ -107,6 +109,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     tables["ratings_summary"] = summarize_ratings(study.ratings, study.protocol, conditions)
     tlx = raw_tlx(study.ratings, conditions)
     tables["raw_tlx_per_participant"] = tlx
+    items = [item.key for item in rating_items(study.protocol)]
+    tables["ratings_wide"] = ratings_wide(study.ratings, tlx, study.participants, items=items, conditions=conditions)
     tests_long = pd.concat(
         [
             scored[["participant_id", "condition", "item", "score"]].rename(columns={"item": "metric", "score": "value"}),
@@ -126,6 +130,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     traces = load_traces(study, room)
     metrics = task_metrics(study, room, traces)
     tables["task_metrics_per_run"] = metrics
+    tables["task_metrics_wide"] = wide_by_condition(metrics, study.participants, metrics=list(METRICS),
+                                                    conditions=conditions)
     summary_rows = []
     for key, info in METRICS.items():
         for condition in conditions:
@@ -153,6 +159,7 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         tables["classification_confusion"] = classification.confusion_frame().reset_index()
 
     tables["participants"] = study.participants
+    tables["data_integrity"] = integrity_table(study)
     return Analysis(
         study=study,
         conditions=conditions,
