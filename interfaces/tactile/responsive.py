@@ -45,7 +45,7 @@ the hand before the press (a quick press may already show in them).
 from __future__ import annotations
 
 import logging
-from typing import ClassVar, Self
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -55,6 +55,7 @@ from sklearn.model_selection import StratifiedGroupKFold
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
+from interfaces.compat import Self
 from interfaces.tactile.cksvm import CylindricalKernelSearchCV, CylindricalKernelSVC
 from interfaces.tactile.features import FeatureExtractor, MapStandardizer
 from interfaces.tactile.stream_training import (

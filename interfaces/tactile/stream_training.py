@@ -15,13 +15,12 @@ module docstring for why). All windows are on the calibration's sample grid
 
 from __future__ import annotations
 
-from typing import Self
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
+from interfaces.compat import Self
 from interfaces.tactile.kernel import shifted_sq_distances
 
 __all__ = [
