@@ -125,7 +125,7 @@ def test_a_responsive_protocol_trains_the_responsive_model_from_the_stable_calls
     model, report = train_and_report(X, y, ours)
     assert isinstance(model, ResponsiveIntentModel)
     assert report["tactile_model"] == "responsive" and report["lead_in"] is False
-    assert 40 * 3 <= report["n_hold_windows"] <= 40 * 6
+    assert 40 * 3 <= report["n_hold_windows"] <= 40 * 7
     assert np.asarray(report["confusion"]).sum() == report["n_hold_windows"]
     assert 0.0 <= report["cv_accuracy"] <= 1.0 and len(report["temperatures"]) == 2
     controller = TactileController(protocol.controller_config("tactile"), model, grip_threshold=report["grip_threshold"])

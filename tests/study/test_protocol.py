@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from interfaces.compat import tomllib
 from interfaces.joystick import JoystickConfig
 from interfaces.types import Intent
 from study.errors import ProtocolError, RatingError

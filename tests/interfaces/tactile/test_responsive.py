@@ -34,8 +34,9 @@ def model(calibration: tuple[np.ndarray, np.ndarray]) -> ResponsiveIntentModel:
 
 
 def test_fit_learns_both_classifiers_and_calibrated_probabilities(model: ResponsiveIntentModel) -> None:
-    # at most six sub-windows per recording (ends 45, 39, ..., 15); fewer where the press forms late
-    assert 60 * 3 <= model.n_hold_windows_ <= 60 * 6
+    # sub-windows end every 6 frames from frame 45 back to where the press is formed (neutral: frame 15):
+    # seven at most (down to frame 9, a press formed at once), fewer where the press forms late
+    assert 60 * 3 <= model.n_hold_windows_ <= 60 * 7
     assert 0.0 < model.cv_accuracy_ <= 1.0 and 0.0 < model.change_cv_accuracy_ <= 1.0
     assert model.confusion_.sum() == model.n_hold_windows_
     assert all(t > 0 for t in model.temperatures_)
