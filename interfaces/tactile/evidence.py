@@ -92,11 +92,11 @@ class EvidenceFilter:
     def __init__(
         self,
         enter: Mapping[str, float] | None = None,
-        hold_weight: float = 0.1,
+        hold_weight: float = 0.05,
         change_weight: float = 1.0,
         steady_hazard: float = 0.001,
         change_hazard: float = 0.1,
-        veto: float = 0.05,
+        veto: float = 0.01,
         exit: float = 0.8,  # noqa: A002 - the natural name for the release threshold
         length: int = 7,
     ) -> None:
