@@ -1,12 +1,12 @@
 """The responsive intent model (ours, not the paper's): what is held, and what just changed.
 
-The paper's CK-SVM classifies whole one-second calibration windows. Each of
-those windows contains the press's onset (the prompt says "now"), so the
-classifier learns the onset as a cue; a steady hold in use has none, and the
-per-step accuracy on steady holds falls well below the calibration's
-cross-validation (docs/tactile-realtime.md, "Why the paper's model loses
-accuracy on streams"). :class:`ResponsiveIntentModel` is trained on what the
-decoder sees, from the same calibration recordings, and has two parts:
+The paper's CK-SVM classifies whole one-second calibration windows, each
+holding the hand before the press, its rise and under a second of hold; a
+steady hold in use shows none of that, and its per-step accuracy on steady
+holds falls well below the calibration's cross-validation
+(docs/tactile-realtime.md, "Why the paper's model loses accuracy on
+streams"). :class:`ResponsiveIntentModel` is trained on what the decoder
+sees, from the same calibration recordings, and has two parts:
 
 * the **hold classifier** (CK-SVM on the paper's four feature maps) looks at
   the last ``recent_samples`` (9 = 0.2 s) of the decoder window and says which
