@@ -1,4 +1,4 @@
-"""The sim link driven as the trial loop drives it: kinematics, gate, room, speed."""
+"""The sim link driven as the trial loop drives it: kinematics, gate, room (its speed: `tacnav bench`)."""
 
 from __future__ import annotations
 
@@ -150,18 +150,6 @@ def test_deterministic_under_a_seed(protocol: dict) -> None:
 
     assert trial(3) == trial(3)
     assert trial(3) != trial(4)
-
-
-def test_a_three_minute_trial_simulates_well_under_a_second(protocol: dict) -> None:
-    link = open_robot_link("sim", protocol=protocol, condition="joystick")
-    start = time.process_time()
-    for k in range(round(180.0 / DT)):
-        link.send(Velocity(0.1, 0.3 if (k // 40) % 2 else -0.3))
-        link.step(DT)
-        link.latest_odometry()
-    cpu = time.process_time() - start
-    assert link.sim_time == pytest.approx(180.0)
-    assert cpu < 1.0
 
 
 def test_estop_close_and_exception_exit_publish_zero(room: Room) -> None:

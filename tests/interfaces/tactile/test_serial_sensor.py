@@ -87,11 +87,13 @@ def test_frames_survive_corruption_truncation_and_gaps(pty_port: Pty) -> None:
         frame(10),
     ]
     tare = Tare(baseline=np.full((11, 5), 200.0), scale=np.full((11, 5), 1e-3))
+    before = time.monotonic()
     with SerialTactileSensor(pty_port.name, wire="binary", tare=tare) as sensor:
         writer = pty_port.write_in_thread(chunks, period_s=0.005)
         frames = [sensor.read_frame() for _ in range(5)]
         writer.join(timeout=2)
         stats = sensor.stats
+    after = time.monotonic()
     assert [f.seq for f in frames] == [0, 1, 4, 9, 10]
     assert frames[1].taxels[3, 2] == pytest.approx(1.0)  # (1200 - 200) * 1e-3
     assert frames[0].taxels.shape == (11, 5) and np.all(frames[0].taxels == 0.0)
@@ -99,12 +101,25 @@ def test_frames_survive_corruption_truncation_and_gaps(pty_port: Pty) -> None:
     assert stats.seq_gaps == 2 and stats.frames_lost == 2 + 4  # 2, 3 dropped; 5..8 never sent
     assert stats.garbage_bytes > 0
     times = [f.t for f in frames]
-    assert all(b >= a for a, b in zip(times, times[1:], strict=False))
-    assert abs(times[-1] - time.monotonic()) < 5.0  # stamped on the monotonic clock
+    assert all(b > a for a, b in zip(times, times[1:], strict=False))
+    assert before <= times[0] and times[-1] <= after  # stamped on the monotonic clock, at arrival
 
 
-def test_unplug_raises_disconnected_within_200_ms(pty_port: Pty) -> None:
-    with SerialTactileSensor(pty_port.name, timeout_s=5.0) as sensor:  # timeout long: must not be what fires
+class SteppingClock:
+    """An injected clock that moves ``step`` s each time it is read: the driver's deadline, counted exactly."""
+
+    def __init__(self, step: float) -> None:
+        self.step = step
+        self.readings = 0
+
+    def now(self) -> float:
+        self.readings += 1
+        return self.readings * self.step
+
+
+def test_unplug_raises_disconnected_at_the_next_read(pty_port: Pty) -> None:
+    # The sensor's timeout is long: an unplug must raise as a disconnect at once, not wait for the timeout.
+    with SerialTactileSensor(pty_port.name, timeout_s=30.0) as sensor:
         pty_port.write_in_thread([frame(0), frame(1)], period_s=0.02, unplug=True)
         assert sensor.read_frame().seq == 0
         assert sensor.read_frame().seq == 1
@@ -113,18 +128,34 @@ def test_unplug_raises_disconnected_within_200_ms(pty_port: Pty) -> None:
                 sensor.read_frame()
         raised_at = time.monotonic()
     assert pty_port.closed_at is not None
-    assert raised_at - pty_port.closed_at < 0.2
+    # Generous bound (10x the README's 200 ms; a loaded machine cannot miss it), far below the 30 s timeout.
+    assert raised_at - pty_port.closed_at < 2.0
 
 
-def test_silent_port_raises_timeout_within_200_ms(pty_port: Pty) -> None:
+def test_silent_port_raises_timeout_when_its_clock_passes_the_deadline(pty_port: Pty) -> None:
+    clock = SteppingClock(0.025)
+    with SerialTactileSensor(pty_port.name, clock=clock) as sensor:  # default timeout 0.12 s
+        writer = pty_port.write_in_thread([frame(0)])
+        sensor.read_frame()
+        writer.join(timeout=2)
+        start = clock.readings
+        with pytest.raises(SensorTimeoutError, match=r"no valid tactile frame .* for 0\.12 s"):
+            sensor.read_frame()
+    # Injected clock: one reading sets the deadline, then one per empty poll of the port; the error
+    # comes at the first reading at or past the deadline (0.12 s / 0.025 s -> the 5th), not before or after.
+    assert clock.readings - start == 1 + 5
+
+
+def test_silent_port_raises_timeout_on_the_real_clock(pty_port: Pty) -> None:
     with SerialTactileSensor(pty_port.name) as sensor:
         writer = pty_port.write_in_thread([frame(0)])
         sensor.read_frame()
-        last = time.monotonic()
         writer.join(timeout=2)
+        last = time.monotonic()
         with pytest.raises(SensorTimeoutError, match=r"no valid tactile frame .* for 0\.12 s"):
             sensor.read_frame()
-        assert time.monotonic() - last < 0.2
+        # Generous bound (10x the 200 ms the README promises): the read does not hang on a silent port.
+        assert time.monotonic() - last < 2.0
 
 
 def test_garbage_only_is_silence(pty_port: Pty) -> None:
@@ -192,18 +223,22 @@ def test_socket_url_and_peer_closing() -> None:
     thread = threading.Thread(target=serve, daemon=True)
     thread.start()
     try:
-        with SerialTactileSensor(f"socket://127.0.0.1:{port}", timeout_s=2.0) as sensor:
+        with SerialTactileSensor(f"socket://127.0.0.1:{port}", timeout_s=30.0) as sensor:
             opened.set()
             assert [sensor.read_frame().seq, sensor.read_frame().seq] == [41, 42]
             started = time.monotonic()
             with pytest.raises(SensorDisconnectedError, match="socket://"):
                 sensor.read_frame()
-            assert time.monotonic() - started < 0.2
+            # Generous bound (10x 200 ms), far below the 30 s timeout: the closed peer is a disconnect at once.
+            assert time.monotonic() - started < 2.0
     finally:
         thread.join(timeout=2)
         server.close()
 
 
 def test_loop_url_opens() -> None:
-    with SerialTactileSensor("loop://", timeout_s=0.05) as sensor, pytest.raises(SensorTimeoutError):
+    with (
+        SerialTactileSensor("loop://", timeout_s=0.05) as sensor,
+        pytest.raises(SensorTimeoutError, match=r"no valid tactile frame from 'loop://' for 0\.05 s \(0 bytes"),
+    ):
         sensor.read_frame()

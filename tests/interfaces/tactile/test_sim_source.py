@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -47,16 +45,19 @@ def test_drift_and_jitter_keep_time_increasing() -> None:
 def test_real_time_pacing_and_close() -> None:
     src = SimulatedTactileSource(MODEL, SCHEDULE, 2.0, seed=2, realtime=True)
     assert isinstance(src, TactileSource)
-    start = time.monotonic()
+    before = MonotonicClock().now()
     frames = []
     for frame in src:
         frames.append(frame)
         if len(frames) == 11:
             src.close()
-    elapsed = time.monotonic() - start
+    after = MonotonicClock().now()
     assert len(frames) == 11
-    assert elapsed >= 0.19  # ten frame periods
-    assert abs(frames[-1].t - MonotonicClock().now()) < 1.0  # stamped on the monotonic clock
+    # Stamped on the monotonic clock when yielded, and never ahead of the 50 Hz schedule
+    # (lower bounds only: a loaded machine makes frames later, never earlier).
+    stamps = np.array([f.t for f in frames])
+    assert before <= stamps[0] and stamps[-1] <= after
+    assert np.all(stamps >= before + 0.02 * np.arange(11) - 1e-9)
 
 
 def test_wire_round_trip_through_the_sim_tare() -> None:
