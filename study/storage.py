@@ -47,6 +47,9 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 _ID = re.compile(r"[A-Za-z0-9]{1,16}")
+# Floats in tables: 15 significant digits keep a monotonic time of 10^6 s (11 days up) to the
+# microsecond, while 0.1 + 0.2 is still written 0.3.
+_FLOAT_DIGITS = 15
 #: Event kinds after which the log is fsynced (the task boundaries).
 BOUNDARY_KINDS = frozenset(
     {"trial_start", "trial_end", "phase", "state", "fault", "calibration", "ratings", "resume"}
@@ -257,6 +260,9 @@ class TsvAppender:
         Column names, in order.
     delimiter : str
         ``","`` for CSV, ``"\\t"`` for TSV.
+
+    Floats are written to 15 significant digits (full precision for a
+    monotonic time stamp, shortest form for round numbers).
     """
 
     def __init__(self, path: str | Path, columns: Sequence[str], delimiter: str = ",") -> None:
@@ -271,7 +277,7 @@ class TsvAppender:
     def _line(self, values: Iterable[Any]) -> bytes:
         buf = io.StringIO()
         csv.writer(buf, delimiter=self.delimiter, lineterminator="\n").writerow(
-            "" if v is None else (f"{v:.6g}" if isinstance(v, float) else v) for v in values
+            "" if v is None else (f"{v:.{_FLOAT_DIGITS}g}" if isinstance(v, float) else v) for v in values
         )
         return buf.getvalue().encode("utf-8")
 

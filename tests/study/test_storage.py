@@ -93,3 +93,16 @@ def test_tsv_appender(tmp_path: Path) -> None:
     t.append({"t": 0.1, "x": 2, "intent": "stop"})
     t.close()
     assert path.read_text() == "t,x,intent\n0.05,1,\n0.1,2,stop\n"
+
+
+def test_tsv_appender_keeps_monotonic_stamps_of_a_long_running_machine(tmp_path: Path) -> None:
+    # A lab computer up for 12 days: monotonic time near 10^6 s; 20 Hz rows must stay 50 ms apart.
+    path = tmp_path / "t.csv"
+    t = TsvAppender(path, ["t", "x"])
+    stamps = [1_036_800.0 + 0.05 * k for k in range(4)]
+    for s in stamps:
+        t.append({"t": s, "x": 0.1 + 0.2})
+    t.close()
+    rows = [line.split(",") for line in path.read_text().splitlines()[1:]]
+    assert [float(r[0]) for r in rows] == pytest.approx(stamps, abs=1e-6, rel=0)
+    assert {r[1] for r in rows} == {"0.3"}
