@@ -64,7 +64,7 @@ def test_a_command_heard_for_another_is_confusable() -> None:
 def test_too_few_commands_heard_is_a_clear_error() -> None:
     takes = [(Intent.TURN_LEFT, _heard("", -math.inf)), (Intent.TURN_RIGHT, _heard("stop", -4.0)),
              (Intent.SPEED_UP, _heard("speed up", -10.0))]
-    with pytest.raises(RecognizerError) as err:
+    with pytest.raises(RecognizerError, match="voice enrolment: 1 moving-command utterances heard") as err:
         fit_enrolment(takes)
     message = str(err.value)
     assert "1 moving-command utterances heard as prompted, expected at least 3" in message

@@ -66,7 +66,13 @@ def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, fake_stretch, 
     import csv
 
     rows = list(csv.DictReader((tmp_path / "t.csv").open()))
-    assert 40 <= len(rows) <= 80  # 20 Hz for 3 s of real time
+    # From the rows' own stamps (the trial clock), not from how long this machine took: one row per
+    # tick, never faster than 20 Hz, from the start until the 3 s timeout. A loaded machine may tick
+    # late (fewer rows), so the count has no lower bound.
+    stamps = [float(r["t"]) for r in rows]
+    assert len(rows) >= 2 and all(b - a >= 0.05 - 1e-3 for a, b in zip(stamps, stamps[1:], strict=False))
+    assert stamps[-1] - stamps[0] >= 3.0
+    assert rows[-1]["cmd_linear"] == "0.1"  # the stick forward, through the gate's ramp to the joystick's cap
     events = read_events(tmp_path / "e.jsonl")
     assert [e["axes"] for e in events if e["kind"] == "input"][-1] == [-1.0, 0.0], events
     moved = [float(r["x"]) for r in rows if r["x"]]

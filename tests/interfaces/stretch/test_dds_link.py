@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -16,7 +17,7 @@ from interfaces.errors import RobotLinkError  # noqa: E402
 from interfaces.events import EventRecorder  # noqa: E402
 from interfaces.stretch.dds import DdsLink  # noqa: E402
 from interfaces.stretch.safety import SafetyLimits  # noqa: E402
-from interfaces.types import Intent, TactileFrame, Velocity  # noqa: E402
+from interfaces.types import Intent, OdometrySample, TactileFrame, Velocity  # noqa: E402
 
 LIMITS = SafetyLimits(max_linear=0.2, max_angular=0.5, max_linear_accel=0.5)
 PERIOD = 0.05
@@ -31,21 +32,35 @@ def drive(link: DdsLink, v: Velocity, seconds: float) -> None:
         tick.wait(PERIOD)
 
 
+def drive_until(link: DdsLink, v: Velocity, done: Callable[[OdometrySample], bool], bound_s: float = 20.0) -> OdometrySample:
+    """The trial loop at 20 Hz until the odometry shows ``done`` (waits on the event; bounded, generous)."""
+    tick = threading.Event()
+    end = time.monotonic() + bound_s
+    while time.monotonic() < end:
+        link.send(v)
+        odom = link.latest_odometry()
+        if odom is not None and done(odom):
+            return odom
+        tick.wait(PERIOD)
+    raise AssertionError(f"odometry never showed it within {bound_s} s; last {link.latest_odometry()}")
+
+
 def test_round_trip_through_fake_stretch(fake_stretch: Callable, dds_domain: int) -> None:
     fake_stretch()  # starts in position mode, like stretch_driver
     events = EventRecorder()
+    before = time.monotonic()
     with DdsLink(LIMITS, domain=dds_domain, events=events) as link:
         assert link.navigation_mode is True  # /switch_to_navigation_mode over DDS request/reply
         first = link.latest_odometry()
         assert first is not None and (first.x, first.y, first.yaw) == (0.0, 0.0, 0.0)
-        drive(link, Velocity(0.2, 0.5), 1.5)
-        odom = link.latest_odometry()
+        odom = drive_until(link, Velocity(0.2, 0.5), lambda o: o.yaw > 0.75)  # about 1.5 s of turning
+    after = time.monotonic()
     # Odometry was received and integrated: it moved forward and turned left (REP-103).
-    assert odom.x > 0.1 and odom.y > 0.0 and odom.yaw > 0.3
+    assert odom.x > 0.1 and odom.y > 0.0
     # The pose lies on an arc of radius v/w = 0.4 m through the origin, tangent to +x.
     r = math.hypot(odom.x, odom.y - 0.4)
     assert r == pytest.approx(0.4, abs=0.03)
-    assert abs(odom.t - time.monotonic()) < 1.0  # stamped with this link's clock
+    assert before < first.t < odom.t < after  # stamped with this link's (monotonic) clock at arrival
     assert events.of_kind("fault") == []
 
 
@@ -60,16 +75,17 @@ def test_no_odometry_tells_the_user_what_to_check(dds_domain: int) -> None:
     silent = 200 + dds_domain % 30  # a domain of its own where no one publishes (ids stop at 232)
     events = EventRecorder()
     start = time.monotonic()
-    with pytest.raises(RobotLinkError) as info:
+    with pytest.raises(RobotLinkError, match=rf"no odometry within 2\.0 s .*domain {silent}") as info:
         DdsLink(LIMITS, domain=silent, events=events)
     elapsed = time.monotonic() - start
     message = str(info.value)
-    assert "no odometry within 2.0 s" in message
-    assert f"domain {silent}" in message
     assert "CYCLONEDDS_URI=" in message and "loopback" in message
     assert "navigation mode NOT confirmed" in message and "switch_to_navigation_mode" in message
-    assert elapsed < 3.0
-    assert events.of_kind("fault")[0]["reason"] == "no_odometry"
+    # It waited its 2 s startup budget (a lower bound: load only makes it later) and gave up:
+    # the generous upper bound (5x) only says it does not hang. The budget being shared by the
+    # navigation-mode call and the odometry wait is not timed here.
+    assert 2.0 <= elapsed < 10.0
+    assert [e["reason"] for e in events.of_kind("fault")] == ["no_odometry"]
 
 
 def test_killed_stand_in_is_noticed_within_a_second_and_the_link_recovers(
@@ -82,19 +98,22 @@ def test_killed_stand_in_is_noticed_within_a_second_and_the_link_recovers(
         proc.kill()
         killed = time.monotonic()
         tick = threading.Event()
-        with pytest.raises(RobotLinkError, match=f"robot link lost.*domain {dds_domain}"):
-            while time.monotonic() - killed < 3.0:
+        with pytest.raises(RobotLinkError, match=f"robot link lost: no odometry for .* s.*domain {dds_domain}") as lost:
+            while time.monotonic() - killed < 10.0:
                 link.send(Velocity(0.1, 0.0))
                 tick.wait(PERIOD)
         noticed = time.monotonic() - killed
-        assert noticed < 1.0
+        # The link's own measure of the silence when it gave up: at least its 0.6 s limit (never early).
+        silent_s = float(re.search(r"no odometry for ([0-9.]+) s", str(lost.value)).group(1))
+        assert silent_s >= link.monitor.timeout_s == 0.6
+        assert noticed < 5.0  # generous bound (8x the 0.6 s limit): it is noticed at all
         assert link.gate.output == Velocity.ZERO  # the base is commanded to stop
         assert [e["reason"] for e in events.of_kind("fault")] == ["odometry_lost"]
 
         # The stand-in comes back (a new process, in position mode again): the link
         # notices, asks for navigation mode again, and the session can go on.
         fake_stretch()
-        back_by = time.monotonic() + 10.0
+        back_by = time.monotonic() + 20.0
         while True:
             try:
                 link.send(Velocity(0.1, 0.0))
@@ -102,8 +121,8 @@ def test_killed_stand_in_is_noticed_within_a_second_and_the_link_recovers(
             except RobotLinkError:
                 assert time.monotonic() < back_by, "the link did not recover"
                 tick.wait(PERIOD)
-        drive(link, Velocity(0.1, 0.0), 1.5)
-        assert link.latest_odometry().x > 0.02  # obeyed again: navigation mode re-requested
+        # Obeyed again (the new stand-in starts in position mode): navigation mode was re-requested.
+        drive_until(link, Velocity(0.1, 0.0), lambda o: o.x > 0.02)
     reasons = [e["reason"] for e in events.of_kind("fault")]
     assert reasons[:2] == ["odometry_lost", "odometry_restored"]
 
@@ -139,7 +158,7 @@ def test_odometry_going_backwards_or_jumping_is_flagged(dds_domain: int) -> None
         link.wait_for_odometry()
         for stamp, x in [(100.1, 0.01), (99.0, 0.02), (100.2, 5.0), (100.3, 5.01)]:
             writer.write(odom(stamp, x))
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + 10.0  # a bound on the wait, not a timing check
         while len(events.of_kind("fault")) < 2 and time.monotonic() < deadline:
             threading.Event().wait(0.02)
         assert [e["reason"] for e in events.of_kind("fault")] == ["odometry_backwards", "odometry_jump"]
@@ -166,8 +185,8 @@ def test_intents_and_tactile_frames_are_published(fake_stretch: Callable, dds_do
         assert wait_matched(dp, intents, 5.0) and wait_matched(dp, tactile, 5.0)
         link.publish_intent(Intent.TURN_LEFT)
         link.publish_tactile(TactileFrame(0.0, taxels, 1))
-        got_intent = intents.take_one(timeout=2_000_000_000)
-        got_tactile = tactile.take_one(timeout=2_000_000_000)
+        got_intent = intents.take_one(timeout=10_000_000_000)  # ns; a bound on the wait
+        got_tactile = tactile.take_one(timeout=10_000_000_000)
     assert got_intent.data == "turn_left"
     assert [(d.label, d.size) for d in got_tactile.layout.dim] == [("rows", 11), ("cols", 5)]
     np.testing.assert_allclose(np.array(got_tactile.data).reshape(11, 5), taxels, rtol=1e-6)

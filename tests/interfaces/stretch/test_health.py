@@ -53,7 +53,7 @@ def test_loss_and_recovery() -> None:
     clock.advance(0.2)
     with pytest.raises(RobotLinkError, match=r"robot link lost: no odometry for 0.7\d s"):
         monitor.check()
-    with pytest.raises(RobotLinkError):
+    with pytest.raises(RobotLinkError, match=r"robot link lost: no odometry for 0.7\d s"):  # still lost
         monitor.check()
     assert [e["reason"] for e in events.of_kind("fault")] == ["odometry_lost"]
     feed(monitor, clock, 3, x0=0.1, stamp0=1002.0)

@@ -116,7 +116,7 @@ def test_participants_differ() -> None:
 
 
 def test_params_are_frozen_and_reportable() -> None:
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(dataclasses.FrozenInstanceError, match="cannot assign to field 'noise_std'"):
         DEFAULT_SKIN.noise_std = 1.0  # type: ignore[misc]
     assert dataclasses.asdict(SkinParams())["rows"] == 11
 

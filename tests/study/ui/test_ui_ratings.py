@@ -188,7 +188,7 @@ def test_import_csv_errors_name_value_row_and_expectation(tmp_path, items, text,
 
 
 def test_import_csv_non_integer_error_is_raised_from_the_parse_error(tmp_path, items) -> None:
-    with pytest.raises(RatingError) as info:
+    with pytest.raises(RatingError, match=r"row 2: value 'x' for 'mental' is not an integer in 1\.\.10") as info:
         import_ratings_csv(_write(tmp_path, GOOD.replace("mental,7", "mental,x")), items, (1, 10))
     assert isinstance(info.value.__cause__, ValueError)
     assert "\n" not in str(info.value)
