@@ -192,16 +192,24 @@ def test_fixtures_are_16khz_mono_and_all_listed() -> None:
             assert (w.getframerate(), w.getnchannels(), w.getsampwidth()) == (16000, 1, 2)
 
 
-def test_representative_subset_meets_the_goals(recognizer) -> None:
-    """Every third fixture (21 of 64; the benchmark decodes them all)."""
+def test_representative_subset_with_fixed_thresholds_keeps_its_measured_figures(recognizer) -> None:
+    """Every third fixture (22 of 64; the benchmark decodes them all), the protocol's fixed thresholds.
+
+    A regression bound on what these committed fixtures achieve (measured: 12 of 14 commands, both
+    misses rejected en-029+m4 turns; no wrong command; no out-of-grammar phrase accepted). It is not
+    the 95 % goal: that is met only with the per-speaker enrolment (BENCHMARKS.md, `tacnav bench
+    --only voice`).
+    """
     rows = _manifest()[::3]
     commands = [r for r in rows if r["expected"]]
     oog = [r for r in rows if not r["expected"]]
-    got = {r["file"]: recognizer.recognize_file(FIXTURES / r["file"]) for r in rows}
-    correct = sum(got[r["file"]].command == Intent(r["expected"]) for r in commands)
-    moving = [r["text"] for r in oog if got[r["file"]].command not in (None, Intent.STOP)]
-    assert correct / len(commands) >= 0.85, {r["file"]: got[r["file"]] for r in commands}
-    assert len(moving) <= len(oog) / 8, moving
+    assert (len(commands), len(oog)) == (14, 8)
+    got = {r["file"]: recognizer.recognize_file(FIXTURES / r["file"]).command for r in rows}
+    correct = [r["file"] for r in commands if got[r["file"]] == Intent(r["expected"])]
+    wrong = [r["file"] for r in commands if got[r["file"]] not in (None, Intent(r["expected"]))]
+    moving = [r["text"] for r in oog if got[r["file"]] not in (None, Intent.STOP)]
+    assert len(correct) >= 12, {r["file"]: got[r["file"]] for r in commands}
+    assert wrong == [] and moving == []
 
 
 def test_same_file_twice_gives_the_same_answer(recognizer) -> None:

@@ -184,8 +184,18 @@ def test_record_enrolment_prompts_each_command_and_recognises_what_is_said(recog
     enrolment = record_enrolment(recognizer, capture, lambda c, k, n: prompts.append((c, k, n)), repeats=2)
     assert [p[0] for p in prompts] == [c for c in PHRASE for _ in range(2)]
     assert [p[1:] for p in prompts[:2]] == [(1, 2), (2, 2)]
+    # Each sample is what the recogniser makes of the take captured after its prompt, in order.
+    takes = [(c, ENROLMENT / rows[(c.value, speed)]) for c in PHRASE for speed in ("150", "170")]
+    direct = [(c, recognizer.recognize_file(f)) for c, f in takes]
+    assert [(s.prompted, s.heard, s.confidence) for s in enrolment.samples] == [
+        (c, r.text, r.confidence) for c, r in direct
+    ]
     assert all(s.heard_as_prompted for s in enrolment.samples)
-    assert -40.0 <= enrolment.min_confidence_move <= -10.0
+    # The threshold: the lowest moving-command confidence minus the slack (inside floor and cap here,
+    # so the clamp plays no part), by hand from the direct recognitions.
+    lowest = min(r.confidence for c, r in direct if c is not Intent.STOP)
+    assert enrolment_module.ENROLMENT_FLOOR < lowest - enrolment_module.ENROLMENT_SLACK < enrolment_module.ENROLMENT_CAP
+    assert enrolment.min_confidence_move == pytest.approx(lowest - enrolment_module.ENROLMENT_SLACK)
     with pytest.raises(ValueError, match="repeats = 0"):
         record_enrolment(recognizer, capture, lambda *a: None, repeats=0)
 

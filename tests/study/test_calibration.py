@@ -52,7 +52,12 @@ def test_stream_ending_early_is_an_error(spec) -> None:  # noqa: ANN001
 def test_redo_one_intent_then_accept_and_save(spec, tmp_path: Path) -> None:  # noqa: ANN001
     person = SimulatedParticipant(0, seed=5)
     decisions = iter([("redo", "stop"), ("accept", None)])
-    ui = HeadlessCalibrationUI(decide=lambda acc, conf, labels, attempt: next(decisions))
+    shown: list[tuple[float, np.ndarray]] = []  # what the experimenter saw at each attempt
+
+    def decide(acc, conf, labels, attempt):  # noqa: ANN001, ANN202
+        shown.append((acc, np.asarray(conf)))
+        return next(decisions)
+
     opened: list[object] = []
 
     def open_source(intents):  # noqa: ANN001, ANN202
@@ -61,19 +66,44 @@ def test_redo_one_intent_then_accept_and_save(spec, tmp_path: Path) -> None:  # 
 
     events: list[tuple[str, dict]] = []
     paths = {"windows": tmp_path / "w.npz", "model": tmp_path / "m.skops", "report": tmp_path / "r.json"}
-    result = run_calibration(open_source, spec, ui, paths, simulated=True,
+    result = run_calibration(open_source, spec, HeadlessCalibrationUI(decide=decide), paths, simulated=True,
                              events=lambda kind, **f: events.append((kind, f)))
     assert opened == [None, [Intent.STOP]]
     steps = [f["step"] for _, f in events]
     assert steps == ["captured", "trained", "redo", "trained", "accepted"]
+    assert [f["cv_accuracy"] for _, f in events if f["step"] == "trained"] == [acc for acc, _ in shown]
+
+    # The report is the accepted attempt's cross-validation, as shown, and adds up.
     report = json.loads(paths["report"].read_text())
     assert report["redone_intents"] == ["stop"] and report["simulated"] is True
-    assert np.asarray(report["confusion"]).sum() == 40 and 0.0 <= report["cv_accuracy"] <= 1.0
+    confusion = np.asarray(report["confusion"])
+    assert report["cv_accuracy"] == shown[-1][0] and np.array_equal(confusion, shown[-1][1])
+    assert confusion.sum(axis=1).tolist() == [spec.samples_per_intent] * 5  # every window predicted once
+    assert report["cv_accuracy"] == pytest.approx(np.trace(confusion) / 40)
+    assert report["per_class_recall"] == pytest.approx((np.diag(confusion) / 8).tolist())
+    # Well above chance (0.2; 0.825 measured), and honestly held out: below the accepted model's
+    # accuracy on its own training windows (1.0 here), which a resubstitution estimate would report.
+    training = float(np.mean(result.model.predict(result.X) == result.y))
+    assert 0.6 < report["cv_accuracy"] < training
     assert report["grip_threshold"] > 0
+
+    # The redo replaced the stop windows, and only those: their start times come from the redo's
+    # own timeline (stop only), the others' from the first capture's.
+    stop = result.y == Intent.STOP.label
+    first = np.array([s.start for s in prompt_timeline(spec) if s.intent is not Intent.STOP])
+    redo = np.array([s.start for s in prompt_timeline(spec, [Intent.STOP])])
+    np.testing.assert_allclose(result.t_start[~stop] - result.t_start[0], first - first[0])
+    np.testing.assert_allclose(result.t_start[stop] - result.t_start[stop][0], redo - redo[0])
+    first_stop = min(s.start for s in prompt_timeline(spec) if s.intent is Intent.STOP)
+    assert result.t_start[stop].max() < first_stop  # not the first capture's stop windows (from 57 s)
+
+    # What was saved is what was accepted: the windows, and a model that predicts alike.
     with np.load(paths["windows"]) as data:
-        assert data["X"].shape == (40, 45, 11, 5) and data["y"].tolist() == result.y.tolist()
+        assert np.array_equal(data["X"], result.X) and np.array_equal(data["y"], result.y)
+        assert np.array_equal(data["t_start"], result.t_start)
+    assert result.X.shape == (40, 45, 11, 5)
     model = load_model(paths["model"])
-    assert model.predict(result.X[:3]).shape == (3,)
+    np.testing.assert_array_equal(model.predict(result.X), result.model.predict(result.X))
 
 
 def test_abort(spec, tmp_path: Path) -> None:  # noqa: ANN001

@@ -54,14 +54,26 @@ def test_support_vectors_suffice(maps: tuple[np.ndarray, np.ndarray]) -> None:
     np.testing.assert_allclose(est.decision_function(test), reference.decision_function(full), rtol=1e-6, atol=1e-9)
 
 
-def test_psd_clip_gram_is_psd(maps: tuple[np.ndarray, np.ndarray]) -> None:
+def test_psd_clip_fits_and_predicts_on_the_clipped_gram(maps: tuple[np.ndarray, np.ndarray]) -> None:
+    """With psd="clip" the SVC sees V max(w, 0) V^T, and test rows are projected onto V_+ V_+^T."""
     X, y = maps
-    est = CylindricalKernelSVC(gamma=0.05, delta=4.0, psd="clip").fit(X[:80], y[:80])
-    from interfaces.tactile.cksvm import _clip_psd
+    (train, y_train), test, gamma, delta = (X[::2], y[::2]), X[1::2], 0.0005, 1.0
+    gram = cylindrical_kernel(train, train, gamma, delta)
+    w, v = np.linalg.eigh(0.5 * (gram + gram.T))
+    assert w[0] < -1e-6  # the paper's kernel is indefinite here: clipping changes something
+    keep = v[:, w > 0]
+    clipped, projection = (keep * w[w > 0]) @ keep.T, keep @ keep.T
+    assert np.linalg.eigvalsh(clipped)[0] > -1e-9
+    reference = SVC(kernel="precomputed", C=10.0).fit(clipped, y_train)
+    test_rows = cylindrical_kernel(test, train, gamma, delta) @ projection
 
-    gram, _ = _clip_psd(cylindrical_kernel(X[:80], X[:80], 0.05, 4.0))
-    assert np.linalg.eigvalsh(gram)[0] > -1e-9
-    assert est.predict(X[80:]).shape == (120,)
+    est = CylindricalKernelSVC(C=10.0, gamma=gamma, delta=delta, psd="clip").fit(train, y_train)
+    assert est.min_eigenvalue_ == pytest.approx(w[0], rel=1e-6)
+    np.testing.assert_allclose(est.decision_function(test), reference.decision_function(test_rows), rtol=1e-6, atol=1e-8)
+    np.testing.assert_array_equal(est.predict(test), reference.predict(test_rows))
+    # ... and that is not what the unclipped kernel gives.
+    plain = CylindricalKernelSVC(C=10.0, gamma=gamma, delta=delta).fit(train, y_train)
+    assert np.abs(plain.decision_function(test) - est.decision_function(test)).max() > 0.5
 
 
 def test_in_pipeline_and_gridsearch(maps: tuple[np.ndarray, np.ndarray]) -> None:

@@ -77,9 +77,19 @@ def test_symmetry_and_zero_diagonal() -> None:
 
 
 def test_kernel_values() -> None:
+    # By hand: b is a with one taxel 2 higher and its rows turned by 1 (Lambda(1) = e^{1/2} - 1 at
+    # delta = 2): d_C(a, b) = min(||a - b||^2 at s = 0, 4 + Lambda(1) at s = 1), K = exp(-gamma d_C).
+    a = np.zeros((1, 1, 5, 2))
+    a[0, 0, 1, 0] = 3.0
+    b = np.roll(a, 1, axis=2)
+    b[0, 0, 2, 0] += 2.0
+    K = cylindrical_kernel(a, b, gamma=0.1, delta=2.0)
+    assert K[0, 0] == pytest.approx(np.exp(-0.1 * min(9.0 + 25.0, 4.0 + np.exp(0.5) - 1.0)), rel=1e-12)
+    # Against the literal equations (written independently above), for random maps.
     A = np.random.default_rng(5).normal(size=(3, 2, 5, 2))
     K = cylindrical_kernel(A, A, gamma=0.1, delta=1.0)
-    np.testing.assert_allclose(K, np.exp(-0.1 * cylindrical_distances(A, A, 1.0)))
+    expected = np.exp(-0.1 * np.array([[_literal(x, y, 1.0) for y in A] for x in A]))
+    np.testing.assert_allclose(K, expected, rtol=1e-12)
     with pytest.raises(ValueError, match=r"gamma must be a positive finite number, got 0"):
         cylindrical_kernel(A, A, gamma=0, delta=1.0)
 
