@@ -4,6 +4,10 @@ For checking a lab laptop's display (windowed or ``--fullscreen``) before a
 session; nothing is recorded. ``--frames N`` stops the console after N frames
 and prints the median time per frame; ``--screenshot FILE`` saves the last frame.
 The console preview plays a made-up trial along the pilot route.
+
+``python -m study.ui docs-images --out docs/img`` redraws the documentation's
+screenshots headless (:mod:`study.ui.doc_images`); run it on purpose after
+changing a screen.
 """
 
 from __future__ import annotations
@@ -73,15 +77,26 @@ def _preview_console(protocol: dict, args: argparse.Namespace) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m study.ui``; returns the exit code."""
     parser = argparse.ArgumentParser(prog="python -m study.ui", description=__doc__.splitlines()[0])
-    parser.add_argument("screen", choices=["console", "questionnaire", "calibration"])
+    parser.add_argument("screen", choices=["console", "questionnaire", "calibration", "docs-images"])
     parser.add_argument("--protocol", type=Path, default=_PROTOCOL, help="protocol file (default: the pilot)")
     parser.add_argument("--fullscreen", action="store_true", help="fill the screen")
     parser.add_argument("--frames", type=int, default=None, help="console: stop after this many frames")
     parser.add_argument("--screenshot", type=Path, default=None, help="save the last frame (PNG)")
+    parser.add_argument("--out", type=Path, default=None, help="docs-images: the folder to write (docs/img)")
     args = parser.parse_args(argv)
+    if args.screen == "docs-images" and args.out is None:
+        parser.error("docs-images needs --out DIR (docs/img to update the documentation)")
     with args.protocol.open("rb") as f:
         protocol = tomllib.load(f)
-    if args.screen == "console":
+    if args.screen == "docs-images":
+        import os
+
+        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # drawn headless, the same on every machine
+        from study.ui.doc_images import save_doc_images
+
+        for path in save_doc_images(args.out, protocol):
+            print(f"wrote {path}")
+    elif args.screen == "console":
         _preview_console(protocol, args)
     elif args.screen == "questionnaire":
         from study.ui.questionnaire import QuestionnaireAborted, QuestionnaireWindow

@@ -16,7 +16,6 @@ import pygame
 import pytest
 
 ROOT = Path(__file__).resolve().parents[3]
-DOCS_IMG = ROOT / "docs" / "img"
 
 
 @pytest.fixture
@@ -77,13 +76,6 @@ def _png_pixels(path: Path) -> np.ndarray:
 def png_pixels():
     """Load a PNG as an (height, width, 3) uint8 array."""
     return _png_pixels
-
-
-@pytest.fixture
-def docs_img() -> Path:
-    """``docs/img``, where some tests leave a screenshot for the README."""
-    DOCS_IMG.mkdir(parents=True, exist_ok=True)
-    return DOCS_IMG
 
 
 @pytest.fixture

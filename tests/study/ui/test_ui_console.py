@@ -2,42 +2,22 @@
 
 from __future__ import annotations
 
-import shutil
-
 import numpy as np
 import pygame
 import pytest
 
-from interfaces.types import Intent, OdometrySample, Pose2D, Velocity
+from interfaces.types import Intent, Velocity
 from study.live import LiveSnapshot
 from study.ui import draw
 from study.ui.console import Console, ConsoleEvent
+from study.ui.doc_images import example_snapshot
 from study.ui.questionnaire import QuestionnaireWindow
 
 
 SIZE = (1280, 800)
 
 
-def _snapshot(**overrides) -> LiveSnapshot:
-    taxels = np.zeros((11, 5))
-    taxels[2:5, 1:4] = 0.6
-    taxels[3, 2] = 1.0
-    # The pilot route: start -> through the passage -> the table, 0.1 m apart.
-    route = np.array([[6.2, 1.0], [4.4, 2.25], [2.6, 2.25], [1.4, 1.2]])
-    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(route, axis=0).T))])
-    s = np.arange(0.0, along[-1], 0.1)
-    xs, ys = np.interp(s, along, route[:, 0]), np.interp(s, along, route[:, 1])
-    yaws = np.arctan2(np.gradient(ys), np.gradient(xs))
-    trail = tuple(Pose2D(float(x), float(y), float(yaw)) for x, y, yaw in zip(xs, ys, yaws, strict=True))
-    fields = dict(
-        elapsed_s=83.4, phase="start", condition="tactile", participant_id="P01", taxels=taxels,
-        raw_intent=Intent.TURN_LEFT, emitted_intent=Intent.SPEED_UP,
-        buffer=(Intent.SPEED_UP,) * 4 + (Intent.TURN_LEFT,) * 2 + (Intent.NEUTRAL,),
-        commanded=Velocity(0.12, 0.05),
-        measured=OdometrySample(83.4, *trail[-1], 0.11, 0.04), trail=trail, simulated=True,
-    )
-    fields.update(overrides)
-    return LiveSnapshot(**fields)
+_snapshot = example_snapshot  # the docs' scene: a tactile trial 83 s in, on the pilot route
 
 
 @pytest.fixture
@@ -76,7 +56,7 @@ def test_phase_keys_may_not_take_space_or_escape(display, protocol) -> None:
         Console(protocol["room"], phase_keys={"returned": "space"})
 
 
-def test_screenshot_shows_skin_intents_velocity_and_trail(console, events, tmp_path, assert_png_content, png_pixels, docs_img) -> None:
+def test_screenshot_shows_skin_intents_velocity_and_trail(console, events, tmp_path, assert_png_content, png_pixels) -> None:
     events.key(pygame.K_t)
     assert console.update(_snapshot(elapsed_s=61.2)) == [ConsoleEvent("phase", "reached_table", "t")]
     console.update(_snapshot(phase="reached_table"))  # the session has applied the phase by the next tick
@@ -91,7 +71,6 @@ def test_screenshot_shows_skin_intents_velocity_and_trail(console, events, tmp_p
     assert count(draw.INTENT_COLOURS["turn_left"]) > 2000  # raw intent box and two buffer cells
     assert count(draw.INTENT_COLOURS["speed_up"]) > 4000  # emitted intent box and four buffer cells
     assert count(draw.ACCENT) > 300  # trail, commanded bars, phase text
-    shutil.copyfile(path, docs_img / "console.png")
 
     console.update(_snapshot(taxels=np.zeros((11, 5)), raw_intent=None, emitted_intent=None, buffer=()))
     quiet = png_pixels(console.save_screenshot(tmp_path / "quiet.png"))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
-
 import numpy as np
 import pygame
 import pytest
@@ -49,8 +47,7 @@ def test_keys_answer_every_item_one_at_a_time(display, events, spec, tmp_path, a
     assert not np.array_equal(pixels, done)
 
 
-def test_mouse_clicks_and_touch_answer_all_items_on_one_page(display, events, spec, tmp_path,
-                                                             assert_png_content, docs_img) -> None:
+def test_mouse_clicks_and_touch_answer_all_items_on_one_page(display, events, spec) -> None:
     window = QuestionnaireWindow(spec["items"], spec["scale"], one_at_a_time=False,
                                  instructions=spec["instructions"], size=SIZE)
     window.open()
@@ -65,16 +62,6 @@ def test_mouse_clicks_and_touch_answer_all_items_on_one_page(display, events, sp
     events.click(*_centre(targets[-1]))  # "Done": in the same batch, after every item is answered
     result = window.step()
     assert result == wanted
-    # Draw the answered page again (before the thank-you) for the docs.
-    shown = QuestionnaireWindow(spec["items"], spec["scale"], one_at_a_time=False,
-                                instructions=spec["instructions"], subtitle="Condition: tactile", size=SIZE)
-    shown.open()
-    for index, item in enumerate(spec["items"][:4]):
-        shown.state.rate(wanted[item["key"]], index)
-    shown.draw()
-    path = shown.save_screenshot(tmp_path / "q-all.png")
-    assert_png_content(path, SIZE)
-    shutil.copyfile(path, docs_img / "questionnaire-all.png")
 
 
 def test_submitting_with_gaps_shows_a_message_and_jumps(display, events, spec, tmp_path, png_pixels) -> None:
@@ -93,7 +80,7 @@ def test_submitting_with_gaps_shows_a_message_and_jumps(display, events, spec, t
     assert red.sum() > 200
 
 
-def test_single_item_page_screenshot_for_the_docs(display, events, spec, tmp_path, assert_png_content, docs_img) -> None:
+def test_single_item_page_marks_the_chosen_value(display, events, spec, tmp_path, assert_png_content) -> None:
     window = QuestionnaireWindow(spec["items"], spec["scale"], instructions=spec["instructions"],
                                  subtitle="Condition: tactile (1 of 3)", size=SIZE)
     window.open()
@@ -106,7 +93,6 @@ def test_single_item_page_screenshot_for_the_docs(display, events, spec, tmp_pat
     five = [t for t in targets if t.action.value == 5][0].rect
     assert tuple(pixels[four.y + 5, four.x + four.w // 2]) == (30, 120, 220)  # chosen value: draw.SELECTED
     assert tuple(pixels[five.y + 5, five.x + five.w // 2]) == (58, 64, 80)  # others: draw.BUTTON
-    shutil.copyfile(path, docs_img / "questionnaire.png")
 
 
 def test_run_returns_the_ratings(display, events, spec) -> None:
