@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +16,10 @@ from rosbags.typesys import Stores, get_typestore
 
 from study.cli import main
 from study.storage import read_events
+
+# The whole simulated study runs in the first test's setup: 1.5 to 6 minutes on 2 shared cores.
+# The suite's 300 s per-test timeout is a guard against hangs, not a speed check; this one is 30 min.
+pytestmark = pytest.mark.timeout(1800)
 
 CONDITIONS = ("voice", "joystick", "tactile")
 ITEMS = ("mental", "physical", "temporal", "performance", "frustration", "intuitiveness")
@@ -30,9 +36,13 @@ def test_layout_and_description(demo: Path) -> None:
     desc = json.loads((demo / "dataset_description.json").read_text())
     assert desc["simulated"] is True and len(desc["protocol_sha256"]) == 64
     assert (demo / "protocol.toml").exists()
+    orders = {r["participant_id"]: r["condition_order"].split(",") for r in _participants(demo)}
     for i in range(1, 7):
         sub = demo / f"sub-S{i:02d}"
-        assert json.loads((sub / "session.json").read_text())["state"] == "done"
+        session = json.loads((sub / "session.json").read_text())
+        assert session["state"] == "done" and session["calibrated"] is True and session["simulated"] is True
+        assert session["completed"] == orders[sub.name]  # every condition, in the assigned order
+        assert json.loads((sub / "sim-participant.json").read_text())["simulated"] is True
         for name in ("windows.npz", "model.skops", "report.json"):
             assert (sub / "calib" / f"sub-S{i:02d}_calib-{name}").exists()
         for cond in CONDITIONS:
@@ -41,11 +51,23 @@ def test_layout_and_description(demo: Path) -> None:
             for name in ("events.jsonl", "trajectory.csv", "ratings.tsv"):
                 assert (folder / f"{stem}_{name}").exists()
             assert (folder / f"{stem}_bag" / "metadata.yaml").exists()
+            start = read_events(folder / f"{stem}_events.jsonl")[0]
+            assert start["kind"] == "trial_start" and start["simulated"] is True
+            assert (start["condition"], start["participant_id"]) == (cond, f"S{i:02d}")
+
+
+def _participants(demo: Path) -> list[dict[str, str]]:
+    with (demo / "participants.tsv").open() as f:
+        return list(csv.DictReader(f, delimiter="\t"))
+
+
+def _protocol(demo: Path) -> dict:
+    with (demo / "protocol.toml").open("rb") as f:
+        return tomllib.load(f)
 
 
 def test_counterbalancing(demo: Path) -> None:
-    with (demo / "participants.tsv").open() as f:
-        rows = list(csv.DictReader(f, delimiter="\t"))
+    rows = _participants(demo)
     assert [r["participant_id"] for r in rows] == [f"sub-S{i:02d}" for i in range(1, 7)]
     orders = [tuple(r["condition_order"].split(",")) for r in rows]
     assert sorted(orders) == sorted(itertools.permutations(CONDITIONS))
@@ -97,9 +119,14 @@ def test_ratings_table(demo: Path) -> None:
     for path in sorted(demo.glob("sub-*/cond-*/*_ratings.tsv")):
         with path.open() as f:
             rows += list(csv.DictReader(f, delimiter="\t"))
-    assert len(rows) == 6 * 3 * 6
-    assert {(r["condition"], r["item"]) for r in rows} == set(itertools.product(CONDITIONS, ITEMS))
-    assert all(1 <= int(r["value"]) <= 10 and r["simulated"] == "true" for r in rows)
+    protocol = _protocol(demo)
+    low, high = protocol["questionnaire"]["scale"]
+    items = [item["key"] for item in protocol["questionnaire"]["items"]]
+    assert items == list(ITEMS)
+    keys = [(r["participant_id"], r["condition"], r["item"]) for r in rows]
+    assert sorted(keys) == sorted(itertools.product([f"sub-S{i:02d}" for i in range(1, 7)], CONDITIONS, ITEMS))
+    assert all(low <= int(r["value"]) <= high and r["simulated"] == "true" for r in rows)
+    assert len({r["value"] for r in rows}) > 3  # answers, not one constant
 
 
 def test_most_trials_finish(demo: Path) -> None:
@@ -107,10 +134,42 @@ def test_most_trials_finish(demo: Path) -> None:
     assert len(reasons) == 18 and reasons.count("returned") >= 15, reasons
 
 
+def test_trials_end_where_their_reason_says(demo: Path) -> None:
+    """A returned trial went start -> table -> bottle -> start; a timed-out one ran the protocol's timeout."""
+    protocol = _protocol(demo)
+    room = protocol["room"]
+
+    def near(row: dict[str, str], point: list[float], radius: float) -> bool:
+        return math.hypot(float(row["x"]) - point[0], float(row["y"]) - point[1]) <= radius
+
+    for path in sorted(demo.glob("sub-*/cond-*/*_events.jsonl")):
+        events = read_events(path)
+        end = events[-1]
+        with path.with_name(path.name.replace("_events.jsonl", "_trajectory.csv")).open() as f:
+            rows = list(csv.DictReader(f))
+        last = rows[-1]
+        assert float(last["t"]) == pytest.approx(end["duration_s"]), path.name  # the table covers the trial
+        phases = [e["name"] for e in events if e["kind"] == "phase"]
+        if end["reason"] == "returned":
+            assert phases == ["start", "reached_table", "picked_bottle", "returned"], path.name
+            assert near(last, room["start"], room["start_radius"]), (path.name, last)  # back at the start
+            assert any(near(r, room["table_stop"], room["table_radius"]) for r in rows if r["x"]), path.name
+        else:
+            assert end["reason"] == "timeout" and end["duration_s"] == pytest.approx(protocol["task"]["timeout_s"])
+
+
 def test_report(demo: Path) -> None:
     pytest.importorskip("analysis.report", reason="the analysis issue's report is not installed")
     html = demo / "derivatives" / "report" / "report.html"
     assert html.exists() and "simulated" in html.read_text().lower()
+    tables = demo / "derivatives" / "report" / "tables"
+    with (tables / "task_metrics_per_run.csv").open() as f:
+        runs = {(r["participant_id"], r["condition"]): r["end_reason"] for r in csv.DictReader(f)}
+    ends = {
+        (p.parents[1].name, p.parent.name.removeprefix("cond-")): read_events(p)[-1]["reason"]
+        for p in demo.glob("sub-*/cond-*/*_events.jsonl")
+    }
+    assert runs == ends  # every run, with the end the study recorded
 
 
 def test_refuses_existing_folder(demo: Path, capsys: pytest.CaptureFixture[str]) -> None:
