@@ -251,7 +251,7 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     estop = False
     reason: str | None = None
     outcome = TrialOutcome(reason="", duration_s=0.0)
-    wall_start = time.monotonic()
+    wall_start = time.monotonic() - (clock.now() - t0)  # the wall time of t0 (the grid's origin)
     publish_intent = getattr(s.link, "publish_intent", None)
     publish_tactile = getattr(s.link, "publish_tactile", None)
     published_intent: Intent | None = None
@@ -435,7 +435,9 @@ def _advance(s: TrialSetup, clock: Clock, dt: float, manual: bool, wall_start: f
             if lag > 0:
                 time.sleep(lag)  # pacing a faster-than-real-time replay, not waiting on an event
     else:
-        target = wall_start + elapsed + dt
-        remaining = target - time.monotonic()
+        # The next point of the grid wall_start + k * dt: a late wake-up shortens the next wait
+        # instead of delaying every later tick; a tick more than a period late skips a point.
+        ticks = math.floor(elapsed / dt + 1e-9) + 1
+        remaining = wall_start + ticks * dt - time.monotonic()
         if remaining > 0:
             time.sleep(remaining)  # the control rate's period

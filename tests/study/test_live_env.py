@@ -66,14 +66,16 @@ def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, fake_stretch, 
     import csv
 
     rows = list(csv.DictReader((tmp_path / "t.csv").open()))
-    # From the rows' own stamps (the trial clock), not from how long this machine took: one row per
-    # tick, never faster than 20 Hz, from the start until the 3 s timeout. A loaded machine may tick
-    # late (fewer rows), so the count has no lower bound.
-    stamps = [float(r["t"]) for r in rows]
-    assert len(rows) >= 2 and all(b - a >= 0.05 - 1e-3 for a, b in zip(stamps, stamps[1:], strict=False))
-    assert stamps[-1] - stamps[0] >= 3.0
-    assert rows[-1]["cmd_linear"] == "0.1"  # the stick forward, through the gate's ramp to the joystick's cap
+    # From the rows' own stamps (the trial clock), not from how long this machine took: at most one
+    # row per 50 ms slot of the 20 Hz grid from the trial's start, until the 3 s timeout. A loaded
+    # machine may skip slots (fewer rows), so the count has no lower bound.
     events = read_events(tmp_path / "e.jsonl")
+    (start,) = [e["t_mono"] for e in events if e["kind"] == "trial_start"]
+    stamps = [float(r["t"]) for r in rows]
+    slots = [int((t - start + 1e-4) / 0.05) for t in stamps]  # trial_start is logged microseconds after t0
+    assert len(rows) >= 2 and all(b > a for a, b in zip(slots, slots[1:], strict=False)), slots
+    assert stamps[-1] - start >= 3.0 - 1e-4
+    assert rows[-1]["cmd_linear"] == "0.1"  # the stick forward, through the gate's ramp to the joystick's cap
     assert [e["axes"] for e in events if e["kind"] == "input"][-1] == [-1.0, 0.0], events
     moved = [float(r["x"]) for r in rows if r["x"]]
     assert moved and moved[-1] > 0.1, events  # odometry from the other process: it drove forward

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import pytest
@@ -168,3 +169,39 @@ def test_disk_full_mid_trial_stops_robot_and_keeps_whole_lines(tmp_path: Path, m
     events = read_events(tmp_path / "e.jsonl")  # every line whole
     assert events[0]["kind"] == "trial_start"
     assert (tmp_path / "t.csv").read_text().endswith("\n")
+
+
+class LateTime:
+    """Stands in for ``time`` in study.trial: every sleep oversleeps 30 ms, like a loaded machine."""
+
+    def __init__(self, oversleep_s: float = 0.03) -> None:
+        self.t, self.oversleep_s, self.sleeps = 1000.0, oversleep_s, 0
+
+    def monotonic(self) -> float:
+        return self.t
+
+    def now(self) -> float:  # also the trial's clock
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        self.sleeps += 1
+        self.t += seconds + self.oversleep_s
+
+
+def test_real_time_loop_keeps_its_20_hz_grid_when_wake_ups_are_late(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import study.trial
+
+    late = LateTime()
+    monkeypatch.setattr(study.trial, "time", late)  # injected clock and sleep: nothing here waits
+    protocol = load_protocol(PILOT)
+    rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", late), BagRecorder(tmp_path / "bag"),
+                        TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
+    link = open_robot_link("sim", protocol=protocol.raw, condition="joystick", clock=late, events=rec)
+    out = run_trial(TrialSetup("P01", "joystick", Scripted(Velocity(0.05, 0.0)), link, late, timeout_s=3.0), rec)
+    rec.close()
+    assert out.reason == "timeout"
+    stamps = [float(r["t"]) - 1000.0 for r in csv.DictReader((tmp_path / "t.csv").open())]
+    slots = [math.floor(t / 0.05 + 1e-9) for t in stamps]
+    # One row per 50 ms slot of the grid from the start, every slot after the first used: 20 Hz on
+    # average although every wake-up is 30 ms late (a relative sleep would give 1 / 80 ms = 12.5 Hz).
+    assert slots == list(range(len(slots))) and len(slots) == 61
