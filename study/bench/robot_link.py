@@ -9,6 +9,9 @@
   room at 20 Hz control (ManualClock, faster than real time).
 - ``drift_*``: the same command sequence through the ``sim`` link and through
   the ``dds`` link to fake-stretch; the difference of the final odometry poses.
+- ``dds_loss_noticed_s``: fake-stretch killed while the link drives at 20 Hz;
+  from the kill to the first ``send`` that raises ``RobotLinkError`` (the
+  protocol's ``odometry_timeout_s`` is 0.6 s; its comment says noticed within 1 s).
 """
 
 from __future__ import annotations
@@ -159,6 +162,35 @@ def round_trips(domain: int, n: int) -> list[float]:
     return samples
 
 
+def loss_noticed(domain: int, n: int) -> list[float]:
+    """``n`` times: a fresh fake-stretch, 1 s of driving, then the stand-in killed; s until ``send`` raises."""
+    from interfaces.errors import RobotLinkError
+    from interfaces.stretch.dds import DdsLink
+
+    out: list[float] = []
+    for _ in range(n):
+        proc = start_fake_stretch(domain, "--mode", "navigation")
+        try:
+            with DdsLink(_limits(), domain=domain, switch_to_navigation=False) as link:
+                pace = Pacer()
+                run_sequence(link.send, pace, ((Velocity(0.1, 0.0), 1.0),))
+                proc.kill()
+                killed = time.monotonic()
+                while time.monotonic() - killed < 10.0:
+                    try:
+                        link.send(Velocity(0.1, 0.0))
+                    except RobotLinkError:
+                        out.append(time.monotonic() - killed)
+                        break
+                    pace(PERIOD)
+                else:
+                    raise RuntimeError("the link did not notice the lost stand-in within 10 s")
+        finally:
+            proc.kill()
+            proc.wait()
+    return out
+
+
 def run(quick: bool) -> dict[str, object]:
     from interfaces.stretch import open_robot_link
     from interfaces.stretch.dds_config import use_loopback_profile
@@ -183,6 +215,7 @@ def run(quick: bool) -> dict[str, object]:
 
     sim = sim_final_pose()
     dds = dds_final_pose(domain)
+    lost = loss_noticed(domain, 1 if quick else 5)
     return {
         "dds_round_trip_ms_median": round(statistics.median(trips) * 1e3, 2),
         "dds_round_trip_ms_p99": round(p99 * 1e3, 2),
@@ -196,4 +229,7 @@ def run(quick: bool) -> dict[str, object]:
         "drift_dds_final_pose": [round(v, 4) for v in dds],
         "drift_position_m": round(math.hypot(sim.x - dds.x, sim.y - dds.y), 4),
         "drift_yaw_rad": round(abs(math.remainder(sim.yaw - dds.yaw, 2 * math.pi)), 4),
+        "dds_loss_noticed_s_median": round(statistics.median(lost), 3),
+        "dds_loss_noticed_s_max": round(max(lost), 3),
+        "dds_loss_n": len(lost),
     }
