@@ -17,6 +17,7 @@ import pytest
 pytest.importorskip("cyclonedds", reason="the dds link needs cyclonedds")
 
 from interfaces.stretch.dds import DdsLink  # noqa: E402
+from interfaces.stretch.kinematics import BaseParams  # noqa: E402
 from interfaces.stretch.safety import SafetyLimits  # noqa: E402
 from interfaces.types import Velocity  # noqa: E402
 
@@ -85,6 +86,13 @@ def odometry_until_stopped(reader: Any, then: int = 5) -> list[Odom]:
     raise AssertionError(f"the base did not move and stop within {BOUND_S} s: {out[-5:]}")
 
 
+def covered(speed: float, accel: float, hold_s: float) -> float:
+    """Distance (m) of a base asked for ``speed`` (m/s) for ``hold_s`` (s) from rest, then zero,
+    ramping both ways at ``accel`` (m/s^2): ``speed * hold_s`` once it reaches the speed, else
+    ``accel * hold_s^2`` (up to ``accel * hold_s`` and back down: two triangles)."""
+    return speed * hold_s if hold_s >= speed / accel else accel * hold_s**2
+
+
 def test_one_twist_moves_the_base_for_half_a_second(fake_stretch: Callable, bare_peer: Peer) -> None:
     from interfaces.stretch.dds_service import wait_matched
 
@@ -102,14 +110,17 @@ def test_one_twist_moves_the_base_for_half_a_second(fake_stretch: Callable, bare
     stopped = next(o for o in samples[first:] if o.linear == 0.0)
     assert first >= 1 and all(o.linear == 0.0 and o.x == 0.0 for o in samples[:first])
     assert all(o.linear == 0.0 and o.x == stopped.x for o in samples[samples.index(stopped):])  # stays put
-    # The base model (1 m/s^2 both ways): 0.2 s up to 0.2 m/s (0.02 m), held until the driver's
-    # 0.5 s timeout (0.06 m), 0.2 s down (0.02 m): 0.10 m. The stand-in applies a Twist from the
-    # step after its previous 30 Hz loop on, which adds 0.2 m/s times at most that loop's gap (from
-    # its stamps) plus a 1/60 s step, and the timeout ends on a step (one more). A 0.25 s timeout
-    # would give 0.05 m; none, no stop at all.
+    # The base model drives toward 0.2 m/s for the driver's timeout, then stops, both ways at its
+    # acceleration limit. The stand-in applies a Twist from the step after its previous 30 Hz loop
+    # on, which lengthens that by at most the loop's gap (from its stamps) plus a 1/60 s step, and
+    # the timeout ends on a step (one more). Half the timeout would cover a quarter of the distance
+    # at most; no timeout, no stop at all.
+    params = BaseParams()
     gap = samples[first].stamp - samples[first - 1].stamp
-    step = 1 / 60
-    assert 0.10 - 0.001 <= stopped.x <= 0.10 + 0.2 * (gap + step) + 0.2 * step + 0.001
+    shortest = params.command_timeout_s
+    longest = params.command_timeout_s + gap + 2 * params.step_s
+    assert covered(0.2, params.max_linear_accel, shortest) - 0.001 <= stopped.x
+    assert stopped.x <= covered(0.2, params.max_linear_accel, longest) + 0.001
 
 
 def test_leaving_the_link_on_an_exception_stops_the_base_at_once(
@@ -133,9 +144,9 @@ def test_leaving_the_link_on_an_exception_stops_the_base_at_once(
     zeros = [t for t, v in sent if v == 0.0]
     assert zeros and sent[-1][1] == 0.0 and raised <= zeros[0] <= left
     # The base obeyed it at once: from the zero on (the stand-in's stamps; the pose then is the last
-    # sample's, moved on at its speed) it rolled its 0.1 s deceleration (5 mm) plus at most a 30 Hz
-    # loop (3 mm). Waiting for the 0.5 s timeout instead would roll 4 to 5 cm more.
+    # sample's, moved on at its speed) it rolled its deceleration from 0.1 m/s, plus 2 cm (a 30 Hz
+    # loop is 3 mm). Waiting for the 0.5 s timeout instead would roll about 4.5 cm more.
     last = [o for o in samples if o.stamp <= zeros[0]][-1]
     at_zero = last.x + last.linear * (zeros[0] - last.stamp)
     stopped = next(o for o in samples if o.stamp > zeros[0] and o.linear == 0.0)
-    assert stopped.x - at_zero < 0.02
+    assert stopped.x - at_zero < 0.1**2 / (2 * BaseParams().max_linear_accel) + 0.02
