@@ -32,55 +32,58 @@ def _frame() -> bytes:
     return encode_binary(0, np.full((11, 5), 200, dtype=np.uint16))
 
 
-def sensor_silence_ms(n: int) -> list[float]:
-    """``n`` times: one frame, then silence; ms from its arrival stamp to the timeout error."""
-    from interfaces.errors import SensorTimeoutError
+class _Pty:
+    """A raw pseudo-terminal: the driver opens ``name``; the bench writes to (and may close) ``master``."""
+
+    def __init__(self) -> None:
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        self.name = os.ttyname(self.slave)
+
+    def unplug(self) -> None:
+        os.close(self.master)
+        self.master = -1
+
+    def __enter__(self) -> _Pty:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for fd in (self.master, self.slave):
+            if fd >= 0:
+                os.close(fd)
+
+
+def _time_to_error(unplug: bool, n: int) -> list[float]:
+    """``n`` times: one frame, then silence (or the master closed); ms until the driver raises."""
+    from interfaces.errors import SensorDisconnectedError, SensorTimeoutError
     from interfaces.tactile.serial_sensor import SerialTactileSensor
 
+    expected = SensorDisconnectedError if unplug else SensorTimeoutError
     out = []
     for _ in range(n):
-        master, slave = os.openpty()
-        tty.setraw(slave)
-        try:
-            with SerialTactileSensor(os.ttyname(slave)) as sensor:
-                os.write(master, _frame())
-                arrived = sensor.read_frame().t
-                try:
-                    sensor.read_frame()
-                except SensorTimeoutError:
-                    out.append((time.monotonic() - arrived) * 1e3)
-                else:
-                    raise RuntimeError("a silent port delivered a frame")
-        finally:
-            os.close(master)
-            os.close(slave)
+        with _Pty() as pty, SerialTactileSensor(pty.name, timeout_s=30.0 if unplug else 0.12) as sensor:
+            os.write(pty.master, _frame())
+            since = sensor.read_frame().t  # the frame's arrival, on the driver's (monotonic) clock
+            if unplug:
+                pty.unplug()
+                since = time.monotonic()
+            try:
+                sensor.read_frame()
+            except expected:
+                out.append((time.monotonic() - since) * 1e3)
+            else:
+                raise RuntimeError(f"the port delivered a frame instead of {expected.__name__}")
     return out
+
+
+def sensor_silence_ms(n: int) -> list[float]:
+    """``n`` times: one frame, then silence; ms from its arrival stamp to the timeout error."""
+    return _time_to_error(False, n)
 
 
 def sensor_unplug_ms(n: int) -> list[float]:
     """``n`` times: one frame, then the pty's master closed; ms from the close to the disconnect error."""
-    from interfaces.errors import SensorDisconnectedError
-    from interfaces.tactile.serial_sensor import SerialTactileSensor
-
-    out = []
-    for _ in range(n):
-        master, slave = os.openpty()
-        tty.setraw(slave)
-        try:
-            with SerialTactileSensor(os.ttyname(slave), timeout_s=30.0) as sensor:
-                os.write(master, _frame())
-                sensor.read_frame()
-                closed = time.monotonic()
-                os.close(master)
-                try:
-                    sensor.read_frame()
-                except SensorDisconnectedError:
-                    out.append((time.monotonic() - closed) * 1e3)
-                else:
-                    raise RuntimeError("an unplugged port delivered a frame")
-        finally:
-            os.close(slave)
-    return out
+    return _time_to_error(True, n)
 
 
 class _Forward:
