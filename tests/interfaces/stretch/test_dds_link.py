@@ -45,6 +45,20 @@ def drive_until(link: DdsLink, v: Velocity, done: Callable[[OdometrySample], boo
     raise AssertionError(f"odometry never showed it within {bound_s} s; last {link.latest_odometry()}")
 
 
+def sim_pose_at_heading(v: Velocity, yaw: float) -> tuple[float, float]:
+    """(x, y) of the sim link (same gate limits, same base model) driven by ``v`` when it reaches ``yaw``."""
+    from interfaces.stretch.sim import SimLink
+
+    sim, path = SimLink(LIMITS), [(0.0, 0.0, 0.0)]
+    while path[-1][0] < yaw:
+        sim.send(v)
+        sim.step(PERIOD)
+        odom = sim.latest_odometry()
+        path.append((odom.yaw, odom.x, odom.y))
+    headings, xs, ys = np.array(path).T
+    return float(np.interp(yaw, headings, xs)), float(np.interp(yaw, headings, ys))
+
+
 def test_round_trip_through_fake_stretch(fake_stretch: Callable, dds_domain: int) -> None:
     fake_stretch()  # starts in position mode, like stretch_driver
     events = EventRecorder()
@@ -57,9 +71,11 @@ def test_round_trip_through_fake_stretch(fake_stretch: Callable, dds_domain: int
     after = time.monotonic()
     # Odometry was received and integrated: it moved forward and turned left (REP-103).
     assert odom.x > 0.1 and odom.y > 0.0
-    # The pose lies on an arc of radius v/w = 0.4 m through the origin, tangent to +x.
-    r = math.hypot(odom.x, odom.y - 0.4)
-    assert r == pytest.approx(0.4, abs=0.03)
+    # The pose lies on the base model's path for this command, taken at the same heading (the path
+    # by heading does not depend on when the samples came): an arc of radius v/w = 0.4 m once both
+    # speeds are reached, tighter while the forward speed still ramps up.
+    x, y = sim_pose_at_heading(Velocity(0.2, 0.5), odom.yaw)
+    assert math.hypot(odom.x - x, odom.y - y) < 0.02
     assert before < first.t < odom.t < after  # stamped with this link's (monotonic) clock at arrival
     assert events.of_kind("fault") == []
 
