@@ -33,6 +33,7 @@ log = logging.getLogger(__name__)
 
 PARTICIPANT_COLUMNS = ("participant_id", "order_index", "condition_order", "simulated")
 RATING_COLUMNS = ("participant_id", "condition", "item", "value", "simulated")
+# "t_wall" (epoch s) came later: a folder from before has none, so it is not required.
 TRAJECTORY_COLUMNS = ("t", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase")
 _PARTICIPANT_ID = re.compile(r"^sub-[A-Za-z0-9]+$")
 
@@ -123,6 +124,12 @@ class Study:
         flags += [bool(v) for v in self.participants["simulated"]]
         flags += [bool(v) for v in self.ratings["simulated"]]
         return any(flags)
+
+    @property
+    def dry_run_ids(self) -> list[str]:
+        """Participants registered by a dry run (``tacnav session --dry-run``)."""
+        return [pid for pid, dry in zip(self.participants["participant_id"], self.participants["dry_run"],
+                                        strict=True) if dry]
 
     @property
     def recorded_sha256(self) -> str | None:
@@ -344,6 +351,8 @@ def _read_participants(path: Path, conditions: Sequence[str]) -> pd.DataFrame:
         if sorted(names) != sorted(conditions):
             raise StudyDataError(f"{path}: condition_order {order!r} is not a permutation of {list(conditions)!r}")
     frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
+    # dry_run: since the dry-run marking; an older folder has no such column (no dry runs)
+    frame["dry_run"] = [_parse_bool(v, path) for v in frame["dry_run"]] if "dry_run" in frame else False
     return frame
 
 

@@ -23,6 +23,7 @@ __all__ = [
     "OdometrySample",
     "Pose2D",
     "RobotLink",
+    "RunstopLink",
     "TactileFrame",
     "TactileSource",
     "Velocity",
@@ -129,6 +130,9 @@ class OdometrySample(NamedTuple):
         Measured forward speed, m/s.
     angular : float
         Measured yaw rate, rad/s.
+    stamp_ns : int or None
+        The robot's own header stamp as it sent it (ROS time, ns since the
+        Unix epoch); None for a simulated base.
     """
 
     t: float
@@ -137,6 +141,7 @@ class OdometrySample(NamedTuple):
     yaw: float
     linear: float
     angular: float
+    stamp_ns: int | None = None
 
     @property
     def pose(self) -> Pose2D:
@@ -162,6 +167,15 @@ class Controller(Protocol):
 
     def stop(self) -> None:
         """Release the device; later polls return :data:`Velocity.ZERO`."""
+        ...
+
+
+@runtime_checkable
+class RunstopLink(Protocol):
+    """A link that can press (and release) the robot's own runstop (``/runstop`` on a Stretch)."""
+
+    def request_runstop(self, pressed: bool = True, timeout: float = 1.0) -> tuple[bool, str]:
+        """Ask the robot to runstop; ``(success, message)``, never raises."""
         ...
 
 

@@ -12,34 +12,56 @@ A tactile sensor that is unplugged (``SensorError`` from the frame feed) stops
 the robot at once (zero through the gate while it is away), is logged as a
 ``fault`` event, and is retried every second; the trial continues after it
 comes back. A lost robot link is logged the same way and retried each tick.
+
+The console's emergency stop (SPACE) latches the link's safety gate and, on a
+link that can (``RunstopLink``: ``dds``, ``ros2``), also presses the robot's
+own ``/runstop``; whether that succeeded is logged (``safety`` event
+``runstop_requested``). A runstop pressed on the robot latches the gate too.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
 from interfaces.clock import Clock, ManualClock
 from interfaces.errors import DeviceError, RobotLinkError, SensorError
-from interfaces.types import Controller, Intent, OdometrySample, Pose2D, RobotLink, TactileFrame, Velocity
+from interfaces.types import Controller, Intent, OdometrySample, Pose2D, RobotLink, RunstopLink, TactileFrame, Velocity
 from study.bag import BagRecorder
+from study.timebase import TimeBase
 from study.live import LiveSnapshot
 from study.storage import EventLog, TsvAppender
 
-__all__ = ["TRAJECTORY_COLUMNS", "FrameFeed", "TrialActor", "TrialOutcome", "TrialRecorder", "TrialSetup", "run_trial"]
+__all__ = [
+    "TRAJECTORY_COLUMNS",
+    "FrameFeed",
+    "TrialActor",
+    "TrialOutcome",
+    "TrialRecorder",
+    "TrialSetup",
+    "open_trajectory",
+    "run_trial",
+]
 
 log = logging.getLogger(__name__)
 
-TRAJECTORY_COLUMNS = ("t", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase")
+TRAJECTORY_COLUMNS = (
+    "t", "t_wall", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase",
+)
+#: ``t`` (trial clock) at full precision at any uptime, ``t_wall`` (epoch s) to the microsecond.
+TRAJECTORY_FORMATS: dict[str, Callable[[float], str]] = {"t": repr, "t_wall": lambda v: f"{v:.6f}"}
 _FLUSH_EVERY_S = 5.0  # bag chunk + fsync at least this often, trial time
 _RECONNECT_EVERY_S = 1.0
+_RUNSTOP_TIMEOUT_S = 1.0
 _TRAIL = 600
 
 
@@ -112,6 +134,8 @@ class TrialSetup:
         trial runs ``k`` times faster than real time.
     simulated : bool
         Marks the data as simulated.
+    dry_run : bool
+        Marks the trial as part of a dry run (``tacnav session --dry-run``).
     feed_frame : callable, optional
         How a frame reaches the controller (default: ``controller.feed``,
         ``controller.push`` or ``controller.on_frame``, whichever exists).
@@ -133,6 +157,7 @@ class TrialSetup:
     console: ConsoleLike | None = None
     pace: float | None = None
     simulated: bool = False
+    dry_run: bool = False
     feed_frame: Callable[[TactileFrame], Any] | None = None
 
 
@@ -150,15 +175,22 @@ class TrialOutcome:
     path_m: float = 0.0
 
 
+def open_trajectory(path: Path) -> TsvAppender:
+    """The trajectory table of a condition (:data:`TRAJECTORY_COLUMNS`, full-precision times)."""
+    return TsvAppender(path, TRAJECTORY_COLUMNS, formats=TRAJECTORY_FORMATS)
+
+
 class TrialRecorder:
     """The files of one condition: event log, bag, trajectory CSV.
 
     It is also the event sink handed to the controller and the link, so their
     events land in the log and the ``intent`` ones also in the bag.
+    :meth:`begin` fixes the trial's one time base (``study.timebase``) for all three.
     """
 
     def __init__(self, events: EventLog, bag: BagRecorder, trajectory: TsvAppender) -> None:
         self.events, self.bag, self.trajectory = events, bag, trajectory
+        self.time_base: TimeBase | None = None
         self.intent: Intent | None = None  # last emitted
         self.raw: Intent | None = None
         self.buffer: tuple[Intent, ...] = ()
@@ -173,13 +205,30 @@ class TrialRecorder:
             self.raw = Intent(raw) if raw is not None else self.raw
             if emitted is not None:
                 self.intent = Intent(emitted)
-                self.bag.write_intent(self.events.clock.now(), self.intent.value)
+                self._bag_intent(self.intent.value)
             buffer = fields.get("buffer")
             if buffer is not None:
                 self.buffer = tuple(Intent(b) for b in buffer)
         elif kind == "voice_heard" and fields.get("command"):
-            self.bag.write_intent(self.events.clock.now(), str(fields["command"]))
+            self._bag_intent(str(fields["command"]))
             self.intent = Intent(fields["command"]) if fields["command"] in Intent._value2member_map_ else None
+
+    def _bag_intent(self, intent: str) -> None:
+        if self.time_base is not None:  # before the trial starts nothing goes to the bag (the log has it)
+            self.bag.write_intent(self.events.clock.now(), intent)
+
+    def begin(self, clock: Clock) -> TimeBase:
+        """Fix the trial's time base now (trial clock -> ROS time) for the events, the bag and the trajectory."""
+        self.time_base = TimeBase.start(clock)
+        self.events.time_base = self.time_base
+        self.bag.set_time_base(self.time_base)
+        return self.time_base
+
+    def append_trajectory(self, row: dict[str, Any]) -> None:
+        """One trajectory row; ``t_wall`` is filled from ``t`` through the time base."""
+        if self.time_base is not None:
+            row["t_wall"] = self.time_base.wall_s(row["t"])
+        self.trajectory.append(row)
 
     def boundary(self) -> None:
         """A task boundary: everything so far to disk (events, bag chunk, trajectory)."""
@@ -207,6 +256,11 @@ def _gate_output(link: Any, sent: Velocity) -> Velocity:
     return out if isinstance(out, Velocity) else sent
 
 
+def _latched(link: Any) -> bool:
+    """True while the link's gate holds an emergency stop (the console's, or the robot's runstop)."""
+    return bool(getattr(getattr(link, "gate", None), "estopped", False))
+
+
 def _decoder_state(controller: Any, rec: TrialRecorder) -> None:
     """Pick up the raw prediction and the output filter's buffer from a tactile controller."""
     raw = getattr(controller, "last_raw", None)
@@ -231,7 +285,10 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     manual = isinstance(clock, ManualClock)
     feed_frame = s.feed_frame or (_frame_sink(s.controller) if s.feed is not None else None)
     t0 = clock.now()
-    rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated)
+    wall_start = time.monotonic()  # with t0: the loop paces itself from here (see _advance)
+    time_base = rec.begin(clock)
+    rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated or s.dry_run,
+        dry_run=s.dry_run, **time_base.record())
     rec("phase", name=s.phases[0], source="trial")
     rec.boundary()  # schemas and channels on disk from the first moment
     phase_times = {s.phases[0]: 0.0}
@@ -249,9 +306,9 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     link_down = False
     next_flush = t0 + _FLUSH_EVERY_S
     estop = False
+    runstop_calls: list[threading.Thread] = []  # the robot's /runstop, pressed by the console e-stop
     reason: str | None = None
     outcome = TrialOutcome(reason="", duration_s=0.0)
-    wall_start = time.monotonic() - (clock.now() - t0)  # the wall time of t0 (the grid's origin)
     publish_intent = getattr(s.link, "publish_intent", None)
     publish_tactile = getattr(s.link, "publish_tactile", None)
     published_intent: Intent | None = None
@@ -334,7 +391,7 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                     outcome.path_m += math.hypot(pose.x - prev_pose.x, pose.y - prev_pose.y)
                 prev_pose = pose
                 trail.append(pose)
-            rec.trajectory.append(
+            rec.append_trajectory(
                 {
                     "t": now,
                     "x": None if pose is None else pose.x,
@@ -370,14 +427,14 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                     commanded=sent,
                     measured=odom,
                     trail=tuple(trail),
-                    estop=estop,
+                    estop=estop or _latched(s.link),
                     simulated=s.simulated,
                 )
                 for event in s.console.update(snapshot):
                     kind, value = event[0], event[1]
                     if kind == "estop":
                         estop = True
-                        _estop(s.link, rec)
+                        runstop_calls += _estop(s.link, rec)
                     elif kind == "phase" and value:
                         mark(value, "key")
                         if value == "returned":
@@ -409,18 +466,33 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     outcome.phases = phase_times
     outcome.collisions = rec.counts.get("collision", 0)
     outcome.near_misses = rec.counts.get("near_miss", 0)
+    for call in runstop_calls:  # their answers belong to this trial's log
+        call.join(timeout=2 * _RUNSTOP_TIMEOUT_S)
     rec("trial_end", reason=outcome.reason, duration_s=outcome.duration_s)
     rec.boundary()
     return outcome
 
 
-def _estop(link: Any, rec: TrialRecorder) -> None:
+def _estop(link: Any, rec: TrialRecorder) -> list[threading.Thread]:
     stop = getattr(link, "estop", None) or getattr(getattr(link, "gate", None), "estop", None)
     if callable(stop):
         stop("console")
     else:  # a link without a latch: zero now, and the loop keeps sending the gate's zero
         link.send(Velocity.ZERO)
         rec("safety", reason="estop", detail="console (link has no latch)")
+    if not isinstance(link, RunstopLink):
+        return []
+    # The robot's own runstop too, off the loop's thread (the gate already sends zero); the answer is logged.
+    call = threading.Thread(target=_press_runstop, args=(link, rec), name="runstop", daemon=True)
+    call.start()
+    return [call]
+
+
+def _press_runstop(link: RunstopLink, rec: TrialRecorder) -> None:
+    success, message = link.request_runstop(True, timeout=_RUNSTOP_TIMEOUT_S)
+    (log.warning if success else log.error)("robot runstop requested by the console e-stop: %s (%s)",
+                                            "done" if success else "FAILED", message)
+    rec("safety", reason="runstop_requested", success=success, detail=message)
 
 
 def _advance(s: TrialSetup, clock: Clock, dt: float, manual: bool, wall_start: float, elapsed: float) -> None:

@@ -10,7 +10,7 @@ from study.bag import BagRecorder
 from study.live_env import LiveEnvironment
 from study.protocol import load_protocol
 from study.storage import EventLog, TsvAppender, read_events
-from study.trial import TRAJECTORY_COLUMNS, TrialRecorder, TrialSetup, run_trial
+from study.trial import TRAJECTORY_COLUMNS, TrialRecorder, TrialSetup, open_trajectory, run_trial
 
 PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
 
@@ -54,7 +54,7 @@ def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, fake_stretch, 
     with VirtualJoystick(n_axes=2) as stick:
         stick.set_axis(1, -1.0)  # forward, 0.1 m/s
         rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", env.session_clock()), BagRecorder(tmp_path / "bag"),
-                            TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
+                            open_trajectory(tmp_path / "t.csv"))  # t at full precision
         parts = env.trial("joystick", rec, {})
         setup = TrialSetup("P01", "joystick", parts.controller, parts.link, parts.clock,
                            room=None, console=None, timeout_s=3.0)
@@ -119,3 +119,14 @@ def test_voice_trial_enrols_the_participant_once_and_reuses_it(tmp_path: Path, m
     again = env.trial("voice", EventRecorder(), {"paths": {"voice_enrolment": saved}})
     again.cleanup()
     assert asked == [] and again.controller.enrolment == parts.controller.enrolment
+
+
+def test_the_live_environment_marks_what_is_simulated() -> None:
+    protocol = load_protocol(PILOT)
+    real = LiveEnvironment(protocol, robot="dds", sensor="/dev/ttyACM0")
+    assert (real.simulated, real.dry_run, real.simulated_components) == (False, False, ())
+    calibration_only = LiveEnvironment(protocol, robot=None, sensor="/dev/ttyACM0")
+    assert not calibration_only.simulated
+    assert LiveEnvironment(protocol, robot="sim", sensor="/dev/ttyACM0").simulated_components == ("robot",)
+    dry = LiveEnvironment(protocol, robot="dds", sensor="socket://127.0.0.1:7000", dry_run=True)
+    assert dry.simulated and dry.simulated_components == ()

@@ -190,12 +190,13 @@ class LateTime:
 
 def test_real_time_loop_keeps_its_20_hz_grid_when_wake_ups_are_late(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import study.trial
+    from study.trial import open_trajectory
 
     late = LateTime()
     monkeypatch.setattr(study.trial, "time", late)  # injected clock and sleep: nothing here waits
     protocol = load_protocol(PILOT)
     rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", late), BagRecorder(tmp_path / "bag"),
-                        TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
+                        open_trajectory(tmp_path / "t.csv"))
     link = open_robot_link("sim", protocol=protocol.raw, condition="joystick", clock=late, events=rec)
     out = run_trial(TrialSetup("P01", "joystick", Scripted(Velocity(0.05, 0.0)), link, late, timeout_s=3.0), rec)
     rec.close()
@@ -205,3 +206,33 @@ def test_real_time_loop_keeps_its_20_hz_grid_when_wake_ups_are_late(tmp_path: Pa
     # One row per 50 ms slot of the grid from the start, every slot after the first used: 20 Hz on
     # average although every wake-up is 30 ms late (a relative sleep would give 1 / 80 ms = 12.5 Hz).
     assert slots == list(range(len(slots))) and len(slots) == 61
+
+
+def test_one_time_base_for_trajectory_events_and_bag_at_any_uptime(tmp_path: Path) -> None:
+    """A day of uptime: ``t`` keeps every 20 Hz tick apart (``%.6g`` gave four rows one stamp), and
+    ``t_wall``, the events' ``t_wall`` and the bag's log times all come from the trial's one offset."""
+    from datetime import datetime
+
+    from study.trial import open_trajectory
+
+    protocol = load_protocol(PILOT)
+    clock = ManualClock(86_400.0 + 1234.5678)
+    rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", clock), BagRecorder(tmp_path / "bag"),
+                        open_trajectory(tmp_path / "t.csv"))
+    link = open_robot_link("sim", protocol=protocol.raw, condition="joystick", clock=clock, events=rec)
+    run_trial(TrialSetup("P01", "joystick", Scripted(Velocity(0.05, 0.0)), link, clock, timeout_s=1.0), rec)
+    rec.close()
+    events = read_events(tmp_path / "e.jsonl")
+    start = events[0]
+    assert start["kind"] == "trial_start" and start["clock"] == "simulated"
+    offset = start["clock_offset_ns"]
+    rows = list(csv.DictReader((tmp_path / "t.csv").open()))
+    t = [float(r["t"]) for r in rows]
+    assert len(set(t)) == len(t) == 21 and t[1] - t[0] == pytest.approx(0.05, abs=1e-9)
+    for r in rows:
+        assert r["t_wall"] == f"{(round(float(r['t']) * 1e9) + offset) / 1e9:.6f}"
+    for e in events:
+        wall = datetime.fromisoformat(e["t_wall"].replace("Z", "+00:00")).timestamp()
+        assert wall == pytest.approx((round(e["t_mono"] * 1e9) + offset) / 1e9, abs=1e-6)
+    cmd = [m.log_time for m in read_bag(tmp_path / "bag") if m.topic == "/stretch/cmd_vel"]
+    assert [(ns - offset) / 1e9 for ns in cmd] == pytest.approx(t, abs=1e-9)
