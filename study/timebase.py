@@ -64,7 +64,7 @@ class TimeBase:
     def iso(self, t: float) -> str:
         """Wall-clock time of ``t``, ISO 8601 UTC with microseconds (the events' ``t_wall``)."""
         ns = self.ros_ns(t)
-        stamp = dt.datetime.fromtimestamp(ns // 10**9, dt.UTC).replace(microsecond=(ns % 10**9) // 1000)
+        stamp = dt.datetime.fromtimestamp(ns // 10**9, dt.timezone.utc).replace(microsecond=(ns % 10**9) // 1000)
         return stamp.isoformat(timespec="microseconds").replace("+00:00", "Z")
 
     def trial_time(self, ros_ns: int) -> float:
