@@ -6,7 +6,6 @@ import csv
 import itertools
 import json
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,7 @@ import pytest
 from mcap.reader import make_reader
 from rosbags.typesys import Stores, get_typestore
 
+from interfaces.compat import tomllib
 from study.cli import main
 from study.storage import read_events
 
