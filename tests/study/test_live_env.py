@@ -10,7 +10,7 @@ from study.bag import BagRecorder
 from study.live_env import LiveEnvironment
 from study.protocol import load_protocol
 from study.storage import EventLog, TsvAppender, read_events
-from study.trial import TRAJECTORY_COLUMNS, TrialRecorder, TrialSetup, run_trial
+from study.trial import TRAJECTORY_COLUMNS, TrialRecorder, TrialSetup, open_trajectory, run_trial
 
 PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
 
@@ -54,7 +54,7 @@ def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, fake_stretch, 
     with VirtualJoystick(n_axes=2) as stick:
         stick.set_axis(1, -1.0)  # forward, 0.1 m/s
         rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", env.session_clock()), BagRecorder(tmp_path / "bag"),
-                            TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
+                            open_trajectory(tmp_path / "t.csv"))  # t at full precision
         parts = env.trial("joystick", rec, {})
         setup = TrialSetup("P01", "joystick", parts.controller, parts.link, parts.clock,
                            room=None, console=None, timeout_s=3.0)
@@ -66,8 +66,16 @@ def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, fake_stretch, 
     import csv
 
     rows = list(csv.DictReader((tmp_path / "t.csv").open()))
-    assert 40 <= len(rows) <= 80  # 20 Hz for 3 s of real time
+    # From the rows' own stamps (the trial clock), not from how long this machine took: at most one
+    # row per 50 ms slot of the 20 Hz grid from the trial's start, until the 3 s timeout. A loaded
+    # machine may skip slots (fewer rows), so the count has no lower bound.
     events = read_events(tmp_path / "e.jsonl")
+    (start,) = [e["t_mono"] for e in events if e["kind"] == "trial_start"]
+    stamps = [float(r["t"]) for r in rows]
+    slots = [int((t - start + 1e-4) / 0.05) for t in stamps]  # trial_start is logged microseconds after t0
+    assert len(rows) >= 2 and all(b > a for a, b in zip(slots, slots[1:], strict=False)), slots
+    assert stamps[-1] - start >= 3.0 - 1e-4
+    assert rows[-1]["cmd_linear"] == "0.1"  # the stick forward, through the gate's ramp to the joystick's cap
     assert [e["axes"] for e in events if e["kind"] == "input"][-1] == [-1.0, 0.0], events
     moved = [float(r["x"]) for r in rows if r["x"]]
     assert moved and moved[-1] > 0.1, events  # odometry from the other process: it drove forward
