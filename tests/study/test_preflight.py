@@ -211,3 +211,21 @@ def test_the_session_runs_its_preflight_before_registering(
     code = main(["session", "--protocol", str(PILOT), "--participant", "DRY01", "--robot", "sim",
                  "--simulate-participant", "--out", str(tmp_path / "s")])
     assert code == 4 and "disk: " in capsys.readouterr().err and not (tmp_path / "s").exists()
+
+
+def test_check_fails_while_the_robots_runstop_is_pressed(
+    fake_stretch, dds_domain: int, capsys: pytest.CaptureFixture[str]  # noqa: ANN001
+) -> None:
+    """A pressed runstop (someone's /runstop call over DDS) fails the robot check: a session must not start."""
+    pytest.importorskip("cyclonedds", reason="the dds link needs cyclonedds")
+    from cyclonedds.domain import DomainParticipant
+
+    from interfaces.stretch.dds_service import SetBoolClient
+
+    fake_stretch("--mode", "navigation")
+    operator = SetBoolClient(DomainParticipant(dds_domain), "/runstop")
+    assert operator.call(5.0, data=True) == (True, "is_runstopped: True")
+    code, report = _check(capsys, "--robot", "dds", "--domain", str(dds_domain), "--sensor", "sim")
+    robot = _row(report, "robot")
+    assert code == 4 and robot["status"] == "fail", robot
+    assert robot["figures"]["runstopped"] is True and "release the runstop" in robot["summary"]
