@@ -92,3 +92,22 @@ def test_a_dry_run_is_marked_dry_run_and_simulated_everywhere(tmp_path: Path) ->
     html = render_report(analyze(study, evaluate=False), [])
     first = html[: html.index("</header>")]
     assert "SIMULATED DATA" in first and "DRY RUN: 1 participant(s) (sub-DRY01)" in first
+
+
+def test_a_dry_run_with_a_person_marks_the_live_environment(tmp_path: Path) -> None:
+    """``--dry-run`` with a person at the real screens (no simulated participant) reaches the live environment.
+
+    The environment is what marks the calibration report and every trial_start: a session that
+    dropped the flag on the way would record a dry run on stand-ins as a real session.
+    """
+    from study.cli import build_parser
+    from study.commands.session import _environment
+    from study.live_env import LiveEnvironment
+    from study.protocol import load_protocol
+
+    args = build_parser().parse_args(["session", "--protocol", str(PILOT), "--participant", "P01", "--robot", "dds",
+                                      "--sensor", "socket://127.0.0.1:7000", "--dry-run", "--out", str(tmp_path)])
+    mode = run_mode(dry_run=args.dry_run, robot=args.robot, sensor=args.sensor)
+    env = _environment(args, load_protocol(PILOT), mode, 0, sim_env=False, scripted={})
+    assert isinstance(env, LiveEnvironment)  # nothing simulated: only the flag says it is a dry run
+    assert env.dry_run and env.simulated and env.simulated_components == ()
