@@ -229,3 +229,41 @@ def test_check_fails_while_the_robots_runstop_is_pressed(
     robot = _row(report, "robot")
     assert code == 4 and robot["status"] == "fail", robot
     assert robot["figures"]["runstopped"] is True and "release the runstop" in robot["summary"]
+
+
+def test_check_fails_on_slow_odometry_and_no_navigation_mode(dds_domain: int, capsys: pytest.CaptureFixture[str]) -> None:
+    """A faulty driver over real DDS: /odom at 5 Hz (the protocol expects 30) and no navigation-mode service."""
+    pytest.importorskip("cyclonedds", reason="the dds link needs cyclonedds")
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.topic import Topic
+    from cyclonedds.util import duration
+
+    from interfaces.stretch import dds_messages as msg
+
+    dp = DomainParticipant(dds_domain)
+    writer = DataWriter(dp, Topic(dp, "rt/odom", msg.Odometry), Qos(
+        Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10),
+        Policy.DataRepresentation(use_cdrv0_representation=True)))
+    stop = threading.Event()
+
+    def publish() -> None:  # the faulty driver's 5 Hz stream, wall-clock stamps as ROS sends them
+        while not stop.wait(0.2):
+            now = time.time_ns()
+            m = msg.Odometry()
+            m.header.stamp = msg.Time(now // 10**9, now % 10**9)
+            writer.write(m)
+
+    driver = threading.Thread(target=publish, daemon=True)
+    driver.start()
+    try:
+        code, report = _check(capsys, "--robot", "dds", "--domain", str(dds_domain), "--sensor", "sim")
+    finally:
+        stop.set()
+        driver.join(timeout=5)
+    robot = _row(report, "robot")
+    assert code == 4 and robot["status"] == "fail", robot
+    assert 0 < robot["figures"]["odometry_hz"] < 15 and robot["figures"]["navigation_mode"] is not True
+    assert "odometry too slow (at least 15 Hz needed)" in robot["summary"]
+    assert "the driver did not confirm navigation mode" in robot["summary"]
