@@ -12,9 +12,12 @@ from interfaces.voice.controller import (
     microphone_capture,
     offline_recognizer,
 )
+from interfaces.voice.audio import condition_pcm
+from interfaces.voice.decision import Scores, TemplateMatch, Thresholds, decide
 from interfaces.voice.enrolment import (
     EnrolmentSample,
     VoiceEnrolment,
+    enrol_pcm,
     fit_enrolment,
     record_enrolment,
 )
@@ -32,10 +35,16 @@ __all__ = [
     "EnrolmentSample",
     "OnlineRecognizer",
     "Recognition",
+    "Scores",
     "SphinxCommandRecognizer",
+    "TemplateMatch",
+    "Thresholds",
     "VoiceConfig",
     "VoiceController",
     "VoiceEnrolment",
+    "condition_pcm",
+    "decide",
+    "enrol_pcm",
     "fit_enrolment",
     "microphone_capture",
     "offline_recognizer",

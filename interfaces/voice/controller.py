@@ -16,6 +16,7 @@ Both are thread-safe against :meth:`VoiceController.poll`.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import threading
@@ -83,6 +84,10 @@ class VoiceConfig:
         Times the participant says each command in the voice enrolment before
         the trial (:mod:`interfaces.voice.enrolment`); 0 keeps the fixed
         thresholds. Only the offline ``sphinx`` engine is enrolled.
+    enrolment_templates : bool
+        Also compare each utterance with the participant's enrolment takes
+        (:mod:`interfaces.voice.templates`; needs ``enrolment_repeats >= 2``).
+        False: the enrolment fits the threshold and confusable pairs only.
     ambient_calibration_s : float
         Ambient-noise calibration before listening, s.
     microphone_index : int or None
@@ -106,6 +111,7 @@ class VoiceConfig:
     ambient_calibration_s: float = 1.0
     microphone_index: int | None = None
     enrolment_repeats: int = 2
+    enrolment_templates: bool = True
     controller: str = "voice"
 
     @classmethod
@@ -137,6 +143,8 @@ class VoiceConfig:
                 isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 10
             ):
                 raise ValueError(f"enrolment_repeats = {value!r}: expected a whole number 0..10")
+            elif key == "enrolment_templates" and not isinstance(value, bool):
+                raise ValueError(f"enrolment_templates = {value!r}: expected true or false")
             elif key == "controller" and value != "voice":
                 raise ValueError(f"controller = {value!r}: expected 'voice'")
             kwargs[key] = value
@@ -183,7 +191,12 @@ class OnlineRecognizer:
 
 
 def offline_recognizer(config: VoiceConfig, enrolment: VoiceEnrolment | None = None) -> SphinxCommandRecognizer:
-    """The offline recogniser with the config's thresholds (and a participant's enrolment, if given)."""
+    """The offline recogniser with the config's thresholds (and a participant's enrolment, if given).
+
+    With ``enrolment_templates = false`` the enrolment's templates are not used.
+    """
+    if enrolment is not None and not config.enrolment_templates:
+        enrolment = dataclasses.replace(enrolment, templates={})
     return SphinxCommandRecognizer(
         min_confidence_move=config.min_confidence_move, min_confidence_stop=config.min_confidence_stop,
         min_margin_move=config.min_margin_move, enrolment=enrolment,

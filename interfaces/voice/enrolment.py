@@ -1,68 +1,89 @@
-"""Per-participant voice enrolment: each command said a few times, thresholds fitted to the speaker.
+"""Per-participant voice enrolment: each command said a few times, the recogniser fitted to the speaker.
 
 The tactile condition is calibrated per participant; so is the voice condition.
 Before the voice trial the participant says each command ``repeats`` times
-(default 2). Each utterance is recognised as usual, and two things are fitted
-from what the recogniser made of them:
+(default 2). Each take is recognised as usual, and three things are kept:
 
-- **The moving-command threshold.** A speaker whose accent the acoustic model
-  fits poorly scores low on *every* command, and a fixed threshold rejects
-  their commands; a speaker it fits well can afford a stricter threshold. The
-  threshold becomes the lowest confidence among this speaker's moving commands
-  that were heard as prompted, minus :data:`ENROLMENT_SLACK`, kept within
-  [:data:`ENROLMENT_FLOOR`, :data:`ENROLMENT_CAP`].
-- **Confusable commands.** A moving command that the recogniser heard when
-  another command was prompted (say "turn right" for a prompted "turn left")
-  is confusable *for this speaker*: it is then accepted only with a lead over
-  the runner-up of at least :data:`CONFUSED_MIN_MARGIN` per frame. This is
-  what keeps a wrong-way turn from being accepted.
+- **The moving-command threshold, never stricter than the fixed one.** A
+  speaker whose accent the acoustic model fits poorly scores low on every
+  command. The threshold is a lower prediction bound for this speaker's next
+  command: the median of their turn and speed-up takes that were heard as
+  prompted, minus a slack that grows with the uncertainty of an estimate from
+  so few takes (Student's t at :data:`COVERAGE`, with a spread that pools the
+  takes' robust spread with :data:`PRIOR_SPREAD` at weight
+  :data:`PRIOR_WEIGHT`), kept at or above :data:`ENROLMENT_FLOOR`, and never
+  above the fixed threshold: takes recorded in one sitting score higher than
+  the same speaker's later, noisier or faster commands, so they are no reason
+  to be stricter.
+- **Confusable pairs.** Two commands are confusable for this speaker when a
+  take of one was heard as the other, or heard as prompted with the other
+  within :data:`NEAR_MISS_MARGIN` per frame (a near miss). When the heard
+  command and its runner-up are such a pair, the command needs a margin of
+  :data:`CONFUSABLE_MIN_MARGIN`, which the enrolment carries.
+- **The takes themselves, as templates** (:mod:`interfaces.voice.templates`):
+  with two or more takes of a command, an utterance is compared with the
+  participant's own takes (:mod:`interfaces.voice.decision`).
 
-``stop`` keeps the protocol's threshold (a missed stop is the unsafe error).
-The constants were chosen on the development set (other voices and phrases
-than the committed fixtures, ``make_fixtures.sh --dev``); see
-``docs/joystick-voice.md``.
+``stop`` keeps the fixed threshold. Every constant was chosen on the
+development set (``tests/fixtures/voice/make_sets.py dev``), none on the
+committed or held-out sets; see ``docs/joystick-voice.md``.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
-from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from interfaces.errors import RecognizerError
 from interfaces.types import Intent
+from interfaces.voice.decision import MOVING, TemplateMatch, TemplateRule, Thresholds
 from interfaces.voice.recognizer import Recognition, parse_command
+from interfaces.voice.templates import Spectrum, pair_distance, spectrum, template_distances
+
+if TYPE_CHECKING:
+    from interfaces.voice.recognizer import SphinxCommandRecognizer
 
 __all__ = [
-    "CONFUSED_MIN_MARGIN",
-    "ENROLMENT_CAP",
+    "CONFUSABLE_MIN_MARGIN",
+    "COVERAGE",
     "ENROLMENT_FLOOR",
-    "ENROLMENT_SLACK",
     "MIN_USABLE_SAMPLES",
+    "NEAR_MISS_MARGIN",
+    "PRIOR_SPREAD",
+    "PRIOR_WEIGHT",
     "EnrolmentSample",
     "VoiceEnrolment",
+    "enrol_pcm",
     "fit_enrolment",
     "record_enrolment",
 ]
 
-#: Below the lowest enrolment confidence, per frame (pocketsphinx log units).
-ENROLMENT_SLACK = 8.0
-#: The threshold never goes below this (out-of-grammar speech scores down to here) ...
+#: One-sided coverage of the prediction bound for the speaker's next command.
+COVERAGE = 0.95
+#: Spread of a speaker's command confidences assumed before their takes are seen (per frame) ...
+PRIOR_SPREAD = 8.0
+#: ... and the weight of that assumption, in takes.
+PRIOR_WEIGHT = 4.0
+#: The threshold never goes below this (out-of-grammar speech scores down to here).
 ENROLMENT_FLOOR = -40.0
-#: ... nor above this.
-ENROLMENT_CAP = -10.0
-#: Least lead over the runner-up, per frame, for a command this speaker's enrolment confused.
-CONFUSED_MIN_MARGIN = 5.0
-#: Moving-command utterances that must be heard as prompted for a usable enrolment.
+#: A take heard as prompted with the runner-up this close (per frame) is a near miss.
+NEAR_MISS_MARGIN = 5.0
+#: Least lead over the runner-up, per frame, between two commands this speaker's enrolment found confusable.
+CONFUSABLE_MIN_MARGIN = 15.0
+#: Moving-command takes that must be heard as prompted for a usable enrolment.
 MIN_USABLE_SAMPLES = 3
-_MOVING = (Intent.TURN_LEFT, Intent.TURN_RIGHT, Intent.SPEED_UP)
-_PROMPTED = (*_MOVING, Intent.STOP)
+_PROMPTED = (Intent.TURN_LEFT, Intent.TURN_RIGHT, Intent.SPEED_UP, Intent.STOP)
+FORMAT = 2  # enrolment file format; 1 (threshold and confused commands only) is still read
 
 
 @dataclass(frozen=True, slots=True)
 class EnrolmentSample:
-    """One enrolment utterance.
+    """One enrolment take.
 
     Attributes
     ----------
@@ -74,12 +95,15 @@ class EnrolmentSample:
         The recogniser's confidence (-inf when unscored).
     margin : float
         Lead over the runner-up command, per frame (inf with no rival).
+    runner_up : Intent or None
+        The runner-up command in the n-best list.
     """
 
     prompted: Intent
     heard: str
     confidence: float
     margin: float
+    runner_up: Intent | None = None
 
     @property
     def heard_as_prompted(self) -> bool:
@@ -89,39 +113,78 @@ class EnrolmentSample:
 
 @dataclass(frozen=True, slots=True)
 class VoiceEnrolment:
-    """A participant's fitted voice thresholds.
+    """A participant's fitted voice recogniser settings (satisfies :class:`~interfaces.voice.decision.PersonalRule`).
 
     Attributes
     ----------
     min_confidence_move : float
-        The threshold for turns and speed-up, fitted to this speaker.
-    confused : frozenset of Intent
-        Moving commands heard when another command was prompted.
+        The moving-command threshold fitted to this speaker (at most the fixed
+        one it was fitted with; a recogniser also never uses it stricter than its own).
+    confusable : frozenset of frozenset of Intent
+        Pairs of commands this speaker's takes confused or nearly confused.
     samples : tuple of EnrolmentSample
         What the enrolment heard, in order.
+    templates : mapping of Intent to tuple of Spectrum
+        The takes of each command (empty: no template comparison).
+    take_distance : float
+        The mean distance between two takes of the same command (inf: unknown).
+    confusable_min_margin : float
+        Least margin between the two commands of a confusable pair.
+    template_rule : TemplateRule
+        When the templates verify a command.
     """
 
     min_confidence_move: float
-    confused: frozenset[Intent]
+    confusable: frozenset[frozenset[Intent]]
     samples: tuple[EnrolmentSample, ...]
+    templates: Mapping[Intent, tuple[Spectrum, ...]] = field(default_factory=dict)
+    take_distance: float = math.inf
+    confusable_min_margin: float = CONFUSABLE_MIN_MARGIN
+    template_rule: TemplateRule = field(default_factory=TemplateRule)
+
+    @property
+    def confused(self) -> frozenset[Intent]:
+        """The moving commands in a confusable pair (they may need the larger margin)."""
+        return frozenset(c for pair in self.confusable for c in pair if c in MOVING)
+
+    def match(self, pcm: bytes) -> TemplateMatch | None:
+        """How an utterance compares with the templates (None without templates)."""
+        if len(self.templates) < 2 or not math.isfinite(self.take_distance):
+            return None
+        try:
+            distances = template_distances(spectrum(pcm), self.templates)
+        except ValueError:  # too short, or digital silence
+            return None
+        ranked = sorted(distances, key=distances.__getitem__)
+        nearest, second = distances[ranked[0]], distances[ranked[1]]
+        return TemplateMatch(ranked[0], nearest / second if second > 0 else 1.0, nearest / self.take_distance)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (floats may be inf; see :func:`study.storage.to_json`)."""
         return {
+            "format": FORMAT,
             "min_confidence_move": self.min_confidence_move,
+            "confusable": sorted(sorted(c.value for c in pair) for pair in self.confusable),
             "confused": sorted(c.value for c in self.confused),
-            "constants": {"slack": ENROLMENT_SLACK, "floor": ENROLMENT_FLOOR, "cap": ENROLMENT_CAP,
-                          "confused_min_margin": CONFUSED_MIN_MARGIN},
+            "take_distance": _num(self.take_distance),
+            "constants": {"coverage": COVERAGE, "prior_spread": PRIOR_SPREAD, "prior_weight": PRIOR_WEIGHT,
+                          "floor": ENROLMENT_FLOOR, "near_miss_margin": NEAR_MISS_MARGIN,
+                          "confusable_min_margin": self.confusable_min_margin,
+                          "template_rule": {"max_ratio": self.template_rule.max_ratio,
+                                            "max_relative": self.template_rule.max_relative,
+                                            "min_confidence": self.template_rule.min_confidence,
+                                            "unsure_margin": self.template_rule.unsure_margin}},
             "samples": [
                 {"prompted": s.prompted.value, "heard": s.heard, "confidence": _num(s.confidence),
-                 "margin": _num(s.margin)}
+                 "margin": _num(s.margin), "runner_up": None if s.runner_up is None else s.runner_up.value}
                 for s in self.samples
             ],
+            "templates": {c.value: [_spectrum_to_dict(s) for s in takes] for c, takes in self.templates.items()},
         }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> VoiceEnrolment:
-        """Rebuild from :meth:`to_dict`'s output.
+        """Rebuild from :meth:`to_dict`'s output (or a format-1 file: threshold and confused commands only).
 
         Raises
         ------
@@ -132,63 +195,142 @@ class VoiceEnrolment:
             t = d["min_confidence_move"]
             if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
                 raise ValueError(f"min_confidence_move = {t!r}: expected a finite number")
-            confused = frozenset(Intent(c) for c in d["confused"])
             samples = tuple(
-                EnrolmentSample(Intent(s["prompted"]), str(s["heard"]), float(s["confidence"]), float(s["margin"]))
+                EnrolmentSample(Intent(s["prompted"]), str(s["heard"]), float(s["confidence"]), float(s["margin"]),
+                                None if s.get("runner_up") is None else Intent(s["runner_up"]))
                 for s in d["samples"]
             )
+            if "confusable" in d:
+                confusable = frozenset(frozenset(Intent(c) for c in pair) for pair in d["confusable"])
+            else:  # format 1: a confused command needed the larger margin whatever its runner-up
+                confusable = frozenset(frozenset({Intent(c), other}) for c in d["confused"]
+                                       for other in _PROMPTED if other is not Intent(c))
+            constants = d.get("constants", {})
+            rule = TemplateRule(**constants.get("template_rule", {}))
+            templates = {Intent(c): tuple(_spectrum_from_dict(s) for s in takes)
+                         for c, takes in d.get("templates", {}).items()}
+            return cls(float(t), confusable, samples, templates, float(d.get("take_distance", math.inf)),
+                       float(constants.get("confusable_min_margin", CONFUSABLE_MIN_MARGIN)), rule)
         except KeyError as exc:
             raise ValueError(f"voice enrolment: missing field {exc.args[0]!r}") from exc
         except (TypeError, ValueError) as exc:
             raise ValueError(f"voice enrolment: {exc}") from exc
-        return cls(float(t), confused, samples)
 
 
 def _num(x: float) -> float | str:
     return x if math.isfinite(x) else ("inf" if x > 0 else "-inf")
 
 
-def fit_enrolment(results: Iterable[tuple[Intent, Recognition]]) -> VoiceEnrolment:
-    """Fit a speaker's thresholds from their enrolment utterances.
+def _spectrum_to_dict(s: Spectrum) -> dict[str, Any]:
+    power_db, floor_db = s.to_db()
+    return {"power_db": power_db.tolist(), "floor_db": floor_db.tolist()}
+
+
+def _spectrum_from_dict(d: Mapping[str, Any]) -> Spectrum:
+    power_db = np.asarray(d["power_db"], dtype=np.float64)
+    floor_db = np.asarray(d["floor_db"], dtype=np.float64)
+    if power_db.ndim != 2 or floor_db.shape != (power_db.shape[1],):
+        raise ValueError(f"template of shape {power_db.shape} with floor {floor_db.shape}: "
+                         "expected (frames, bands), (bands,)")
+    return Spectrum.from_db(power_db, floor_db)
+
+
+def prediction_bound(confidences: Sequence[float]) -> float:
+    """Lower :data:`COVERAGE` prediction bound for one more of these confidences.
+
+    ``median - t(COVERAGE, PRIOR_WEIGHT + n - 1) * s * sqrt(1 + 1/n)``, where
+    ``s`` pools the takes' robust spread (1.4826 x median absolute deviation)
+    with :data:`PRIOR_SPREAD`: fewer takes, wider bound.
+    """
+    from scipy.stats import t as student_t
+
+    c = np.asarray(confidences, dtype=np.float64)
+    n = len(c)
+    centre = float(np.median(c))
+    spread = 1.4826 * float(np.median(np.abs(c - centre)))
+    dof = PRIOR_WEIGHT + n - 1
+    pooled = math.sqrt((PRIOR_WEIGHT * PRIOR_SPREAD**2 + (n - 1) * spread**2) / dof)
+    return centre - float(student_t.ppf(COVERAGE, dof)) * pooled * math.sqrt(1.0 + 1.0 / n)
+
+
+def _confusable_pairs(samples: Iterable[EnrolmentSample]) -> frozenset[frozenset[Intent]]:
+    pairs = set()
+    for s in samples:
+        heard = parse_command(s.heard)
+        if heard is not None and heard is not s.prompted:
+            pairs.add(frozenset({heard, s.prompted}))
+        elif s.heard_as_prompted and s.runner_up is not None and s.margin < NEAR_MISS_MARGIN:
+            pairs.add(frozenset({s.prompted, s.runner_up}))
+    return frozenset(pairs)
+
+
+def _templates(takes: Iterable[tuple[Intent, bytes]]) -> tuple[dict[Intent, tuple[Spectrum, ...]], float]:
+    """Each command's take spectra, and the mean distance between two takes of one command."""
+    by_command: dict[Intent, list[Spectrum]] = {}
+    for command, pcm in takes:
+        try:
+            by_command.setdefault(command, []).append(spectrum(pcm))
+        except ValueError:  # an empty or silent take is no template
+            continue
+    within = [pair_distance(a, b) for spectra in by_command.values() for a, b in itertools.combinations(spectra, 2)]
+    if len(by_command) < 2 or not within:
+        return {}, math.inf
+    return {c: tuple(s) for c, s in by_command.items()}, float(np.mean(within))
+
+
+def fit_enrolment(
+    takes: Iterable[tuple[Intent, Recognition, bytes | None]], fixed: Thresholds | None = None
+) -> VoiceEnrolment:
+    """Fit a speaker's settings from their enrolment takes.
 
     Parameters
     ----------
-    results : iterable of (Intent, Recognition)
-        Each prompted command and what the offline recogniser made of it.
+    takes : iterable of (Intent, Recognition, bytes or None)
+        Each prompted command, what the offline recogniser made of it, and the
+        take's 16 kHz mono 16-bit PCM (None: no template for it).
+    fixed : Thresholds or None
+        The recogniser's fixed thresholds (default: the defaults); the fitted
+        threshold is never above its ``min_confidence_move``.
 
     Raises
     ------
     RecognizerError
-        If fewer than :data:`MIN_USABLE_SAMPLES` moving-command utterances were
+        If fewer than :data:`MIN_USABLE_SAMPLES` moving-command takes were
         heard as prompted (the message lists what was heard): redo the
         enrolment, or check the microphone.
     ValueError
         If a prompted command is not one of the four.
     """
-    samples = []
-    for prompted, r in results:
+    fixed = fixed or Thresholds()
+    samples, audio = [], []
+    for prompted, r, pcm in takes:
         if prompted not in _PROMPTED:
             raise ValueError(f"prompted command {prompted!r}: expected one of {[p.value for p in _PROMPTED]}")
         conf = -math.inf if r.confidence is None else float(r.confidence)
         margin = math.inf if r.margin is None else float(r.margin)
-        samples.append(EnrolmentSample(prompted, r.text, conf, margin))
-    usable = [s.confidence for s in samples if s.prompted in _MOVING and s.heard_as_prompted]
+        samples.append(EnrolmentSample(prompted, r.text, conf, margin, r.runner_up))
+        if pcm is not None:
+            audio.append((prompted, pcm))
+    usable = [s.confidence for s in samples if s.prompted in MOVING and s.heard_as_prompted]
     if len(usable) < MIN_USABLE_SAMPLES:
         heard = ", ".join(f"{s.prompted.value} -> {s.heard or 'nothing'!r}" for s in samples) or "no utterances"
         raise RecognizerError(
             f"voice enrolment: {len(usable)} moving-command utterances heard as prompted, expected at least "
             f"{MIN_USABLE_SAMPLES} ({heard}); redo the enrolment or check the microphone"
         )
-    threshold = min(max(min(usable) - ENROLMENT_SLACK, ENROLMENT_FLOOR), ENROLMENT_CAP)
-    confused = frozenset(
-        heard for s in samples
-        if (heard := parse_command(s.heard)) in _MOVING and heard is not s.prompted
-    )
-    return VoiceEnrolment(threshold, confused, tuple(samples))
+    threshold = min(fixed.min_confidence_move, max(ENROLMENT_FLOOR, prediction_bound(usable)))
+    templates, take_distance = _templates(audio)
+    return VoiceEnrolment(threshold, _confusable_pairs(samples), tuple(samples), templates, take_distance)
+
+
+def enrol_pcm(recognizer: SphinxCommandRecognizer, takes: Iterable[tuple[Intent, bytes]]) -> VoiceEnrolment:
+    """Recognise each (prompted command, PCM) take with ``recognizer`` and fit (see :func:`fit_enrolment`)."""
+    return fit_enrolment(((command, recognizer.recognize_pcm(pcm), pcm) for command, pcm in takes),
+                         recognizer.fixed)
 
 
 def record_enrolment(
-    recognizer: Any,
+    recognizer: SphinxCommandRecognizer,
     capture: Callable[[], Any],
     prompt: Callable[[Intent, int, int], None],
     *,
@@ -199,7 +341,8 @@ def record_enrolment(
     Parameters
     ----------
     recognizer : SphinxCommandRecognizer
-        Used with its current thresholds (they do not change the confidences).
+        Used with its fixed thresholds (an enrolment applied to it does not
+        change the confidences).
     capture : callable
         Returns the next utterance as a SpeechRecognition ``AudioData``
         (:func:`interfaces.voice.controller.microphone_capture` in a session).
@@ -207,18 +350,20 @@ def record_enrolment(
         ``prompt(command, take, repeats)`` asks the participant to say the
         command; it returns when they are about to speak.
     repeats : int
-        Takes per command (>= 1).
+        Takes per command (>= 1; the templates need >= 2).
 
     Raises
     ------
     RecognizerError
         See :func:`fit_enrolment`.
     """
+    from interfaces.voice.audio import SAMPLE_RATE_HZ
+
     if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats = {repeats!r}: expected a whole number >= 1")
-    results = []
+    takes = []
     for command in _PROMPTED:
         for take in range(1, repeats + 1):
             prompt(command, take, repeats)
-            results.append((command, recognizer.recognize_audio(capture())))
-    return fit_enrolment(results)
+            takes.append((command, capture().get_raw_data(convert_rate=SAMPLE_RATE_HZ, convert_width=2)))
+    return enrol_pcm(recognizer, takes)

@@ -27,6 +27,12 @@ scores almost as well as "right" (a turn the wrong way) and out-of-grammar
 phrases that share only "turn" with two commands. A command with no rival in
 the n-best list has an infinite margin.
 
+Every utterance is first conditioned (:func:`interfaces.voice.audio.condition_pcm`:
+one level, and a noise floor where the recording has none), so digital
+silence and the recording level do not change what is heard. The decision is
+:func:`interfaces.voice.decision.decide`: the fixed thresholds, or with a
+participant's enrolment their own threshold, confusable pairs and templates.
+
 The decoder is used directly rather than through SpeechRecognition's
 ``recognize_sphinx(grammar=...)``, which writes a ``.fsg`` next to the grammar
 and fails on its second call when that file is left over.
@@ -47,6 +53,8 @@ from typing import TYPE_CHECKING, Any
 
 from interfaces.errors import RecognizerError
 from interfaces.types import Intent
+from interfaces.voice.audio import SAMPLE_RATE_HZ, condition_pcm, read_wav_pcm16
+from interfaces.voice.decision import Scores, TemplateMatch, Thresholds, decide, personal_threshold, required_margin
 
 if TYPE_CHECKING:
     from interfaces.voice.enrolment import VoiceEnrolment
@@ -70,15 +78,12 @@ COMMAND_PHRASES: dict[str, Intent] = {
     "speed up": Intent.SPEED_UP,
     "stop": Intent.STOP,
 }
-#: Chosen on a development set of other voices and phrases (make_fixtures.sh --dev):
-#: the strictest thresholds that keep >= 95 % of its commands.
-DEFAULT_MIN_CONFIDENCE_MOVE = -30.0
-DEFAULT_MIN_CONFIDENCE_STOP = -40.0
-#: Chosen on the same development set: the least lead over the runner-up command
-#: (per speech frame) that halves its turn-left/turn-right confusions.
-DEFAULT_MIN_MARGIN_MOVE = 1.0
+#: Chosen on the development set (make_sets.py dev), on conditioned audio: the most
+#: commands with at most 1 in 8 out-of-grammar phrases accepted as a moving command.
+DEFAULT_MIN_CONFIDENCE_MOVE = Thresholds().min_confidence_move
+DEFAULT_MIN_CONFIDENCE_STOP = Thresholds().min_confidence_stop
+DEFAULT_MIN_MARGIN_MOVE = Thresholds().min_margin_move
 _NBEST = 20  # n-best entries read for the runner-up command
-SAMPLE_RATE_HZ = 16000
 _FRAME_S = 0.01
 _MAX_SPEECH_S = 3.0  # a command is short; longer speech is not one
 _UNDERFLOW = -7_000_000  # log-domain scores at or below this have underflowed
@@ -122,6 +127,11 @@ class Recognition:
         Lead of the grammar's best command over the runner-up command, per
         speech frame (inf when no other command is in the n-best list); None
         for engines that give none.
+    runner_up : Intent or None
+        The runner-up command of the n-best list (None: none, or another engine).
+    template : TemplateMatch or None
+        How the utterance compares with the participant's enrolment takes
+        (None without an enrolment with templates).
     """
 
     text: str
@@ -130,29 +140,8 @@ class Recognition:
     phones: str = ""
     latency_s: float = 0.0
     margin: float | None = None
-
-
-def read_wav_pcm16(path: str | os.PathLike[str]) -> bytes:
-    """Read a WAV (or AIFF/FLAC) file as 16 kHz mono 16-bit PCM via SpeechRecognition.
-
-    Raises
-    ------
-    FileNotFoundError
-        If the file does not exist.
-    ValueError
-        If it is not a readable audio file.
-    """
-    import speech_recognition as sr
-
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"audio file {str(p)!r} not found")
-    try:
-        with sr.AudioFile(str(p)) as source:
-            audio = sr.Recognizer().record(source)
-    except (ValueError, EOFError) as exc:
-        raise ValueError(f"{str(p)!r} is not a PCM WAV, AIFF or FLAC audio file: {exc}") from exc
-    return audio.get_raw_data(convert_rate=SAMPLE_RATE_HZ, convert_width=2)
+    runner_up: Intent | None = None
+    template: TemplateMatch | None = None
 
 
 class SphinxCommandRecognizer:
@@ -168,10 +157,8 @@ class SphinxCommandRecognizer:
         Least lead over the runner-up command (per speech frame) to accept
         ``turn_left``, ``turn_right``, ``speed_up``.
     enrolment : VoiceEnrolment or None
-        A participant's fitted thresholds (:mod:`interfaces.voice.enrolment`):
-        its ``min_confidence_move`` replaces the one given, and a command in
-        its ``confused`` set needs a margin of at least
-        :data:`~interfaces.voice.enrolment.CONFUSED_MIN_MARGIN`.
+        A participant's fitted settings (:mod:`interfaces.voice.enrolment`);
+        decisions then follow :func:`interfaces.voice.decision.decide`.
     model_dir : path or None
         A pocketsphinx model folder with ``en-us/`` (acoustic model),
         ``cmudict-en-us.dict`` and ``en-us-phone.lm.bin``; default the one in
@@ -191,13 +178,7 @@ class SphinxCommandRecognizer:
         enrolment: VoiceEnrolment | None = None,
         model_dir: str | os.PathLike[str] | None = None,
     ) -> None:
-        for name, value in (("min_confidence_move", min_confidence_move), ("min_confidence_stop", min_confidence_stop),
-                            ("min_margin_move", min_margin_move)):
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"{name} = {value!r}: expected a finite number")
-        self.min_confidence_move = float(min_confidence_move)
-        self.min_confidence_stop = float(min_confidence_stop)
-        self.min_margin_move = float(min_margin_move)
+        self.fixed = Thresholds(min_confidence_move, min_confidence_stop, min_margin_move)
         self.enrolment: VoiceEnrolment | None = None
         self._lock = threading.Lock()
         self._decoder = self._make_decoder(model_dir)
@@ -205,19 +186,30 @@ class SphinxCommandRecognizer:
         if enrolment is not None:
             self.apply_enrolment(enrolment)
 
-    def apply_enrolment(self, enrolment: VoiceEnrolment) -> None:
-        """Use a participant's fitted thresholds from now on (see the class's ``enrolment``)."""
+    def apply_enrolment(self, enrolment: VoiceEnrolment | None) -> None:
+        """Use a participant's fitted settings from now on (None: the fixed thresholds again)."""
         with self._lock:
             self.enrolment = enrolment
-            self.min_confidence_move = enrolment.min_confidence_move
 
-    def min_margin_for(self, command: Intent | None) -> float:
-        """Least margin (per speech frame) a moving command needs: larger for one the enrolment found confusable."""
-        if self.enrolment is None or command not in self.enrolment.confused:
-            return self.min_margin_move
-        from interfaces.voice import enrolment  # imports this module: not at the top
+    @property
+    def min_confidence_move(self) -> float:
+        """The moving-command threshold in use: the participant's (never stricter than the fixed one) or the fixed one."""
+        enrolment = self.enrolment
+        return self.fixed.min_confidence_move if enrolment is None else personal_threshold(self.fixed, enrolment)
 
-        return max(self.min_margin_move, enrolment.CONFUSED_MIN_MARGIN)
+    @property
+    def min_confidence_stop(self) -> float:
+        """The fixed ``stop`` threshold."""
+        return self.fixed.min_confidence_stop
+
+    @property
+    def min_margin_move(self) -> float:
+        """The fixed margin a moving command needs."""
+        return self.fixed.min_margin_move
+
+    def min_margin_for(self, command: Intent | None, runner_up: Intent | None = None) -> float:
+        """Least margin (per speech frame) ``command`` needs over ``runner_up``: larger for a confusable pair."""
+        return required_margin(self.fixed, self.enrolment, Scores(command, 0.0, 0.0, runner_up))
 
     @staticmethod
     def _make_decoder(model_dir: str | os.PathLike[str] | None) -> Any:
@@ -269,26 +261,31 @@ class SphinxCommandRecognizer:
     def recognize_pcm(self, pcm: bytes) -> Recognition:
         """Recognise one utterance: 16 kHz mono 16-bit little-endian PCM."""
         t0 = time.perf_counter()
+        conditioned = condition_pcm(pcm)
         with self._lock:
-            text, g_score, segs = self._decode("commands", pcm)
+            text, g_score, segs = self._decode("commands", conditioned)
             rivals = self._command_scores() if text in COMMAND_PHRASES else {}
-            phones, p_score, _ = self._decode("phones", pcm)
+            phones, p_score, _ = self._decode("phones", conditioned)
+            enrolment = self.enrolment
         speech = sum(s.end_frame - s.start_frame + 1 for s in segs if not s.word.startswith(("<", "[", "+")))
-        command = COMMAND_PHRASES.get(text)
+        heard = COMMAND_PHRASES.get(text)
         confidence = margin = -math.inf
-        scored = command is not None and g_score is not None and p_score is not None and speech > 0
+        runner_up = None
+        scored = heard is not None and g_score is not None and p_score is not None and speech > 0
         if scored and g_score > _UNDERFLOW and p_score > _UNDERFLOW and speech * _FRAME_S <= _MAX_SPEECH_S:
             confidence = (g_score - p_score) / speech
             best = rivals.pop(text, g_score)
-            margin = (best - max(rivals.values())) / speech if rivals else math.inf
-        if command is Intent.STOP:
-            accepted = command if confidence >= self.min_confidence_stop else None
-        else:
-            ok = confidence >= self.min_confidence_move and margin >= self.min_margin_for(command)
-            accepted = command if ok else None
-        result = Recognition(text, accepted, confidence, phones, time.perf_counter() - t0, margin)
-        log.debug("heard %r (phones %r): confidence %.1f, margin %.1f -> %s",
-                  text, phones, confidence, margin, accepted)
+            if rivals:
+                rival = max(rivals, key=rivals.__getitem__)
+                margin, runner_up = (best - rivals[rival]) / speech, COMMAND_PHRASES[rival]
+            else:
+                margin = math.inf
+        scores = Scores(heard, confidence, margin, runner_up)
+        match = enrolment.match(pcm) if enrolment is not None and heard is not None else None
+        accepted = decide(scores, self.fixed, enrolment, match)
+        result = Recognition(text, accepted, confidence, phones, time.perf_counter() - t0, margin, runner_up, match)
+        log.debug("heard %r (phones %r): confidence %.1f, margin %.1f over %s, templates %s -> %s",
+                  text, phones, confidence, margin, runner_up, match, accepted)
         return result
 
     def recognize_audio(self, audio: Any) -> Recognition:

@@ -1,42 +1,57 @@
-"""Voice benchmark: offline recognition of the committed WAV fixtures.
+"""Voice benchmark: offline recognition of the committed sets, with fixed thresholds and with enrolment.
 
-Each file is recognised twice: with the protocol's fixed thresholds, and with
-its voice's enrolment (``enrolment/``: each command said twice by the same
-voice at other speeds and pitches, fitted by :func:`interfaces.voice.fit_enrolment`),
-as a session's voice condition does. Figures for each: commands recognised correctly (goal >= 95 %), out-of-grammar phrases
-accepted as a command (goal <= 1 in 8) and as a *moving* command, the
-confusions (and commands accepted as the wrong command), and the recognition latency per utterance (median, p90; wall
-time of both decoding passes, audio already in memory).
+Three sets, each reported on its own:
+
+- ``committed``: ``tests/fixtures/voice/`` (5 voices, made by ``make_fixtures.sh``);
+- ``heldout``: ``tests/fixtures/voice/heldout/`` (8 other voices, two recording
+  conditions, made by ``make_sets.py heldout``). No constant was chosen on it;
+- ``development``: the set every constant was chosen on, when the environment
+  variable ``TACNAV_VOICE_DEV`` names a folder made by ``make_sets.py dev``
+  (it is not committed).
+
+Each file is decoded once, with its voice's enrolment (its ``enrolment/``
+takes) applied, and three decisions are counted from the same scores:
+``fixed`` (the protocol's thresholds), ``enrolled_thresholds`` (the
+enrolment's threshold and confusable pairs only) and ``enrolled`` (with the
+templates too: what a session uses; a voice whose enrolment fails keeps the
+fixed thresholds and is listed in ``enrolment_failed``). Also: the ceiling (every grammar
+hypothesis accepted), a per-voice and per-condition table, and, for sets with
+digital-silence takes, how many decisions change when those takes get -50
+dBFS noise or are played at -20 or -3 dBFS peak. Goals: >= 95 % of commands
+right, 0 heard as another command, <= 1 in 8 out-of-grammar phrases accepted
+as a moving command, and with enrolment no voice worse than fixed.
 """
 
 from __future__ import annotations
 
 import csv
-import math
+import os
 import statistics
 import time
-from collections import Counter
+import zlib
+from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-SWEEP = (-40.0, -35.0, -30.0, -25.0, -20.5, -15.0)
+import numpy as np
+
 FIXTURES = Path(__file__).resolve().parents[2] / "tests" / "fixtures" / "voice"
-
-
-def enrol_voices(recognizer: Any, folder: Path = FIXTURES / "enrolment") -> dict[str, Any]:
-    """Each voice's :class:`~interfaces.voice.VoiceEnrolment`, from an ``enrolment/`` folder's files."""
-    from interfaces.types import Intent
-    from interfaces.voice import fit_enrolment
-
-    by_voice: dict[str, list[tuple[Intent, Any]]] = {}
-    for row in load_manifest(folder):
-        result = recognizer.recognize_file(folder / row["file"])
-        by_voice.setdefault(row["voice"], []).append((Intent(row["prompted"]), result))
-    return {voice: fit_enrolment(results) for voice, results in by_voice.items()}
+HELDOUT = FIXTURES / "heldout"
+DEV_ENV = "TACNAV_VOICE_DEV"
+MODES = ("fixed", "enrolled_thresholds", "enrolled")
+#: What the clean (digital-silence) takes are also played as: name -> transform of their int16 samples.
+VARIANTS: dict[str, Callable[[np.ndarray, str], np.ndarray]] = {
+    "noise_-50dBFS": lambda x, name: x + np.random.default_rng(zlib.crc32(name.encode())).standard_normal(len(x))
+    * 32767 * 10 ** (-50 / 20),
+    "peak_-20dBFS": lambda x, name: x * (32767 * 10 ** (-20 / 20)) / max(1.0, float(np.abs(x).max())),
+    "peak_-3dBFS": lambda x, name: x * (32767 * 10 ** (-3 / 20)) / max(1.0, float(np.abs(x).max())),
+}
 
 
 def load_manifest(folder: Path = FIXTURES) -> list[dict[str, str]]:
-    """The fixture manifest rows (file, expected, text, voice, speed_wpm)."""
+    """A set's manifest rows (file, expected, text, voice, speed_wpm[, condition, ...])."""
     path = folder / "manifest.csv"
     if not path.is_file():
         raise FileNotFoundError(f"voice fixtures not found: {str(path)!r} (run from a clone with tests/)")
@@ -44,119 +59,168 @@ def load_manifest(folder: Path = FIXTURES) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def _p90(values: list[float]) -> float:
-    return statistics.quantiles(values, n=10, method="inclusive")[-1] if len(values) > 1 else values[0]
+def enrol_voices(recognizer: Any, folder: Path) -> tuple[dict[str, Any], dict[str, str]]:
+    """Each voice's :class:`~interfaces.voice.VoiceEnrolment` from an ``enrolment/`` folder's takes.
 
-
-def evaluate(
-    rows: list[dict[str, str]], folder: Path = FIXTURES, recognizer: Any = None,
-    enrolments: dict[str, Any] | None = None,
-) -> dict[str, Any]:
-    """Recognise every row's file and score it against its expected command.
-
-    With ``enrolments`` (voice -> VoiceEnrolment), each file is recognised with
-    its voice's enrolment applied; the threshold sweeps then do not apply.
+    Returns the enrolments (None for a voice whose enrolment failed: it keeps
+    the fixed thresholds, as it would without one) and the failures' messages.
     """
-    from interfaces.voice import SphinxCommandRecognizer, parse_command, read_wav_pcm16
+    from interfaces.errors import RecognizerError
+    from interfaces.types import Intent
+    from interfaces.voice import enrol_pcm, read_wav_pcm16
+
+    by_voice: dict[str, list[tuple[Intent, bytes]]] = {}
+    for row in load_manifest(folder):
+        by_voice.setdefault(row["voice"], []).append((Intent(row["prompted"]), read_wav_pcm16(folder / row["file"])))
+    enrolments: dict[str, Any] = {}
+    failed: dict[str, str] = {}
+    for voice, takes in by_voice.items():
+        try:
+            enrolments[voice] = enrol_pcm(recognizer, takes)
+        except RecognizerError as exc:
+            enrolments[voice], failed[voice] = None, str(exc)
+    return enrolments, failed
+
+
+def _decisions(result: Any, recognizer: Any, enrolment: Any) -> dict[str, str | None]:
+    """The three modes' decisions from one recognition (decoded with the full enrolment applied, if any)."""
+    from interfaces.voice import Scores, decide, parse_command
+
+    scores = Scores(parse_command(result.text), float(result.confidence), float(result.margin), result.runner_up)
+    thresholds_only = None if enrolment is None else replace(enrolment, templates={})
+    got = {
+        "fixed": decide(scores, recognizer.fixed),
+        "enrolled_thresholds": decide(scores, recognizer.fixed, thresholds_only, None),
+        "enrolled": result.command,
+    }
+    return {mode: None if c is None else c.value for mode, c in got.items()}
+
+
+def _pcm(path: Path, variant: str | None) -> bytes:
+    from interfaces.voice import read_wav_pcm16
+
+    pcm = read_wav_pcm16(path)
+    if variant is None:
+        return pcm
+    x = VARIANTS[variant](np.frombuffer(pcm, dtype="<i2").astype(np.float64), path.name)
+    return np.clip(np.round(x), -32768, 32767).astype("<i2").tobytes()
+
+
+def _empty_counts() -> dict[str, Any]:
+    return {"commands": 0, "ceiling": 0, "oog": 0,
+            **{m: {"right": 0, "wrong": 0, "oog_accepted": 0, "oog_moving": 0} for m in MODES}}
+
+
+def _count(counts: dict[str, Any], row: dict[str, str], heard: str | None, got: dict[str, str | None]) -> None:
+    if row["expected"]:
+        counts["commands"] += 1
+        counts["ceiling"] += heard == row["expected"]
+        for m in MODES:
+            counts[m]["right"] += got[m] == row["expected"]
+            counts[m]["wrong"] += got[m] not in (None, row["expected"])
+    else:
+        counts["oog"] += 1
+        for m in MODES:
+            counts[m]["oog_accepted"] += got[m] is not None
+            counts[m]["oog_moving"] += got[m] not in (None, "stop")
+
+
+def _errors(row: dict[str, str], result: Any, got: dict[str, str | None]) -> list[str]:
+    """One line per mode that got this file wrong (a missed or wrong command, an accepted phrase)."""
+    out = []
+    for m in MODES:
+        if (row["expected"] and got[m] != row["expected"]) or (not row["expected"] and got[m] not in (None, "stop")):
+            what = f"{row['expected']} ({row['file']})" if row["expected"] else f"{row['text']!r} ({row['voice']})"
+            out.append(f"{m}: {what} -> {got[m]} (heard {result.text!r}, confidence {result.confidence:.1f}, "
+                       f"margin {result.margin:.1f})")
+    return out
+
+
+def evaluate_set(folder: Path, quick: bool = False) -> dict[str, Any]:
+    """Decode one set (its commands, phrases and enrolment takes) and count every mode, per voice and condition."""
+    from interfaces.voice import SphinxCommandRecognizer, parse_command
 
     t0 = time.perf_counter()
-    recognizer = recognizer or SphinxCommandRecognizer()
+    recognizer = SphinxCommandRecognizer()
     load_s = time.perf_counter() - t0
-    confusions: Counter[str] = Counter()
-    oog_accepted: list[str] = []
-    latencies, factors = [], []
-    n_cmd = n_ok = n_confused = n_oog = n_moving = 0
-    scored: list[tuple[str, str | None, float, float]] = []  # expected, grammar's command, confidence, margin
+    rows = load_manifest(folder)
+    rows = rows[::4] if quick else rows
+    t0 = time.perf_counter()
+    enrolments, enrolment_failed = enrol_voices(recognizer, folder / "enrolment")
+    enrol_s = (time.perf_counter() - t0) / len(enrolments)
+    total = _empty_counts()
+    by_voice: dict[str, dict[str, Any]] = defaultdict(_empty_counts)
+    by_condition: dict[str, dict[str, Any]] = defaultdict(_empty_counts)
+    errors: list[str] = []
+    latencies: list[float] = []
+    template_s: list[float] = []
+    decided: dict[str, dict[str, str | None]] = {}
     for row in rows:
-        if enrolments is not None:
-            recognizer.apply_enrolment(enrolments[row["voice"]])
-        pcm = read_wav_pcm16(folder / row["file"])
+        enrolment = enrolments[row["voice"]]
+        recognizer.apply_enrolment(enrolment)
+        pcm = _pcm(folder / row["file"], None)
         result = recognizer.recognize_pcm(pcm)
         latencies.append(result.latency_s)
-        factors.append(result.latency_s / (len(pcm) / 2 / 16000))
-        got = result.command.value if result.command is not None else None
-        heard_cmd = parse_command(result.text)
-        margin = float(result.margin) if result.margin is not None else -math.inf
-        scored.append((row["expected"], heard_cmd.value if heard_cmd else None, float(result.confidence), margin))
-        if row["expected"]:
-            n_cmd += 1
-            n_ok += got == row["expected"]
-            n_confused += got is not None and got != row["expected"]
-            if got != row["expected"]:
-                why = f"rejected, heard {result.text!r} at {result.confidence:.1f}, margin {margin:.1f}"
-                heard = why if got is None else got
-                confusions[f"{row['expected']} -> {heard} ({row['voice']}, {row['speed_wpm']} wpm)"] += 1
-        else:
-            n_oog += 1
-            if got is not None:
-                oog_accepted.append(f"{row['text']!r} -> {got} at {result.confidence:.1f} ({row['voice']})")
-                n_moving += got != "stop"
-    out = {
-        "commands_total": n_cmd,
-        "commands_correct": n_ok,
-        "commands_correct_pct": round(100.0 * n_ok / n_cmd, 1) if n_cmd else None,
-        "commands_confused": n_confused,
-        "command_errors": dict(sorted(confusions.items())),
-        "oog_total": n_oog,
-        "oog_accepted": len(oog_accepted),
-        "oog_accepted_moving": n_moving,
-        "oog_accepted_phrases": oog_accepted,
-        "latency_ms_median": round(1000 * statistics.median(latencies), 1),
-        "latency_ms_p90": round(1000 * _p90(latencies), 1),
-        "real_time_factor_median": round(statistics.median(factors), 3),
+        if result.template is not None:  # the comparison with the templates again, timed on its own
+            t0 = time.perf_counter()
+            enrolment.match(pcm)
+            template_s.append(time.perf_counter() - t0)
+        got = decided[row["file"]] = _decisions(result, recognizer, enrolment)
+        heard = parse_command(result.text)
+        for counts in (total, by_voice[row["voice"]], by_condition[row.get("condition", "as recorded")]):
+            _count(counts, row, None if heard is None else heard.value, got)
+        errors += _errors(row, result, got)
+    out: dict[str, Any] = {
+        "folder": str(folder), "utterances": len(rows), "total": total,
+        "per_voice": dict(sorted(by_voice.items())), "per_condition": dict(sorted(by_condition.items())),
+        "errors": errors,
+        "enrolment_failed": enrolment_failed,
+        "voices_worse_enrolled_than_fixed": sorted(
+            v for v, c in by_voice.items() if c["enrolled"]["right"] < c["fixed"]["right"]),
+        "thresholds": {"fixed": {"min_confidence_move": recognizer.fixed.min_confidence_move,
+                                 "min_confidence_stop": recognizer.fixed.min_confidence_stop,
+                                 "min_margin_move": recognizer.fixed.min_margin_move},
+                       "enrolled_min_confidence_move": {v: round(e.min_confidence_move, 1)
+                                                        for v, e in sorted(enrolments.items()) if e is not None},
+                       "confusable": {v: sorted("/".join(sorted(c.value for c in p)) for p in e.confusable)
+                                      for v, e in sorted(enrolments.items()) if e is not None and e.confusable}},
+        "latency_ms_median": round(1000 * statistics.median(latencies), 1),  # with the voice's enrolment
+        "latency_ms_p90": round(1000 * statistics.quantiles(latencies, n=10, method="inclusive")[-1], 1)
+        if len(latencies) > 1 else None,
+        "templates_ms_median": round(1000 * statistics.median(template_s), 1) if template_s else None,
         "recognizer_load_s": round(load_s, 2),
-        "min_confidence_move": recognizer.min_confidence_move,
-        "min_confidence_stop": recognizer.min_confidence_stop,
-        "min_margin_move": recognizer.min_margin_move,
+        "enrolment_s_per_voice": round(enrol_s, 2),
     }
-    if enrolments is None:
-        out["move_threshold_sweep"] = _sweep(scored, recognizer.min_confidence_stop, recognizer.min_margin_move)
-        out["no_margin_sweep"] = _sweep(scored, recognizer.min_confidence_stop, -math.inf)
-    else:
-        del out["min_confidence_move"]
-        out["enrolment"] = {
-            voice: {"min_confidence_move": round(e.min_confidence_move, 1),
-                    "confused": sorted(c.value for c in e.confused)}
-            for voice, e in sorted(enrolments.items())
-        }
+    clean = [r for r in rows if r.get("condition") == "clean"]
+    if clean and not quick:
+        out["digital_silence_and_level"] = _variants(folder, clean, recognizer, enrolments, decided)
     return out
 
 
-def _sweep(
-    scored: list[tuple[str, str | None, float, float]], stop_threshold: float, min_margin: float
-) -> dict[str, dict[str, int]]:
-    """Counts at other ``min_confidence_move`` values (margin check at ``min_margin``), recounted."""
+def _variants(folder: Path, rows: list[dict[str, str]], recognizer: Any, enrolments: dict[str, Any],
+              decided: dict[str, dict[str, str | None]]) -> dict[str, Any]:
+    """Per variant of the clean takes: decisions that differ from the take as recorded, and commands right."""
     out = {}
-    for t in SWEEP:
-        def accepted(cmd: str | None, conf: float, margin: float, t: float = t) -> bool:
-            if cmd == "stop":
-                return conf >= stop_threshold
-            return cmd is not None and conf >= t and margin >= min_margin
-
-        out[f"{t:g}"] = {
-            "commands_correct": sum(e == c and accepted(c, v, m) for e, c, v, m in scored if e),
-            "commands_confused": sum(e != c and accepted(c, v, m) for e, c, v, m in scored if e),
-            "oog_accepted": sum(accepted(c, v, m) for e, c, v, m in scored if not e),
-            "oog_accepted_moving": sum(c != "stop" and accepted(c, v, m) for e, c, v, m in scored if not e),
-        }
+    for variant in VARIANTS:
+        changed = dict.fromkeys(MODES, 0)
+        right = dict.fromkeys(MODES, 0)
+        for row in rows:
+            recognizer.apply_enrolment(enrolments[row["voice"]])
+            result = recognizer.recognize_pcm(_pcm(folder / row["file"], variant))
+            got = _decisions(result, recognizer, enrolments[row["voice"]])
+            for m in MODES:
+                changed[m] += got[m] != decided[row["file"]][m]
+                right[m] += bool(row["expected"]) and got[m] == row["expected"]
+        out[variant] = {"takes": len(rows), "decisions_changed": changed, "commands_right": right}
+    out["as_recorded_commands_right"] = {
+        m: sum(bool(r["expected"]) and decided[r["file"]][m] == r["expected"] for r in rows) for m in MODES}
     return out
 
 
-def run(quick: bool, folder: Path = FIXTURES) -> dict[str, Any]:
-    """The full fixture set (``quick``: every fourth file), fixed and enrolled.
-
-    ``folder`` may be another set made by ``make_fixtures.sh`` (the development set).
-    """
-    from interfaces.voice import SphinxCommandRecognizer
-
-    rows = load_manifest(folder)
-    if quick:
-        rows = rows[::4]
-    fixed = evaluate(rows, folder)
-    recognizer = SphinxCommandRecognizer()
-    t0 = time.perf_counter()
-    enrolments = enrol_voices(recognizer, folder / "enrolment")
-    enrol_s = time.perf_counter() - t0
-    enrolled = evaluate(rows, folder, recognizer, enrolments)
-    return {"fixtures": str(folder.name), "utterances": len(rows), "enrolled": enrolled,
-            "enrolment_s_per_voice": round(enrol_s / len(enrolments), 2), "fixed": fixed}
+def run(quick: bool) -> dict[str, Any]:
+    """The committed and held-out sets (``quick``: every fourth file, no variants), and the development set if named."""
+    out: dict[str, Any] = {"committed": evaluate_set(FIXTURES, quick), "heldout": evaluate_set(HELDOUT, quick)}
+    dev = os.environ.get(DEV_ENV)
+    out["development"] = evaluate_set(Path(dev), quick) if dev else {
+        "skipped": f"set {DEV_ENV} to a folder made by tests/fixtures/voice/make_sets.py dev DIR"}
+    return out

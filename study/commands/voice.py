@@ -45,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     enr.add_argument("--protocol", type=Path, default=None, help="as for recognize")
 
 
-def _recognizer(args: argparse.Namespace) -> tuple[Any, Any]:
+def _recognizer(args: argparse.Namespace, enrolment: Any = None) -> tuple[Any, Any]:
     from interfaces.voice import VoiceConfig, offline_recognizer
 
     config = VoiceConfig()
@@ -53,12 +53,12 @@ def _recognizer(args: argparse.Namespace) -> tuple[Any, Any]:
         from study.protocol import load_protocol
 
         config = load_protocol(args.protocol).controller_config("voice")
-    return config, offline_recognizer(config)
+    return config, offline_recognizer(config, enrolment)
 
 
 def _enrol(args: argparse.Namespace) -> int:
     from interfaces.types import Intent
-    from interfaces.voice import fit_enrolment
+    from interfaces.voice import enrol_pcm, read_wav_pcm16
     from study.calibration import save_voice_enrolment
     from study.errors import UsageError
 
@@ -74,11 +74,13 @@ def _enrol(args: argparse.Namespace) -> int:
                              "speed_up, stop")
         takes.append((command, Path(file)))
     _, recognizer = _recognizer(args)
-    enrolment = fit_enrolment((command, recognizer.recognize_file(file)) for command, file in takes)
+    enrolment = enrol_pcm(recognizer, [(command, read_wav_pcm16(file)) for command, file in takes])
     save_voice_enrolment(enrolment, args.out)
-    confused = ", ".join(sorted(c.value for c in enrolment.confused)) or "none"
+    pairs = ", ".join(" / ".join(sorted(c.value for c in pair)) for pair in sorted(
+        enrolment.confusable, key=lambda p: sorted(c.value for c in p))) or "none"
+    templates = f"{sum(map(len, enrolment.templates.values()))} takes as templates" if enrolment.templates else "no templates"
     print(f"moving commands accepted at confidence >= {enrolment.min_confidence_move:.1f}; "
-          f"confusable: {confused}; wrote {args.out}")
+          f"confusable: {pairs}; {templates}; wrote {args.out}")
     return 0
 
 
@@ -87,19 +89,25 @@ def run(args: argparse.Namespace) -> int:
         return _enrol(args)
     from interfaces.voice import parse_command
 
-    config, recognizer = _recognizer(args)
+    enrolment = None
     if args.enrolment is not None:
         from study.calibration import load_voice_enrolment
 
-        recognizer.apply_enrolment(load_voice_enrolment(args.enrolment))
+        enrolment = load_voice_enrolment(args.enrolment)
+    config, recognizer = _recognizer(args, enrolment)
     result = recognizer.recognize_file(args.file)
     if result.command is not None:
         print(result.command.value)
     if args.explain:
+        runner_up = "none" if result.runner_up is None else result.runner_up.value
+        need = recognizer.min_margin_for(parse_command(result.text), result.runner_up)
+        match = result.template
+        templates = "" if match is None else (
+            f", templates nearest {match.nearest.value} (ratio {match.ratio:.2f}, {match.relative:.2f} x own takes)")
         print(
             f"heard {result.text!r} (phones {result.phones!r}), confidence {result.confidence:.1f} "
             f"(accept moving >= {recognizer.min_confidence_move:g}, stop >= {config.min_confidence_stop:g}), "
-            f"margin {result.margin:.1f} (moving needs >= {recognizer.min_margin_for(parse_command(result.text)):g}), "
+            f"margin {result.margin:.1f} over {runner_up} (moving needs >= {need:g}){templates}, "
             f"{1000 * result.latency_s:.0f} ms",
             file=sys.stderr,
         )

@@ -7,12 +7,14 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from interfaces.errors import RecognizerError
 from interfaces.types import Intent
 from interfaces.voice import (
     Recognition,
+    Thresholds,
     VoiceConfig,
     VoiceEnrolment,
     fit_enrolment,
@@ -23,47 +25,64 @@ from interfaces.voice import enrolment as enrolment_module
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT / "tests" / "fixtures" / "voice"
 ENROLMENT = FIXTURES / "enrolment"
+HELDOUT = FIXTURES / "heldout"
 PHRASE = {Intent.TURN_LEFT: "turn left", Intent.TURN_RIGHT: "turn right", Intent.SPEED_UP: "speed up",
           Intent.STOP: "stop"}
 
 
-def _heard(text: str, confidence: float, margin: float = math.inf) -> Recognition:
-    return Recognition(text, None, confidence, margin=margin)
+def _heard(text: str, confidence: float, margin: float = math.inf, runner_up: Intent | None = None) -> Recognition:
+    return Recognition(text, None, confidence, margin=margin, runner_up=runner_up)
 
 
-def _takes(confidences: dict[Intent, list[float]]) -> list[tuple[Intent, Recognition]]:
-    return [(c, _heard(PHRASE[c], v)) for c, vs in confidences.items() for v in vs]
+def _takes(confidences: dict[Intent, list[float]]) -> list[tuple[Intent, Recognition, None]]:
+    return [(c, _heard(PHRASE[c], v), None) for c, vs in confidences.items() for v in vs]
 
 
-def test_threshold_is_the_lowest_moving_command_minus_the_slack() -> None:
-    takes = _takes({Intent.TURN_LEFT: [-12.0, -15.0], Intent.TURN_RIGHT: [-5.0, 2.0],
-                    Intent.SPEED_UP: [-20.0, -9.0], Intent.STOP: [-60.0, -70.0]})
+def test_threshold_is_a_prediction_bound_below_the_takes() -> None:
+    # median -25; 1.4826 x MAD = 4.45, pooled with 8 at weight 4 over 9 degrees of freedom: 6.28;
+    # t(0.95, 9) = 1.833; sqrt(1 + 1/6) = 1.080: -25 - 1.833 x 6.28 x 1.080 = -37.43
+    takes = _takes({Intent.TURN_LEFT: [-20.0, -22.0], Intent.TURN_RIGHT: [-24.0, -26.0],
+                    Intent.SPEED_UP: [-28.0, -30.0], Intent.STOP: [-70.0, -80.0]})
     enrolment = fit_enrolment(takes)
-    assert enrolment.min_confidence_move == pytest.approx(-20.0 - enrolment_module.ENROLMENT_SLACK)
-    assert enrolment.confused == frozenset()  # stop's low scores do not move the threshold
+    assert enrolment.min_confidence_move == pytest.approx(-37.4338, abs=1e-3)
+    assert enrolment.confusable == frozenset()  # stop's low scores do not move the threshold
     assert len(enrolment.samples) == 8
 
 
-@pytest.mark.parametrize(("lowest", "expected"), [(-70.0, -40.0), (40.0, -10.0)])
-def test_threshold_is_kept_between_floor_and_cap(lowest: float, expected: float) -> None:
-    takes = _takes({Intent.TURN_LEFT: [lowest, 50.0], Intent.TURN_RIGHT: [50.0, 50.0], Intent.SPEED_UP: [50.0]})
-    assert fit_enrolment(takes).min_confidence_move == expected
-    assert (enrolment_module.ENROLMENT_FLOOR, enrolment_module.ENROLMENT_CAP) == (-40.0, -10.0)
+def test_fewer_takes_give_a_wider_slack() -> None:
+    assert enrolment_module.prediction_bound([-20.0, -25.0, -30.0]) < enrolment_module.prediction_bound(
+        [-20.0, -22.0, -24.0, -26.0, -28.0, -30.0])
+    assert enrolment_module.prediction_bound([-20.0, -25.0, -30.0]) == pytest.approx(-42.522, abs=1e-3)
 
 
-def test_a_command_heard_for_another_is_confusable() -> None:
-    takes = _takes({Intent.TURN_RIGHT: [-5.0, -6.0], Intent.SPEED_UP: [-9.0, -8.0]})
-    takes += [(Intent.TURN_LEFT, _heard("turn right", -3.0)), (Intent.TURN_LEFT, _heard("turn left", -30.0))]
-    takes += [(Intent.STOP, _heard("speed up", -20.0))]
+@pytest.mark.parametrize(("takes", "expected"), [
+    ([5.0, 8.0, 10.0, 12.0, 15.0, 20.0], -27.5),   # takes far above: the fixed threshold, never stricter
+    ([-70.0, -65.0, -60.0], -40.0),                 # far below: the floor
+])
+def test_threshold_is_never_stricter_than_fixed_and_never_below_the_floor(takes: list[float], expected: float) -> None:
+    enrolment = fit_enrolment([(Intent.SPEED_UP, _heard("speed up", v), None) for v in takes])
+    assert enrolment.min_confidence_move == expected
+    looser = fit_enrolment([(Intent.SPEED_UP, _heard("speed up", v), None) for v in takes], Thresholds(-5.0))
+    assert looser.min_confidence_move == (-5.0 if expected == -27.5 else -40.0)
+
+
+def test_confusions_and_near_misses_make_confusable_pairs() -> None:
+    takes = _takes({Intent.TURN_RIGHT: [-5.0, -6.0], Intent.SPEED_UP: [-9.0]})
+    takes += [(Intent.TURN_LEFT, _heard("turn right", -3.0), None),  # heard as another command
+              (Intent.SPEED_UP, _heard("speed up", -8.0, 4.9, Intent.STOP), None),  # near miss: 4.9 < 5
+              (Intent.TURN_LEFT, _heard("turn left", -30.0, 5.0, Intent.SPEED_UP), None)]  # not a near miss
     enrolment = fit_enrolment(takes)
-    assert enrolment.confused == {Intent.TURN_RIGHT, Intent.SPEED_UP}
-    # the misheard take does not count towards the threshold; the one heard right does
-    assert enrolment.min_confidence_move == pytest.approx(-38.0)
+    assert enrolment.confusable == {frozenset({Intent.TURN_LEFT, Intent.TURN_RIGHT}),
+                                    frozenset({Intent.SPEED_UP, Intent.STOP})}
+    assert enrolment.confused == {Intent.TURN_LEFT, Intent.TURN_RIGHT, Intent.SPEED_UP}
+    assert enrolment.confusable_min_margin == enrolment_module.CONFUSABLE_MIN_MARGIN == 15.0
+    # the misheard take does not count towards the threshold; the ones heard right do
+    assert [s.confidence for s in enrolment.samples if s.heard_as_prompted] == [-5.0, -6.0, -9.0, -8.0, -30.0]
 
 
 def test_too_few_commands_heard_is_a_clear_error() -> None:
-    takes = [(Intent.TURN_LEFT, _heard("", -math.inf)), (Intent.TURN_RIGHT, _heard("stop", -4.0)),
-             (Intent.SPEED_UP, _heard("speed up", -10.0))]
+    takes = [(Intent.TURN_LEFT, _heard("", -math.inf), None), (Intent.TURN_RIGHT, _heard("stop", -4.0), None),
+             (Intent.SPEED_UP, _heard("speed up", -10.0), None)]
     with pytest.raises(RecognizerError) as err:
         fit_enrolment(takes)
     message = str(err.value)
@@ -73,29 +92,54 @@ def test_too_few_commands_heard_is_a_clear_error() -> None:
 
 def test_neutral_cannot_be_prompted() -> None:
     with pytest.raises(ValueError, match="prompted command"):
-        fit_enrolment([(Intent.NEUTRAL, _heard("stop", 0.0))])
+        fit_enrolment([(Intent.NEUTRAL, _heard("stop", 0.0), None)])
 
 
-def test_round_trip_through_json_keeps_infinite_margins() -> None:
-    enrolment = fit_enrolment(_takes({Intent.TURN_LEFT: [-1.0], Intent.TURN_RIGHT: [-2.0], Intent.SPEED_UP: [-3.0]})
-                              + [(Intent.STOP, _heard("turn left", -7.0, 0.5))])
+def _burst(freq: float, seconds: float = 0.6) -> bytes:
+    t = np.arange(int(16000 * seconds)) / 16000
+    x = np.concatenate([np.zeros(4000), np.sin(2 * np.pi * freq * t) * np.hanning(len(t)) * 8000, np.zeros(4000)])
+    return np.round(x).astype("<i2").tobytes()
+
+
+def test_round_trip_through_json_keeps_templates_and_infinite_margins() -> None:
+    takes = [(c, _heard(PHRASE[c], v, runner_up=Intent.STOP), _burst(f)) for c, v, f in (
+        (Intent.TURN_LEFT, -1.0, 300.0), (Intent.TURN_LEFT, -2.0, 320.0), (Intent.TURN_RIGHT, -2.0, 900.0),
+        (Intent.TURN_RIGHT, -3.0, 950.0), (Intent.SPEED_UP, -3.0, 2000.0))]
+    enrolment = fit_enrolment(takes + [(Intent.STOP, _heard("turn left", -7.0, 0.5), None)])
+    assert sorted(len(v) for v in enrolment.templates.values()) == [1, 2, 2]
     data = json.loads(json.dumps(enrolment.to_dict()))
-    assert VoiceEnrolment.from_dict(data) == enrolment
-    assert data["samples"][0]["margin"] == "inf"
+    back = VoiceEnrolment.from_dict(data)
+    assert data["samples"][0]["margin"] == "inf" and data["format"] == 2
+    assert back == enrolment  # the templates too, exactly: they are kept at the file's resolution
+    utterance = _burst(900.0, 0.5)
+    assert back.match(utterance).nearest is Intent.TURN_RIGHT
+    assert back.match(utterance).relative == pytest.approx(enrolment.match(utterance).relative, rel=1e-3)
+
+
+def test_an_enrolment_file_of_the_first_format_still_reads() -> None:
+    """Before templates: the threshold and the commands whose takes were heard for another command."""
+    old = {"min_confidence_move": -22.0, "confused": ["turn_right"], "constants": {"slack": 8.0},
+           "samples": [{"prompted": "turn_left", "heard": "turn right", "confidence": -3.0, "margin": 2.0}]}
+    enrolment = VoiceEnrolment.from_dict(old)
+    assert enrolment.templates == {} and enrolment.match(_burst(300.0)) is None
+    assert frozenset({Intent.TURN_RIGHT, Intent.TURN_LEFT}) in enrolment.confusable
+    assert frozenset({Intent.TURN_RIGHT, Intent.STOP}) in enrolment.confusable
+    assert enrolment.confused == {Intent.TURN_RIGHT, Intent.TURN_LEFT, Intent.SPEED_UP}
 
 
 @pytest.mark.parametrize(
     ("edit", "message"),
     [({"min_confidence_move": "low"}, "min_confidence_move = 'low': expected a finite number"),
-     ({"confused": ["jump"]}, "'jump' is not a valid Intent"),
+     ({"confusable": [["jump", "stop"]]}, "'jump' is not a valid Intent"),
+     ({"templates": {"stop": [{"power_db": [1.0, 2.0], "floor_db": [0.0]}]}}, r"template of shape \(2,\)"),
      ({"samples": None}, "voice enrolment:")],
 )
 def test_bad_enrolment_file_is_named(edit: dict, message: str) -> None:
-    data = {"min_confidence_move": -20.0, "confused": [], "samples": [], **edit}
+    data = {"min_confidence_move": -20.0, "confusable": [], "samples": [], **edit}
     with pytest.raises(ValueError, match=message):
         VoiceEnrolment.from_dict(data)
     with pytest.raises(ValueError, match="missing field 'samples'"):
-        VoiceEnrolment.from_dict({"min_confidence_move": -20.0, "confused": []})
+        VoiceEnrolment.from_dict({"min_confidence_move": -20.0, "confusable": []})
 
 
 @pytest.mark.parametrize(("value", "ok"), [(0, True), (3, True), (-1, False), (1.5, False), (True, False)])
@@ -105,6 +149,13 @@ def test_enrolment_repeats_in_the_protocol(value: object, ok: bool) -> None:
     else:
         with pytest.raises(ValueError, match=r"enrolment_repeats = .*: expected a whole number 0\.\.10"):
             VoiceConfig.from_mapping({"enrolment_repeats": value})
+
+
+def test_enrolment_templates_in_the_protocol() -> None:
+    assert VoiceConfig().enrolment_templates is True
+    assert VoiceConfig.from_mapping({"enrolment_templates": False}).enrolment_templates is False
+    with pytest.raises(ValueError, match=r"enrolment_templates = 'no': expected true or false"):
+        VoiceConfig.from_mapping({"enrolment_templates": "no"})
 
 
 # -- with the real recogniser and the committed fixtures ------------------------------
@@ -122,12 +173,19 @@ def recognizer():
     return SphinxCommandRecognizer()
 
 
+def _enrol(recognizer, folder: Path, voice: str) -> VoiceEnrolment:
+    from interfaces.voice import enrol_pcm, read_wav_pcm16
+
+    rows = [r for r in _rows(folder / "enrolment" / "manifest.csv") if r["voice"] == voice]
+    assert len(rows) == 8
+    return enrol_pcm(recognizer, [(Intent(r["prompted"]), read_wav_pcm16(folder / "enrolment" / r["file"]))
+                                  for r in rows])
+
+
 @pytest.fixture(scope="module")
 def caribbean(recognizer) -> VoiceEnrolment:
     """The en-029+m4 voice, whose turns the fixed threshold rejects."""
-    rows = [r for r in _rows(ENROLMENT / "manifest.csv") if r["voice"] == "en-029+m4"]
-    assert len(rows) == 8
-    return fit_enrolment((Intent(r["prompted"]), recognizer.recognize_file(ENROLMENT / r["file"])) for r in rows)
+    return _enrol(recognizer, FIXTURES, "en-029+m4")
 
 
 def test_enrolment_fixtures_are_listed_for_every_test_voice() -> None:
@@ -151,22 +209,26 @@ def test_enrolment_recovers_a_speaker_the_fixed_threshold_rejects(recognizer, ca
     assert sum(a == b for a, b in zip(fixed, expected, strict=True)) < len(commands)  # what enrolment is for
     assert enrolled == expected
     assert caribbean.min_confidence_move < recognizer.min_confidence_move
+    assert sorted(len(t) for t in caribbean.templates.values()) == [2, 2, 2, 2]
     for r in rows:  # this voice's out-of-grammar phrases still move nothing
         if not r["expected"]:
             assert enrolled_recognizer.recognize_file(FIXTURES / r["file"]).command in (None, Intent.STOP), r["text"]
 
 
-def test_a_confusable_command_needs_the_larger_margin(caribbean, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_confusable_pair_needs_the_margin_the_enrolment_carries(caribbean) -> None:
+    from dataclasses import replace
+
     from interfaces.voice import SphinxCommandRecognizer
 
-    path = FIXTURES / "cmd_turn_left_en-029-m4_140.wav"  # heard right, margin 5.4 per frame
-    plain = SphinxCommandRecognizer(enrolment=caribbean).recognize_file(path)
-    assert plain.command is Intent.TURN_LEFT and 1.0 < plain.margin < 6.0
-    confused = VoiceEnrolment(caribbean.min_confidence_move, frozenset({Intent.TURN_LEFT}), caribbean.samples)
-    monkeypatch.setattr(enrolment_module, "CONFUSED_MIN_MARGIN", plain.margin + 0.5)
-    assert SphinxCommandRecognizer(enrolment=confused).recognize_file(path).command is None
-    monkeypatch.setattr(enrolment_module, "CONFUSED_MIN_MARGIN", plain.margin - 0.5)
-    assert SphinxCommandRecognizer(enrolment=confused).recognize_file(path).command is Intent.TURN_LEFT
+    path = FIXTURES / "cmd_turn_left_en-029-m4_185.wav"  # heard right, 10.3 per frame over "stop"
+    thresholds_only = replace(caribbean, templates={})
+    plain = SphinxCommandRecognizer(enrolment=thresholds_only).recognize_file(path)
+    assert plain.command is Intent.TURN_LEFT and plain.runner_up is Intent.STOP and 10.0 <= plain.margin < 11.0
+    pair = frozenset({frozenset({Intent.TURN_LEFT, Intent.STOP})})
+    stricter = replace(thresholds_only, confusable=pair, confusable_min_margin=plain.margin + 0.5)
+    assert SphinxCommandRecognizer(enrolment=stricter).recognize_file(path).command is None
+    looser = replace(stricter, confusable_min_margin=plain.margin - 0.5)
+    assert SphinxCommandRecognizer(enrolment=looser).recognize_file(path).command is Intent.TURN_LEFT
 
 
 def test_record_enrolment_prompts_each_command_and_recognises_what_is_said(recognizer) -> None:
@@ -185,7 +247,8 @@ def test_record_enrolment_prompts_each_command_and_recognises_what_is_said(recog
     assert [p[0] for p in prompts] == [c for c in PHRASE for _ in range(2)]
     assert [p[1:] for p in prompts[:2]] == [(1, 2), (2, 2)]
     assert all(s.heard_as_prompted for s in enrolment.samples)
-    assert -40.0 <= enrolment.min_confidence_move <= -10.0
+    assert -40.0 <= enrolment.min_confidence_move <= recognizer.min_confidence_move
+    assert set(enrolment.templates) == set(PHRASE) and 0 < enrolment.take_distance < math.inf
     with pytest.raises(ValueError, match="repeats = 0"):
         record_enrolment(recognizer, capture, lambda *a: None, repeats=0)
 
@@ -197,13 +260,65 @@ def test_cli_enrol_then_recognize(tmp_path: Path, capsys: pytest.CaptureFixture[
     out = tmp_path / "enrolment.json"
     takes = [f"{r['prompted']}={ENROLMENT / r['file']}" for r in rows]
     assert main(["voice", "enrol", "--out", str(out), *takes]) == 0
-    assert f"wrote {out}" in capsys.readouterr().out
+    assert f"8 takes as templates; wrote {out}" in capsys.readouterr().out
     wav = str(FIXTURES / "cmd_turn_right_en-029-m4_140.wav")
     assert main(["voice", "recognize", wav]) == 0
     assert capsys.readouterr().out == ""
-    assert main(["voice", "recognize", wav, "--enrolment", str(out)]) == 0
-    assert capsys.readouterr().out == "turn_right\n"
+    assert main(["voice", "recognize", wav, "--enrolment", str(out), "--explain"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == "turn_right\n" and "templates nearest turn_right" in captured.err
     assert main(["voice", "enrol", "--out", str(out), "left=x.wav"]) == 2
     assert "'left=x.wav': expected COMMAND=FILE.wav" in capsys.readouterr().err
     assert main(["voice", "recognize", wav, "--enrolment", str(tmp_path / "none.json")]) == 2
     assert "none.json' not found" in capsys.readouterr().err
+
+
+# -- the held-out set: measured once by `tacnav bench --only voice` before these tests were written ----
+
+
+def _with_noise(pcm: bytes, dbfs: float | None, seed: str) -> bytes:
+    """The take with seeded white noise at ``dbfs`` RMS added (None: as recorded)."""
+    if dbfs is None:
+        return pcm
+    import zlib
+
+    x = np.frombuffer(pcm, dtype="<i2").astype(np.float64)
+    x = x + np.random.default_rng(zlib.crc32(seed.encode())).standard_normal(len(x)) * 32767 * 10 ** (dbfs / 20)
+    return np.clip(np.round(x), -32768, 32767).astype("<i2").tobytes()
+
+
+@pytest.mark.parametrize(("voice", "condition", "noise_dbfs"), [
+    ("en-gb-scotland+edward", "noisy", None),
+    ("en-us-nyc+john", "noisy", None),
+    ("en-gb-x-gbclan+aunty", None, -40.0),  # every take in a noisier room than either condition
+])
+def test_an_enrolment_of_clean_takes_does_not_reject_noisy_takes_fixed_thresholds_accept(
+    recognizer, voice: str, condition: str | None, noise_dbfs: float | None
+) -> None:
+    """The rule's guarantee: takes in one quiet sitting are no reason to reject later, noisier commands."""
+    from dataclasses import replace
+
+    from interfaces.voice import SphinxCommandRecognizer, read_wav_pcm16
+
+    assert {r["condition"] for r in _rows(HELDOUT / "enrolment" / "manifest.csv") if r["voice"] == voice} == {"clean"}
+    enrolment = _enrol(recognizer, HELDOUT, voice)
+    takes = [(Intent(r["expected"]), _with_noise(read_wav_pcm16(HELDOUT / r["file"]), noise_dbfs, r["file"]))
+             for r in _rows(HELDOUT / "manifest.csv")
+             if r["voice"] == voice and r["expected"] and condition in (None, r["condition"])]
+    fixed_right = [(c, pcm) for c, pcm in takes if recognizer.recognize_pcm(pcm).command is c]
+    assert len(fixed_right) >= len(takes) // 2  # the guarantee is about these
+    for with_templates in (True, False):
+        enrolled = SphinxCommandRecognizer(enrolment=enrolment if with_templates else replace(enrolment, templates={}))
+        assert [enrolled.recognize_pcm(pcm).command for _, pcm in fixed_right] == [c for c, _ in fixed_right]
+
+
+def test_the_templates_mend_a_turn_the_acoustic_model_hears_the_wrong_way(recognizer) -> None:
+    from interfaces.voice import SphinxCommandRecognizer
+
+    enrolment = _enrol(recognizer, HELDOUT, "en-029+anika")
+    assert frozenset({Intent.TURN_LEFT, Intent.TURN_RIGHT}) in enrolment.confusable
+    for name in ("cmd_turn_left_en-029-anika_135_clean.wav", "cmd_turn_left_en-029-anika_190_noisy.wav"):
+        fixed = recognizer.recognize_file(HELDOUT / name)
+        assert fixed.text == "turn right" and fixed.command is None
+        enrolled = SphinxCommandRecognizer(enrolment=enrolment).recognize_file(HELDOUT / name)
+        assert enrolled.command is Intent.TURN_LEFT and enrolled.template.nearest is Intent.TURN_LEFT
