@@ -11,7 +11,7 @@ from __future__ import annotations
 import io
 import logging
 from dataclasses import asdict, dataclass, field
-from datetime import UTC, datetime
+from datetime import datetime, timezone
 from pathlib import Path
 
 import pandas as pd
@@ -20,10 +20,12 @@ from matplotlib.lines import Line2D
 
 from analysis import plots
 from analysis.classification import ClassificationSummary, summarize_classification
+from analysis.integrity import integrity_table
 from analysis.loading import Study, load_study
-from analysis.ratings import oriented_ratings, raw_tlx, summarize_ratings
+from analysis.ratings import oriented_ratings, rating_items, raw_tlx, summarize_ratings
 from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
 from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
+from analysis.wide import ratings_wide, wide_by_condition
 
 __all__ = ["Analysis", "FigureFile", "analyze", "build_report", "default_out_dir"]
 
@@ -64,7 +66,7 @@ class Analysis:
     classification: ClassificationSummary | None
     n_complete: int
     room: object = None
-    generated: str = field(default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
+    generated: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
     @property
     def min_holm_p(self) -> float:
@@ -107,6 +109,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     tables["ratings_summary"] = summarize_ratings(study.ratings, study.protocol, conditions)
     tlx = raw_tlx(study.ratings, conditions)
     tables["raw_tlx_per_participant"] = tlx
+    items = [item.key for item in rating_items(study.protocol)]
+    tables["ratings_wide"] = ratings_wide(study.ratings, tlx, study.participants, items=items, conditions=conditions)
     tests_long = pd.concat(
         [
             scored[["participant_id", "condition", "item", "score"]].rename(columns={"item": "metric", "score": "value"}),
@@ -114,7 +118,9 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         ],
         ignore_index=True,
     )
-    f_ratings, w_ratings = within_subject_tests(tests_long, value="value", metric="metric", conditions=conditions)
+    rating_metrics = [i.key for i in rating_items(study.protocol)] + ["raw_tlx"]
+    f_ratings, w_ratings = within_subject_tests(tests_long, value="value", metric="metric", conditions=conditions,
+                                                metrics=rating_metrics)
     tables["ratings_friedman"] = _results_frame(f_ratings)
     tables["ratings_wilcoxon"] = _results_frame(w_ratings)
     per_cond = scored.groupby("participant_id")["condition"].nunique()
@@ -124,6 +130,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     traces = load_traces(study, room)
     metrics = task_metrics(study, room, traces)
     tables["task_metrics_per_run"] = metrics
+    tables["task_metrics_wide"] = wide_by_condition(metrics, study.participants, metrics=list(METRICS),
+                                                    conditions=conditions)
     summary_rows = []
     for key, info in METRICS.items():
         for condition in conditions:
@@ -139,7 +147,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     task_long = metrics.melt(id_vars=["participant_id", "condition"], value_vars=list(PLOTTED_METRICS),
                              var_name="metric", value_name="value")
     task_long["value"] = task_long["value"].astype(float)
-    f_task, w_task = within_subject_tests(task_long, value="value", metric="metric", conditions=conditions)
+    f_task, w_task = within_subject_tests(task_long, value="value", metric="metric", conditions=conditions,
+                                          metrics=PLOTTED_METRICS)
     tables["task_friedman"] = _results_frame(f_task)
     tables["task_wilcoxon"] = _results_frame(w_task)
 
@@ -150,6 +159,7 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         tables["classification_confusion"] = classification.confusion_frame().reset_index()
 
     tables["participants"] = study.participants
+    tables["data_integrity"] = integrity_table(study)
     return Analysis(
         study=study,
         conditions=conditions,
@@ -210,7 +220,8 @@ def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
         fig = Figure(figsize=(4.8, 4.2), layout="constrained")
         c = result.classification
         plots.confusion_matrix_plot(fig.subplots(), c.confusion, c.labels,
-                                    title=f"{c.method}, summed over {len(c.per_participant)} participants")
+                                    title=f"{c.method}, summed over {len(c.per_participant)} participant"
+                                    + ("" if len(c.per_participant) == 1 else "s"))
         figures.append(_save(fig, "confusion", "Aggregated confusion matrix", out))
     return figures
 

@@ -23,7 +23,7 @@ from typing import Any
 from study.counterbalance import participant_count_warning
 from study.errors import DataRefusalError, UsageError
 from study.participant_sim import SimulatedParticipant, model_record
-from study.protocol import Protocol, load_protocol
+from study.protocol import DEFAULT_PROTOCOL, Protocol, load_protocol
 from study.registry import StudyFolder
 from study.runner import run_participant
 from study.sim_env import SimEnvironment
@@ -33,7 +33,6 @@ __all__ = ["DEFAULT_PROTOCOL", "DemoResult", "prepare_out", "run_demo"]
 
 log = logging.getLogger(__name__)
 
-DEFAULT_PROTOCOL = Path(__file__).resolve().parents[1] / "protocols" / "pilot.toml"
 
 
 @dataclass
@@ -47,23 +46,57 @@ class DemoResult:
     warning: str | None
 
 
+def _not_simulated(out: Path) -> str | None:
+    """Why ``out`` is not an all-simulated study folder (None when it is one).
+
+    All-simulated: the description says ``simulated: true``, every row of
+    ``participants.tsv`` does, every ``sub-*`` folder is listed there, and no
+    ``session.json`` says otherwise. Anything unreadable counts as real.
+    """
+    from study.storage import read_participants
+
+    desc = out / "dataset_description.json"
+    try:
+        if not (desc.exists() and json.loads(desc.read_text()).get("simulated") is True):
+            return "it is not a simulated study"
+        rows = read_participants(out / "participants.tsv")
+    except (OSError, ValueError, KeyError) as exc:
+        return f"its description or participants.tsv cannot be read ({exc})"
+    real = [r.participant_id for r in rows if not r.simulated]
+    if real:
+        return f"participant(s) {real} are real"
+    listed = {f"sub-{r.participant_id}" for r in rows}
+    for sub in sorted(p for p in out.glob("sub-*") if p.is_dir()):
+        if sub.name not in listed:
+            return f"{sub.name}/ is not listed in participants.tsv"
+        session = sub / "session.json"
+        try:
+            if session.exists() and json.loads(session.read_text()).get("simulated") is not True:
+                return f"{sub.name}/session.json is not marked simulated"
+        except (OSError, ValueError) as exc:
+            return f"{sub.name}/session.json cannot be read ({exc})"
+    return None
+
+
 def prepare_out(out: Path, *, force: bool) -> None:
-    """Refuse an existing, non-empty ``out`` unless ``force`` and it is a simulated study.
+    """Refuse an existing, non-empty ``out`` unless ``force`` and it is an all-simulated study.
 
     Raises
     ------
     DataRefusalError
-        If ``out`` holds anything and ``force`` is not given, or holds a study
-        that is not simulated (real data is never deleted, even with --force).
+        If ``out`` holds anything and ``force`` is not given, or holds
+        anything not simulated: real data is never deleted, even with --force
+        (see :func:`_not_simulated`).
     """
     if not out.exists() or not any(out.iterdir()):
         return
     if not force:
         raise DataRefusalError(f"{str(out)!r} already exists and is not empty: choose another --out, or pass --force")
-    desc = out / "dataset_description.json"
-    simulated = desc.exists() and json.loads(desc.read_text()).get("simulated") is True
-    if not simulated:
-        raise DataRefusalError(f"{str(out)!r} is not a simulated study: refusing to replace it even with --force")
+    reason = _not_simulated(out)
+    if reason is not None:
+        raise DataRefusalError(
+            f"{str(out)!r} is not a simulated study ({reason}): refusing to replace it even with --force"
+        )
     log.warning("replacing the simulated study in %s (--force)", out)
     shutil.rmtree(out)
 
@@ -78,6 +111,7 @@ def run_demo(
     report: bool = True,
     jobs: int = 1,
     on_progress: Callable[[str, str, str | None], None] | None = None,
+    lsl: bool = False,
 ) -> DemoResult:
     """Run the simulated study into ``out``.
 
@@ -94,10 +128,18 @@ def run_demo(
         data depends only on ``seed`` and its index, not on ``jobs``).
     on_progress : callable, optional
         ``on_progress(participant_id, stage, condition)``.
+    lsl : bool
+        Open LabStreamingLayer outlets for every trial (``study.lsl``), on
+        127.0.0.1 only: the demo points liblsl at the shipped loopback config.
     """
     if isinstance(participants, bool) or not isinstance(participants, int) or participants < 1:
         raise UsageError(f"--participants {participants!r}: expected an integer >= 1")
     protocol = protocol or load_protocol(DEFAULT_PROTOCOL)
+    if lsl:
+        from interfaces.lsl import require_pylsl, use_loopback_config
+
+        require_pylsl()
+        use_loopback_config()  # before any outlet; inherited by the worker processes
     started = time.perf_counter()
     prepare_out(out, force=force)
     study = StudyFolder.open_or_create(out, protocol, simulated=True)
@@ -114,9 +156,10 @@ def run_demo(
     jobs = max(1, min(jobs, participants))
     if jobs == 1:
         for index, pid in enumerate(ids):
-            _run_one(out, protocol.path, pid, index, seed, None if on_progress is None else _Direct(on_progress))
+            progress = None if on_progress is None else _Direct(on_progress)
+            _run_one(out, protocol.path, pid, index, seed, progress, lsl)
     else:
-        _run_parallel(out, protocol.path, ids, seed, jobs, on_progress)
+        _run_parallel(out, protocol.path, ids, seed, jobs, on_progress, lsl)
     report_path = None
     if report:
         if on_progress:
@@ -135,13 +178,20 @@ class _Direct:
         self.callback(*item)
 
 
-def _run_one(out: Path, protocol_path: Path, pid: str, index: int, seed: int, progress: Any) -> str:
+def _run_one(
+    out: Path, protocol_path: Path, pid: str, index: int, seed: int, progress: Any, lsl: bool = False
+) -> str:
     """One participant's whole session (in this process or a worker)."""
     protocol = load_protocol(protocol_path)
     study = StudyFolder.open_or_create(out, protocol, simulated=True)
     env = SimEnvironment(protocol, SimulatedParticipant(index, seed))
     notify = None if progress is None else (lambda stage, cond: progress.put((pid, stage, cond)))
-    run_participant(study, pid, env, on_stage=notify)
+    streams = None
+    if lsl:
+        from study.lsl import lsl_streams
+
+        streams = lsl_streams(protocol, simulated=True)
+    run_participant(study, pid, env, on_stage=notify, streams=streams)
     return pid
 
 
@@ -159,7 +209,7 @@ def _single_threaded_blas() -> None:
 
 def _run_parallel(
     out: Path, protocol_path: Path, ids: list[str], seed: int, jobs: int,
-    on_progress: Callable[[str, str, str | None], None] | None,
+    on_progress: Callable[[str, str, str | None], None] | None, lsl: bool = False,
 ) -> None:
     """Participants in ``jobs`` worker processes (spawned: no SDL or thread state is inherited)."""
     import multiprocessing as mp
@@ -172,7 +222,9 @@ def _run_parallel(
         ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_single_threaded_blas) as pool,
     ):
         progress = manager.Queue()
-        pending = {pool.submit(_run_one, out, protocol_path, pid, i, seed, progress) for i, pid in enumerate(ids)}
+        pending = {
+            pool.submit(_run_one, out, protocol_path, pid, i, seed, progress, lsl) for i, pid in enumerate(ids)
+        }
         while pending:
             done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             for future in done:

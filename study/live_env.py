@@ -27,7 +27,7 @@ from interfaces.clock import Clock, MonotonicClock
 from interfaces.errors import SensorError
 from interfaces.types import Intent, TactileFrame, TactileSource
 from study.calibration import CalibrationResult, run_calibration
-from study.errors import RatingError
+from study.errors import RatingError, UsageError
 from study.registry import StudyFolder
 from study.runner import TrialParts
 from study.storage import atomic_write
@@ -39,6 +39,12 @@ log = logging.getLogger(__name__)
 
 class ThreadedFeed:
     """A :class:`~study.trial.FrameFeed` over a blocking tactile source, read by a thread.
+
+    The thread puts each frame in a queue; a :class:`~interfaces.errors.SensorError`
+    (unplugged, silent) ends it and is raised by the next :meth:`frames`, so the
+    trial loop stops the robot, logs the fault and calls :meth:`reconnect`. Any
+    other exception in the thread (a bug) is logged with its traceback and
+    reported the same way, as a ``SensorError`` naming it.
 
     Parameters
     ----------
@@ -52,6 +58,7 @@ class ThreadedFeed:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._source: TactileSource | None = None
+        self._error: BaseException | None = None
         self._start()
 
     def _start(self) -> None:
@@ -69,8 +76,18 @@ class ThreadedFeed:
                 self._queue.put(frame)
         except SensorError as exc:
             self._queue.put(exc)
+        except Exception as exc:  # noqa: BLE001 - a reader bug must stop the robot and be logged, not end the thread quietly
+            if self._stop.is_set():  # close() pulled the port from under a read: expected
+                log.debug("tactile reader stopped while reading: %r", exc)
+                return
+            log.exception("tactile reader thread failed")
+            self._queue.put(SensorError(f"tactile reader failed: {type(exc).__name__}: {exc}"))
 
     def frames(self, now: float) -> list[TactileFrame]:
+        """The frames read since the last call; the reader's error once they are all handed out."""
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
         out: list[TactileFrame] = []
         while True:
             try:
@@ -78,11 +95,15 @@ class ThreadedFeed:
             except queue.Empty:
                 return out
             if isinstance(item, BaseException):
-                raise item
+                if not out:
+                    raise item
+                self._error = item  # the frames that came before it are recorded first
+                return out
             out.append(item)
 
     def reconnect(self, now: float) -> bool:
         self.close()
+        self._error = None
         try:
             self._start()
         except SensorError as exc:
@@ -106,7 +127,8 @@ class LiveEnvironment:
     Parameters
     ----------
     protocol : study.protocol.Protocol
-    robot : {"sim", "dds", "ros2"}
+    robot : {"sim", "dds", "ros2"} or None
+        The robot link for the trials (None: calibration only).
     sensor : str
         Serial port URL, or "sim".
     domain : int, optional
@@ -115,9 +137,11 @@ class LiveEnvironment:
         Participant screens fill the display.
     ask : callable
         ``ask(prompt) -> str`` on the experimenter's terminal (default ``input``).
+    dry_run : bool
+        ``tacnav session --dry-run``: the data is marked dry-run and simulated
+        (required whenever ``robot`` or ``sensor`` is ``"sim"``).
     """
 
-    simulated = False
     auto_phases = False
     pace = None
 
@@ -125,13 +149,15 @@ class LiveEnvironment:
         self,
         protocol: Any,
         *,
-        robot: str,
+        robot: str | None,
         sensor: str,
         domain: int | None = None,
         fullscreen: bool = False,
         ask: Callable[[str], str] = input,
+        dry_run: bool = False,
     ) -> None:
         self.protocol = protocol
+        self.dry_run = dry_run
         self.robot = robot
         self.sensor = sensor
         self.domain = domain
@@ -143,6 +169,16 @@ class LiveEnvironment:
         os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
         self._clock = MonotonicClock()
         self._tare: Any = None
+
+    @property
+    def simulated_components(self) -> tuple[str, ...]:
+        """The parts of the session that are simulated ("robot", "sensor")."""
+        return tuple(name for name, part in (("robot", self.robot), ("sensor", self.sensor)) if part == "sim")
+
+    @property
+    def simulated(self) -> bool:
+        """True for a dry run or when any part is simulated: the data is then marked simulated."""
+        return self.dry_run or bool(self.simulated_components)
 
     def session_clock(self) -> Clock:
         return self._clock
@@ -159,9 +195,13 @@ class LiveEnvironment:
 
         return SerialTactileSensor(self.sensor, tare=self._tare)
 
-    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
+    def _calibration_screen(self) -> Any:
+        """The participant's calibration screen (a context manager)."""
         from study.ui.calibration_screen import CalibrationScreen
 
+        return CalibrationScreen(fullscreen=self.fullscreen)
+
+    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
         spec = self.protocol.calibration
         sensor_box: dict[str, Any] = {}
         if self.sensor != "sim":
@@ -188,10 +228,10 @@ class LiveEnvironment:
             dead = getattr(sensor, "dead_taxels", [])  # a property of the serial sensor
             return list(dead() if callable(dead) else dead)
 
-        with CalibrationScreen(fullscreen=self.fullscreen) as screen:
+        with self._calibration_screen() as screen:
             try:
-                return run_calibration(open_source, spec, screen, paths, simulated=False, events=sink,
-                                       dead_taxels=dead)
+                return run_calibration(open_source, spec, screen, paths, simulated=self.simulated,
+                                       dry_run=self.dry_run, events=sink, dead_taxels=dead)
             finally:
                 if "sensor" in sensor_box:
                     sensor_box["sensor"].close()
@@ -209,19 +249,32 @@ class LiveEnvironment:
                 self._tare = Tare(baseline=data["baseline"], scale=data["scale"])
 
     # -- trials -------------------------------------------------------------------
-    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+    def _open_link(self, condition: str, sink: Any) -> Any:
+        """The robot link for one trial (its safety gate takes the condition's limits)."""
         from interfaces.stretch import open_robot_link
-        from study.ui.console import Console
 
+        if self.robot is None:
+            raise UsageError("this environment has no robot link (calibration only): cannot run a trial")
         kwargs: dict[str, Any] = {"clock": self._clock, "events": sink}
         if self.robot == "dds" and self.domain is not None:
             kwargs["domain"] = self.domain
-        link = open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+        return open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+
+    def _console(self, condition: str) -> Any:
+        """The experimenter console for one trial."""
+        from study.ui.console import Console
+
         cond = self.protocol.condition(condition)
-        console = Console(
+        return Console(
             self.protocol.raw["room"], max_linear=float(cond["max_linear"]), max_angular=float(cond["max_angular"]),
-            phase_keys=dict(self.protocol.task.phase_keys), footprint=self.protocol.raw["robot"].get("footprint"), phases=self.protocol.task.phases,
+            phase_keys=dict(self.protocol.task.phase_keys), footprint=self.protocol.raw["robot"].get("footprint"),
+            phases=self.protocol.task.phases,
         )
+
+    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+        link = self._open_link(condition, sink)
+        console = self._console(condition)
+        cond = self.protocol.condition(condition)
         kind = cond["controller"]
         if kind == "tactile":
             from interfaces.tactile.controller import TactileController

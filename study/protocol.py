@@ -24,13 +24,13 @@ from __future__ import annotations
 
 import hashlib
 import importlib
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from interfaces.compat import tomllib
 from interfaces.config_table import did_you_mean
 from interfaces.stretch.kinematics import BaseParams
 from study.errors import ProtocolError
@@ -58,6 +58,8 @@ __all__ = [
     "SafetySpec",
     "StudySpec",
     "TaskSpec",
+    "DEFAULT_PROTOCOL",
+    "PROTOCOLS_DIR",
     "inspect_protocol",
     "load_protocol",
 ]
@@ -69,6 +71,11 @@ CONTROLLERS: dict[str, tuple[str, str]] = {
     "voice": ("interfaces.voice", "VoiceConfig"),
 }
 _OTHER_TABLES = ("conditions", "robot")
+
+#: The protocols that ship with the package (``protocols/`` of a clone; package data of an install).
+PROTOCOLS_DIR = Path(__file__).resolve().parent / "protocols"
+#: The pilot study's protocol: the default of ``tacnav demo``.
+DEFAULT_PROTOCOL = PROTOCOLS_DIR / "pilot.toml"
 
 
 # -- the protocol ------------------------------------------------------------------------

@@ -12,34 +12,59 @@ A tactile sensor that is unplugged (``SensorError`` from the frame feed) stops
 the robot at once (zero through the gate while it is away), is logged as a
 ``fault`` event, and is retried every second; the trial continues after it
 comes back. A lost robot link is logged the same way and retried each tick.
+
+The console's emergency stop (SPACE) latches the link's safety gate and, on a
+link that can (``RunstopLink``: ``dds``, ``ros2``), also presses the robot's
+own ``/runstop``; whether that succeeded is logged (``safety`` event
+``runstop_requested``). A runstop pressed on the robot latches the gate too.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from interfaces.clock import Clock, ManualClock
 from interfaces.errors import DeviceError, RobotLinkError, SensorError
-from interfaces.types import Controller, Intent, OdometrySample, Pose2D, RobotLink, TactileFrame, Velocity
+from interfaces.types import Controller, Intent, OdometrySample, Pose2D, RobotLink, RunstopLink, TactileFrame, Velocity
 from study.bag import BagRecorder
 from study.live import LiveSnapshot
 from study.storage import EventLog, TsvAppender
+from study.timebase import TimeBase
 
-__all__ = ["TRAJECTORY_COLUMNS", "FrameFeed", "TrialActor", "TrialOutcome", "TrialRecorder", "TrialSetup", "run_trial"]
+__all__ = [
+    "TRAJECTORY_COLUMNS",
+    "FrameFeed",
+    "StreamFactory",
+    "TrialActor",
+    "TrialOutcome",
+    "TrialRecorder",
+    "TrialSetup",
+    "TrialStream",
+    "open_trajectory",
+    "run_trial",
+]
 
 log = logging.getLogger(__name__)
 
-TRAJECTORY_COLUMNS = ("t", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase")
+TRAJECTORY_COLUMNS = (
+    "t", "t_wall", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase",
+)
+#: ``t`` (trial clock) at full precision at any uptime, ``t_wall`` (epoch s) to the microsecond.
+TRAJECTORY_FORMATS: dict[str, Callable[[float], str]] = {"t": repr, "t_wall": lambda v: f"{v:.6f}"}
 _FLUSH_EVERY_S = 5.0  # bag chunk + fsync at least this often, trial time
 _RECONNECT_EVERY_S = 1.0
+_RUNSTOP_TIMEOUT_S = 1.0
 _TRAIL = 600
 
 
@@ -67,6 +92,32 @@ class TrialActor(Protocol):
     """
 
     def act(self, now: float, pose: Pose2D | None, phase: str) -> list[str]: ...
+
+
+class TrialStream(Protocol):
+    """Something else that records a trial as it runs (LabStreamingLayer outlets: ``interfaces.lsl``).
+
+    The :class:`TrialRecorder` hands it every event and every command,
+    odometry sample and tactile frame it records, stamped on the trial clock
+    (s). ``opened_event()`` is the event the recorder logs right after
+    ``trial_start`` (its clock offsets).
+    """
+
+    def opened_event(self) -> tuple[str, dict[str, Any]]: ...
+
+    def event(self, t: float, kind: str, fields: Mapping[str, Any]) -> None: ...
+
+    def command(self, t: float, velocity: Velocity) -> None: ...
+
+    def odometry(self, t: float, odom: OdometrySample) -> None: ...
+
+    def tactile(self, t: float, taxels: NDArray[np.floating]) -> None: ...
+
+    def close(self) -> None: ...
+
+
+#: ``open(participant_id, condition, trial_clock)`` -> a trial's stream (attached to its recorder).
+StreamFactory = Callable[[str, str, Clock], TrialStream]
 
 
 class ConsoleLike(Protocol):
@@ -112,6 +163,8 @@ class TrialSetup:
         trial runs ``k`` times faster than real time.
     simulated : bool
         Marks the data as simulated.
+    dry_run : bool
+        Marks the trial as part of a dry run (``tacnav session --dry-run``).
     feed_frame : callable, optional
         How a frame reaches the controller (default: ``controller.feed``,
         ``controller.push`` or ``controller.on_frame``, whichever exists).
@@ -133,6 +186,7 @@ class TrialSetup:
     console: ConsoleLike | None = None
     pace: float | None = None
     simulated: bool = False
+    dry_run: bool = False
     feed_frame: Callable[[TactileFrame], Any] | None = None
 
 
@@ -150,36 +204,101 @@ class TrialOutcome:
     path_m: float = 0.0
 
 
+def open_trajectory(path: Path) -> TsvAppender:
+    """The trajectory table of a condition (:data:`TRAJECTORY_COLUMNS`, full-precision times)."""
+    return TsvAppender(path, TRAJECTORY_COLUMNS, formats=TRAJECTORY_FORMATS)
+
+
 class TrialRecorder:
-    """The files of one condition: event log, bag, trajectory CSV.
+    """The files of one condition: event log, bag, trajectory CSV; and any live streams.
 
     It is also the event sink handed to the controller and the link, so their
-    events land in the log and the ``intent`` ones also in the bag.
+    events land in the log and the ``intent`` ones also in the bag. Commands,
+    odometry and tactile frames go to the bag and to every attached
+    :class:`TrialStream` (:meth:`attach`). :meth:`begin` fixes the trial's one
+    time base (``study.timebase``) for the log, the bag and the trajectory.
     """
 
     def __init__(self, events: EventLog, bag: BagRecorder, trajectory: TsvAppender) -> None:
         self.events, self.bag, self.trajectory = events, bag, trajectory
+        self.streams: list[TrialStream] = []
+        self._unannounced: list[TrialStream] = []
+        self.time_base: TimeBase | None = None
+        self._robot_states: deque[tuple[str | None, bool | None]] = deque()
         self.intent: Intent | None = None  # last emitted
         self.raw: Intent | None = None
         self.buffer: tuple[Intent, ...] = ()
         self.counts: dict[str, int] = {}
 
+    def attach(self, stream: TrialStream) -> None:
+        """Also send everything from now on to ``stream``; its ``opened_event`` is logged after ``trial_start``."""
+        self.streams.append(stream)
+        self._unannounced.append(stream)
+
     def __call__(self, kind: str, /, **fields: Any) -> None:
         self.events(kind, **fields)
+        for stream in self.streams:
+            stream.event(self.events.clock.now(), kind, fields)
         self.counts[kind] = self.counts.get(kind, 0) + 1
+        if kind == "trial_start":  # the log opens with trial_start; the streams' clocks follow it
+            while self._unannounced:
+                opened_kind, opened = self._unannounced.pop(0).opened_event()
+                self(opened_kind, **opened)
         if kind == "intent":
             emitted = fields.get("intent")
             raw = fields.get("raw")
             self.raw = Intent(raw) if raw is not None else self.raw
             if emitted is not None:
                 self.intent = Intent(emitted)
-                self.bag.write_intent(self.events.clock.now(), self.intent.value)
+                self._bag_intent(self.intent.value)
             buffer = fields.get("buffer")
             if buffer is not None:
                 self.buffer = tuple(Intent(b) for b in buffer)
         elif kind == "voice_heard" and fields.get("command"):
-            self.bag.write_intent(self.events.clock.now(), str(fields["command"]))
+            self._bag_intent(str(fields["command"]))
             self.intent = Intent(fields["command"]) if fields["command"] in Intent._value2member_map_ else None
+        elif kind == "input" and fields.get("axes") is not None and self.time_base is not None:
+            self.bag.write_joy(self.events.clock.now(), fields["axes"])  # the controller's poll: the loop's thread
+        elif kind == "robot_state":  # from the link's middleware thread: into the bag on the loop's next tick
+            self._robot_states.append((fields.get("mode"), fields.get("runstopped")))
+
+    def _bag_intent(self, intent: str) -> None:
+        if self.time_base is not None:  # before the trial starts nothing goes to the bag (the log has it)
+            self.bag.write_intent(self.events.clock.now(), intent)
+
+    def begin(self, clock: Clock) -> TimeBase:
+        """Fix the trial's time base now (trial clock -> ROS time) for the events, the bag and the trajectory."""
+        self.time_base = TimeBase.start(clock)
+        self.events.time_base = self.time_base
+        self.bag.set_time_base(self.time_base)
+        return self.time_base
+
+    def append_trajectory(self, row: dict[str, Any]) -> None:
+        """One trajectory row; ``t_wall`` is filled from ``t`` through the time base."""
+        if self.time_base is not None:
+            row["t_wall"] = self.time_base.wall_s(row["t"])
+        self.trajectory.append(row)
+
+    def command(self, t: float, velocity: Velocity) -> None:
+        """What left the safety gate at trial time ``t`` (s): the bag's ``/stretch/cmd_vel`` and the streams."""
+        self.bag.write_command(t, velocity)
+        for stream in self.streams:
+            stream.command(t, velocity)
+        while self._robot_states:
+            mode, runstopped = self._robot_states.popleft()
+            self.bag.write_robot_state(t, mode=mode, runstopped=runstopped)
+
+    def odometry(self, t: float, odom: OdometrySample) -> None:
+        """A new odometry sample, read at trial time ``t`` (s)."""
+        self.bag.write_odometry(t, odom)
+        for stream in self.streams:
+            stream.odometry(t, odom)
+
+    def tactile(self, frame: TactileFrame) -> None:
+        """A tactile frame, at its own arrival time."""
+        self.bag.write_tactile(frame.t, frame.taxels)
+        for stream in self.streams:
+            stream.tactile(frame.t, frame.taxels)
 
     def boundary(self) -> None:
         """A task boundary: everything so far to disk (events, bag chunk, trajectory)."""
@@ -188,9 +307,13 @@ class TrialRecorder:
         self.trajectory.sync()
 
     def close(self) -> None:
-        self.bag.close()
-        self.trajectory.close()
-        self.events.close()
+        try:
+            for stream in self.streams:
+                stream.close()
+        finally:
+            self.bag.close()
+            self.trajectory.close()
+            self.events.close()
 
 
 def _frame_sink(controller: Any) -> Callable[[TactileFrame], Any]:
@@ -205,6 +328,11 @@ def _gate_output(link: Any, sent: Velocity) -> Velocity:
     gate = getattr(link, "gate", None)
     out = getattr(gate, "output", None)
     return out if isinstance(out, Velocity) else sent
+
+
+def _latched(link: Any) -> bool:
+    """True while the link's gate holds an emergency stop (the console's, or the robot's runstop)."""
+    return bool(getattr(getattr(link, "gate", None), "estopped", False))
 
 
 def _decoder_state(controller: Any, rec: TrialRecorder) -> None:
@@ -231,7 +359,10 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     manual = isinstance(clock, ManualClock)
     feed_frame = s.feed_frame or (_frame_sink(s.controller) if s.feed is not None else None)
     t0 = clock.now()
-    rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated)
+    wall_start = time.monotonic()  # with t0: the loop paces itself from here (see _advance)
+    time_base = rec.begin(clock)
+    rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated or s.dry_run,
+        dry_run=s.dry_run, **time_base.record())
     rec("phase", name=s.phases[0], source="trial")
     rec.boundary()  # schemas and channels on disk from the first moment
     phase_times = {s.phases[0]: 0.0}
@@ -249,9 +380,9 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     link_down = False
     next_flush = t0 + _FLUSH_EVERY_S
     estop = False
+    runstop_calls: list[threading.Thread] = []  # the robot's /runstop, pressed by the console e-stop
     reason: str | None = None
     outcome = TrialOutcome(reason="", duration_s=0.0)
-    wall_start = time.monotonic()
     publish_intent = getattr(s.link, "publish_intent", None)
     publish_tactile = getattr(s.link, "publish_tactile", None)
     published_intent: Intent | None = None
@@ -281,7 +412,7 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                     try:
                         for frame in s.feed.frames(now):
                             feed_frame(frame)
-                            rec.bag.write_tactile(frame.t, frame.taxels)
+                            rec.tactile(frame)
                             if publish_tactile is not None:
                                 publish_tactile(frame)
                             taxels = frame.taxels
@@ -319,14 +450,14 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                 if rec.intent is not None:
                     publish_intent(rec.intent)  # lab tools can watch /tacnav/intent live
             # 4. record command and odometry
-            rec.bag.write_command(now, sent)
+            rec.command(now, sent)
             if last_cmd is None or (sent.linear, sent.angular) != (last_cmd.linear, last_cmd.angular):
                 rec("command", linear=sent.linear, angular=sent.angular, source=s.condition)
                 outcome.n_commands += 1
                 last_cmd = sent
             if odom is not None and odom.t != last_odom_t:
                 last_odom_t = odom.t
-                rec.bag.write_odometry(now, odom)
+                rec.odometry(now, odom)
                 if origin is None:
                     origin = odom.pose
                 pose = s.room.locate(odom.pose, origin) if s.room is not None else odom.pose
@@ -334,7 +465,7 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                     outcome.path_m += math.hypot(pose.x - prev_pose.x, pose.y - prev_pose.y)
                 prev_pose = pose
                 trail.append(pose)
-            rec.trajectory.append(
+            rec.append_trajectory(
                 {
                     "t": now,
                     "x": None if pose is None else pose.x,
@@ -370,14 +501,14 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
                     commanded=sent,
                     measured=odom,
                     trail=tuple(trail),
-                    estop=estop,
+                    estop=estop or _latched(s.link),
                     simulated=s.simulated,
                 )
                 for event in s.console.update(snapshot):
                     kind, value = event[0], event[1]
                     if kind == "estop":
                         estop = True
-                        _estop(s.link, rec)
+                        runstop_calls += _estop(s.link, rec)
                     elif kind == "phase" and value:
                         mark(value, "key")
                         if value == "returned":
@@ -409,18 +540,33 @@ def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     outcome.phases = phase_times
     outcome.collisions = rec.counts.get("collision", 0)
     outcome.near_misses = rec.counts.get("near_miss", 0)
+    for call in runstop_calls:  # their answers belong to this trial's log
+        call.join(timeout=2 * _RUNSTOP_TIMEOUT_S)
     rec("trial_end", reason=outcome.reason, duration_s=outcome.duration_s)
     rec.boundary()
     return outcome
 
 
-def _estop(link: Any, rec: TrialRecorder) -> None:
+def _estop(link: Any, rec: TrialRecorder) -> list[threading.Thread]:
     stop = getattr(link, "estop", None) or getattr(getattr(link, "gate", None), "estop", None)
     if callable(stop):
         stop("console")
     else:  # a link without a latch: zero now, and the loop keeps sending the gate's zero
         link.send(Velocity.ZERO)
         rec("safety", reason="estop", detail="console (link has no latch)")
+    if not isinstance(link, RunstopLink):
+        return []
+    # The robot's own runstop too, off the loop's thread (the gate already sends zero); the answer is logged.
+    call = threading.Thread(target=_press_runstop, args=(link, rec), name="runstop", daemon=True)
+    call.start()
+    return [call]
+
+
+def _press_runstop(link: RunstopLink, rec: TrialRecorder) -> None:
+    success, message = link.request_runstop(True, timeout=_RUNSTOP_TIMEOUT_S)
+    (log.warning if success else log.error)("robot runstop requested by the console e-stop: %s (%s)",
+                                            "done" if success else "FAILED", message)
+    rec("safety", reason="runstop_requested", success=success, detail=message)
 
 
 def _advance(s: TrialSetup, clock: Clock, dt: float, manual: bool, wall_start: float, elapsed: float) -> None:

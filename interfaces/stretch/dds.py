@@ -16,6 +16,7 @@ ROS 2                             DDS topic / type                       QoS her
 ``/tacnav/tactile`` (out)         ``std_msgs::msg::dds_::                reliable, keep last 5
                                   Float32MultiArray_`` (11 x 5)
 ``/is_runstopped`` (in)           ``std_msgs::msg::dds_::Bool_``         best effort, keep last 10
+``/mode`` (in)                    ``std_msgs::msg::dds_::String_``       best effort, keep last 10
 ``/switch_to_navigation_mode``    ``rq/...Request`` / ``rr/...Reply``    rmw's service defaults
 ================================  =====================================  =========================
 
@@ -49,6 +50,7 @@ __all__ = [
     "CMD_VEL_TOPIC",
     "NAVIGATION_SERVICE",
     "ODOM_TOPIC",
+    "RUNSTOP_SERVICE",
     "DdsLink",
     "dds_topic",
     "tactile_message",
@@ -62,6 +64,8 @@ ODOM_TOPIC = "/odom"
 INTENT_TOPIC = "/tacnav/intent"
 TACTILE_TOPIC = "/tacnav/tactile"
 RUNSTOP_TOPIC = "/is_runstopped"
+MODE_TOPIC = "/mode"
+RUNSTOP_SERVICE = "/runstop"
 NAVIGATION_SERVICE = "/switch_to_navigation_mode"
 NAVIGATION_COMMAND = "ros2 service call /switch_to_navigation_mode std_srvs/srv/Trigger"
 
@@ -191,6 +195,12 @@ class DdsLink(LiveLink):
                 odom_qos,
                 listener=Listener(on_data_available=self._on_runstop_data),
             )
+            self._mode = DataReader(
+                dp,
+                Topic(dp, dds_topic(MODE_TOPIC), msg.String),
+                odom_qos,
+                listener=Listener(on_data_available=self._on_mode_data),
+            )
             self._odom = DataReader(
                 dp,
                 Topic(dp, dds_topic(ODOM_TOPIC), msg.Odometry),
@@ -226,6 +236,21 @@ class DdsLink(LiveLink):
         log.log(logging.INFO if success else logging.WARNING, "navigation mode: %s (%s)", success, message)
         return self.navigation_mode
 
+    def request_runstop(self, pressed: bool = True, timeout: float = 1.0) -> tuple[bool, str]:
+        """Call the robot's ``/runstop`` (``std_srvs/srv/SetBool``): ``(success, message)``; never raises.
+
+        ``pressed=True`` runstops the robot as its button does (the driver then
+        reports ``/is_runstopped``, which latches this link's gate too).
+        """
+        from interfaces.stretch.dds_service import SetBoolClient
+
+        if not self._entities_up:
+            return False, "the link is closed"
+        try:
+            return SetBoolClient(self._participant, RUNSTOP_SERVICE).call(timeout, data=pressed)
+        except TimeoutError as exc:
+            return False, str(exc)
+
     def hint(self) -> str:
         mode = {None: "not requested", True: "switched", False: "NOT confirmed"}[self.navigation_mode]
         return (
@@ -240,17 +265,23 @@ class DdsLink(LiveLink):
         for sample in reader.take(N=10):  # type: ignore[attr-defined]
             if not isinstance(sample, self._msg.Odometry):
                 continue  # a dispose or no-writers notice
-            stamp = sample.header.stamp.sec + sample.header.stamp.nanosec * 1e-9
+            stamp_ns = sample.header.stamp.sec * 10**9 + sample.header.stamp.nanosec  # kept as the robot sent it
             p, q = sample.pose.pose.position, sample.pose.pose.orientation
             t = sample.twist.twist
             self.monitor.accept(
-                stamp, p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w), t.linear.x, t.angular.z
+                stamp_ns * 1e-9, p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w), t.linear.x, t.angular.z,
+                stamp_ns=stamp_ns,
             )
 
     def _on_runstop_data(self, reader: object) -> None:
         for sample in reader.take(N=10):  # type: ignore[attr-defined]
             if isinstance(sample, self._msg.Bool):
                 self._on_runstop(sample.data)
+
+    def _on_mode_data(self, reader: object) -> None:
+        for sample in reader.take(N=10):  # type: ignore[attr-defined]
+            if isinstance(sample, self._msg.String):
+                self._on_mode(sample.data)
 
     def _write_twist(self, velocity: Velocity) -> None:
         if not self._entities_up:
@@ -272,7 +303,8 @@ class DdsLink(LiveLink):
         self._entities_up = False
         self._odom.set_listener(None)  # no callbacks into a half-closed link
         self._runstop.set_listener(None)
-        for name in ("_odom", "_runstop", "_cmd", "_intent", "_tactile", "_participant", "_domain"):
+        self._mode.set_listener(None)
+        for name in ("_odom", "_runstop", "_mode", "_cmd", "_intent", "_tactile", "_participant", "_domain"):
             setattr(self, name, None)
 
 

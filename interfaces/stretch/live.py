@@ -30,9 +30,9 @@ import logging
 import math
 import threading
 from types import TracebackType
-from typing import Self
 
 from interfaces.clock import Clock, MonotonicClock
+from interfaces.compat import Self
 from interfaces.errors import RobotLinkError
 from interfaces.events import EventSink, null_sink
 from interfaces.stretch.health import OdometryMonitor
@@ -90,7 +90,9 @@ class LiveLink:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._write_failed = False
+        self.mode: str | None = None  # the driver's /mode, None until reported
         self.runstopped: bool | None = None  # the robot's runstop state, None until reported
+        self._runstop_reported = threading.Event()
 
     # -- for subclasses -----------------------------------------------------
 
@@ -111,6 +113,7 @@ class LiveLink:
         return "check that the robot's driver is running and publishing /odom"
 
     _switch_requested: bool = False  # set by a subclass that asked for navigation mode at start
+    navigation_mode: bool | None = None  # True once the driver confirmed navigation mode; None: not asked
 
     def switch_to_navigation_mode(self, timeout: float = 2.0) -> bool:
         """Ask the driver for navigation mode; True if it switched (subclasses that can, override)."""
@@ -142,11 +145,26 @@ class LiveLink:
         :meth:`clear_estop`.
         """
         runstopped = bool(runstopped)
+        if runstopped != self.runstopped:
+            self._events("robot_state", runstopped=runstopped)
         if runstopped and not self.runstopped:
             self.gate.estop("runstop")
         elif self.runstopped and not runstopped:
             log.info("runstop released; the link stays stopped until clear_estop()")
+            self._events("safety", reason="runstop_released", detail="the gate stays latched until clear_estop()")
         self.runstopped = runstopped
+        self._runstop_reported.set()
+
+    def _on_mode(self, mode: str) -> None:
+        """The driver reports its mode (``/mode``: navigation, position, ...)."""
+        if mode != self.mode:
+            self.mode = mode
+            self._events("robot_state", mode=mode)
+
+    def wait_runstop_state(self, timeout: float) -> bool | None:
+        """The robot's runstop state, waiting at most ``timeout`` s for its first report (None: none came)."""
+        self._runstop_reported.wait(timeout)
+        return self.runstopped
 
     # -- internals ----------------------------------------------------------
 

@@ -14,6 +14,7 @@ from interfaces.voice.controller import (
 )
 from interfaces.voice.audio import condition_pcm
 from interfaces.voice.decision import Scores, TemplateMatch, Thresholds, decide
+from interfaces.voice.microphone import MicrophoneLevel, microphone_level, pcm16_dbfs
 from interfaces.voice.enrolment import (
     EnrolmentSample,
     VoiceEnrolment,
@@ -46,7 +47,10 @@ __all__ = [
     "decide",
     "enrol_pcm",
     "fit_enrolment",
+    "MicrophoneLevel",
     "microphone_capture",
+    "microphone_level",
+    "pcm16_dbfs",
     "offline_recognizer",
     "parse_command",
     "read_wav_pcm16",
