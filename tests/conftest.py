@@ -47,6 +47,22 @@ def demo_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.fixture(scope="session")
+def voice_heldout(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The voice held-out set (tests/fixtures/voice/make_sets.py heldout), made once per session (read-only).
+
+    It is generated rather than committed (12 MB of WAVs); espeak-ng renders it.
+    """
+    import shutil
+
+    if shutil.which("espeak-ng") is None:
+        pytest.skip("espeak-ng is not installed (apt-get install -y espeak-ng): it makes the voice held-out set")
+    out = tmp_path_factory.mktemp("voice") / "heldout"
+    script = Path(__file__).resolve().parent / "fixtures" / "voice" / "make_sets.py"
+    subprocess.run([sys.executable, str(script), "heldout", str(out)], check=True, capture_output=True)
+    return out
+
+
 @pytest.fixture
 def dds_domain() -> int:
     """A DDS domain id of this test run's own (loopback profile already set).

@@ -4,7 +4,8 @@ Three sets, each reported on its own:
 
 - ``committed``: ``tests/fixtures/voice/`` (5 voices, made by ``make_fixtures.sh``);
 - ``heldout``: ``tests/fixtures/voice/heldout/`` (8 other voices, two recording
-  conditions, made by ``make_sets.py heldout``). No constant was chosen on it;
+  conditions), made there by ``make_sets.py heldout --if-needed`` (espeak-ng;
+  not committed, ignored by git). No constant was chosen on it;
 - ``development``: the set every constant was chosen on, when the environment
   variable ``TACNAV_VOICE_DEV`` names a folder made by ``make_sets.py dev``
   (it is not committed).
@@ -217,9 +218,28 @@ def _variants(folder: Path, rows: list[dict[str, str]], recognizer: Any, enrolme
     return out
 
 
+def make_heldout() -> Path:
+    """Make the held-out set in :data:`HELDOUT` unless it is there already, made by the same generator.
+
+    Raises
+    ------
+    FileNotFoundError
+        If espeak-ng, which renders it, is not installed.
+    """
+    import shutil
+    import subprocess
+    import sys
+
+    if shutil.which("espeak-ng") is None:
+        raise FileNotFoundError("espeak-ng not found: it makes the voice held-out set (apt-get install -y espeak-ng)")
+    subprocess.run([sys.executable, str(FIXTURES / "make_sets.py"), "heldout", str(HELDOUT), "--if-needed"],
+                   check=True, capture_output=True)
+    return HELDOUT
+
+
 def run(quick: bool) -> dict[str, Any]:
     """The committed and held-out sets (``quick``: every fourth file, no variants), and the development set if named."""
-    out: dict[str, Any] = {"committed": evaluate_set(FIXTURES, quick), "heldout": evaluate_set(HELDOUT, quick)}
+    out: dict[str, Any] = {"committed": evaluate_set(FIXTURES, quick), "heldout": evaluate_set(make_heldout(), quick)}
     dev = os.environ.get(DEV_ENV)
     out["development"] = evaluate_set(Path(dev), quick) if dev else {
         "skipped": f"set {DEV_ENV} to a folder made by tests/fixtures/voice/make_sets.py dev DIR"}

@@ -308,7 +308,7 @@ def test_online_engines_are_opt_in() -> None:
     assert OnlineRecognizer("google").engine == "google"  # built without touching the network
 
 
-def test_digital_silence_and_level_do_not_change_what_is_heard(recognizer) -> None:
+def test_digital_silence_and_level_do_not_change_what_is_heard(recognizer, voice_heldout: Path) -> None:
     """One held-out voice's takes padded with exact zeros, as recorded (-20 .. -3 dBFS peak), rescaled to -20 and
     -3 dBFS peak, and with -50 dBFS of white noise added: the same commands (the bench counts every voice's)."""
     import zlib
@@ -317,7 +317,7 @@ def test_digital_silence_and_level_do_not_change_what_is_heard(recognizer) -> No
 
     from interfaces.voice import read_wav_pcm16
 
-    heldout = FIXTURES / "heldout"
+    heldout = voice_heldout
     with (heldout / "manifest.csv").open(newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["voice"] == "en-gb+Michael" and r["condition"] == "clean"
                 and r["expected"]]

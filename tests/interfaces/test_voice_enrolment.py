@@ -25,7 +25,6 @@ from interfaces.voice import enrolment as enrolment_module
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT / "tests" / "fixtures" / "voice"
 ENROLMENT = FIXTURES / "enrolment"
-HELDOUT = FIXTURES / "heldout"
 PHRASE = {Intent.TURN_LEFT: "turn left", Intent.TURN_RIGHT: "turn right", Intent.SPEED_UP: "speed up",
           Intent.STOP: "stop"}
 
@@ -83,7 +82,7 @@ def test_confusions_and_near_misses_make_confusable_pairs() -> None:
 def test_too_few_commands_heard_is_a_clear_error() -> None:
     takes = [(Intent.TURN_LEFT, _heard("", -math.inf), None), (Intent.TURN_RIGHT, _heard("stop", -4.0), None),
              (Intent.SPEED_UP, _heard("speed up", -10.0), None)]
-    with pytest.raises(RecognizerError) as err:
+    with pytest.raises(RecognizerError, match="1 moving-command utterances heard as prompted") as err:
         fit_enrolment(takes)
     message = str(err.value)
     assert "1 moving-command utterances heard as prompted, expected at least 3" in message
@@ -293,17 +292,17 @@ def _with_noise(pcm: bytes, dbfs: float | None, seed: str) -> bytes:
     ("en-gb-x-gbclan+aunty", None, -40.0),  # every take in a noisier room than either condition
 ])
 def test_an_enrolment_of_clean_takes_does_not_reject_noisy_takes_fixed_thresholds_accept(
-    recognizer, voice: str, condition: str | None, noise_dbfs: float | None
+    recognizer, voice_heldout: Path, voice: str, condition: str | None, noise_dbfs: float | None
 ) -> None:
     """The rule's guarantee: takes in one quiet sitting are no reason to reject later, noisier commands."""
     from dataclasses import replace
 
     from interfaces.voice import SphinxCommandRecognizer, read_wav_pcm16
 
-    assert {r["condition"] for r in _rows(HELDOUT / "enrolment" / "manifest.csv") if r["voice"] == voice} == {"clean"}
-    enrolment = _enrol(recognizer, HELDOUT, voice)
-    takes = [(Intent(r["expected"]), _with_noise(read_wav_pcm16(HELDOUT / r["file"]), noise_dbfs, r["file"]))
-             for r in _rows(HELDOUT / "manifest.csv")
+    assert {r["condition"] for r in _rows(voice_heldout / "enrolment" / "manifest.csv") if r["voice"] == voice} == {"clean"}
+    enrolment = _enrol(recognizer, voice_heldout, voice)
+    takes = [(Intent(r["expected"]), _with_noise(read_wav_pcm16(voice_heldout / r["file"]), noise_dbfs, r["file"]))
+             for r in _rows(voice_heldout / "manifest.csv")
              if r["voice"] == voice and r["expected"] and condition in (None, r["condition"])]
     fixed_right = [(c, pcm) for c, pcm in takes if recognizer.recognize_pcm(pcm).command is c]
     assert len(fixed_right) >= len(takes) // 2  # the guarantee is about these
@@ -312,13 +311,13 @@ def test_an_enrolment_of_clean_takes_does_not_reject_noisy_takes_fixed_threshold
         assert [enrolled.recognize_pcm(pcm).command for _, pcm in fixed_right] == [c for c, _ in fixed_right]
 
 
-def test_the_templates_mend_a_turn_the_acoustic_model_hears_the_wrong_way(recognizer) -> None:
+def test_the_templates_mend_a_turn_the_acoustic_model_hears_the_wrong_way(recognizer, voice_heldout: Path) -> None:
     from interfaces.voice import SphinxCommandRecognizer
 
-    enrolment = _enrol(recognizer, HELDOUT, "en-029+anika")
+    enrolment = _enrol(recognizer, voice_heldout, "en-029+anika")
     assert frozenset({Intent.TURN_LEFT, Intent.TURN_RIGHT}) in enrolment.confusable
     for name in ("cmd_turn_left_en-029-anika_135_clean.wav", "cmd_turn_left_en-029-anika_190_noisy.wav"):
-        fixed = recognizer.recognize_file(HELDOUT / name)
+        fixed = recognizer.recognize_file(voice_heldout / name)
         assert fixed.text == "turn right" and fixed.command is None
-        enrolled = SphinxCommandRecognizer(enrolment=enrolment).recognize_file(HELDOUT / name)
+        enrolled = SphinxCommandRecognizer(enrolment=enrolment).recognize_file(voice_heldout / name)
         assert enrolled.command is Intent.TURN_LEFT and enrolled.template.nearest is Intent.TURN_LEFT
