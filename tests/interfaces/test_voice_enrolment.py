@@ -82,7 +82,7 @@ def test_confusions_and_near_misses_make_confusable_pairs() -> None:
 def test_too_few_commands_heard_is_a_clear_error() -> None:
     takes = [(Intent.TURN_LEFT, _heard("", -math.inf), None), (Intent.TURN_RIGHT, _heard("stop", -4.0), None),
              (Intent.SPEED_UP, _heard("speed up", -10.0), None)]
-    with pytest.raises(RecognizerError, match="1 moving-command utterances heard as prompted") as err:
+    with pytest.raises(RecognizerError, match="voice enrolment: 1 moving-command utterances heard") as err:
         fit_enrolment(takes)
     message = str(err.value)
     assert "1 moving-command utterances heard as prompted, expected at least 3" in message
@@ -245,8 +245,19 @@ def test_record_enrolment_prompts_each_command_and_recognises_what_is_said(recog
     enrolment = record_enrolment(recognizer, capture, lambda c, k, n: prompts.append((c, k, n)), repeats=2)
     assert [p[0] for p in prompts] == [c for c in PHRASE for _ in range(2)]
     assert [p[1:] for p in prompts[:2]] == [(1, 2), (2, 2)]
+    # Each sample is what the recogniser makes of the take captured after its prompt, in order.
+    takes = [(c, ENROLMENT / rows[(c.value, speed)]) for c in PHRASE for speed in ("150", "170")]
+    direct = [(c, recognizer.recognize_file(f)) for c, f in takes]
+    assert [(s.prompted, s.heard, s.confidence) for s in enrolment.samples] == [
+        (c, r.text, r.confidence) for c, r in direct
+    ]
     assert all(s.heard_as_prompted for s in enrolment.samples)
-    assert -40.0 <= enrolment.min_confidence_move <= recognizer.min_confidence_move
+    # The threshold, from the direct recognitions: the prediction bound below the moving commands'
+    # confidences, within the floor and never stricter than the fixed threshold.
+    moving = [r.confidence for c, r in direct if c is not Intent.STOP]
+    bound = enrolment_module.prediction_bound(moving)
+    assert enrolment.min_confidence_move == pytest.approx(
+        min(recognizer.fixed.min_confidence_move, max(enrolment_module.ENROLMENT_FLOOR, bound)))
     assert set(enrolment.templates) == set(PHRASE) and 0 < enrolment.take_distance < math.inf
     with pytest.raises(ValueError, match="repeats = 0"):
         record_enrolment(recognizer, capture, lambda *a: None, repeats=0)
