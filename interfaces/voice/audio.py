@@ -4,9 +4,10 @@ pocketsphinx's acoustic model was trained on recordings with a noise floor. A
 take padded with *digital silence* (exact zeros: a sound card with a noise
 gate, a headset with noise suppression) gives it silence frames far below
 anything it knows, and its batch cepstral mean and noise estimate go wrong: on
-the development set only 40 of 128 such takes were recognised, against 113 of
-128 of the same commands with a noise floor (docs/joystick-voice.md). Its own
-``dither`` option (+1 LSB on a quarter of the samples) brought that to 79.
+the development set, with no threshold at all, the grammar pass heard 40 of
+128 such takes as said, against 121 of 128 of the same commands with a noise
+floor (docs/joystick-voice.md). Its own ``dither`` option brought that to 86;
+this conditioning to 123.
 
 :func:`condition_pcm` therefore brings every utterance to one level (its
 loudest 10 ms frame at :data:`LEVEL_DBFS` RMS) and tops its noise floor up to
