@@ -21,9 +21,18 @@ def test_check_prints_every_resolved_value(capsys: pytest.CaptureFixture[str]) -
                    "[room]", "[conditions.voice]", "[conditions.joystick]", "[conditions.tactile]", "[robot]"):
         assert header in lines, header
     assert "  watchdog_s         = 0.3" in lines
-    # a key the pilot leaves out is shown with the value in force, marked as the default
-    assert any(line.startswith("  min_margin_move") and line.endswith("= 1.0  (default)") for line in lines), out
+    assert any(line.startswith("  min_margin_move") and line.endswith("= 10.0") for line in lines), out
     assert any(line.startswith("  device ") and line.endswith("(none)  (default)") for line in lines), out
+
+
+def test_check_marks_a_key_left_out_with_the_default_in_force(tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    text = PILOT.read_text()
+    without = tmp_path / "without-margin.toml"
+    without.write_text("\n".join(line for line in text.splitlines() if not line.startswith("min_margin_move")))
+    assert main(["protocol", "check", str(without)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert any(line.startswith("  min_margin_move") and line.endswith("= 10.0  (default)") for line in lines), lines
 
 
 def test_check_lists_every_problem_and_exits_3(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
