@@ -189,11 +189,14 @@ def _first_screen(result: Analysis) -> str:
 def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     study = result.study
     items = rating_items(study.protocol)
-    labels = {i.key: i.display for i in items} | {"raw_tlx": "Raw TLX (raw scale, lower = less load)"}
+    labels = {i.key: i.display for i in items} | {
+        "raw_tlx": "Raw TLX (workload, lower = less load)", "weighted_tlx": "Weighted TLX (workload, lower = less load)"}
     low, high = study.protocol["questionnaire"]["scale"]
     summary = _mean_std_table(result.tables["ratings_summary"], "item", [i.display for i in items], result.conditions)
     scored = result.tables["ratings_per_participant"].set_index(["participant_id", "condition", "item"])
     tlx = result.tables["raw_tlx_per_participant"].set_index(["participant_id", "condition"])["raw_tlx"]
+    weighted_table = result.tables.get("weighted_tlx_per_participant")
+    weighted = None if weighted_table is None else weighted_table.set_index(["participant_id", "condition"])
     rows = []
     for pid in study.participant_ids:
         for c in result.conditions:
@@ -209,6 +212,8 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
                 else:
                     row[i.display] = f"{scored.loc[key, 'value']}"
             row["raw TLX"] = _num(tlx[(pid, c)])
+            if weighted is not None:
+                row["weighted TLX"] = _num(weighted["weighted_tlx"].get((pid, c)))
             rows.append(row)
     per = pd.DataFrame(rows)
     inverted = ", ".join(i.label for i in items if i.inverted)
@@ -227,11 +232,42 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
           "Holm-corrected within each metric; matched-pairs rank-biserial correlation (positive: a scores higher).</p>"
         + _table(_wilcoxon_table(result.wilcoxon["ratings"], labels))
         + "<h3>Per participant</h3><p>Raw rating as given; for \N{DAGGER} items raw \N{RIGHTWARDS ARROW} "
-          "inverted score. Raw TLX = mean of the five TLX items' raw ratings (no inversion).</p>"
+          f"inverted score. {_tlx_note(study.protocol, weighted is not None)}</p>"
         + _table(per)
+        + (_weights_table(weighted_table) if weighted_table is not None else "")
         + "<p>Tables: tables/ratings_per_participant.csv, ratings_summary.csv, raw_tlx_per_participant.csv, "
-          "ratings_friedman.csv, ratings_wilcoxon.csv.</p>"
+        + ("weighted_tlx_per_participant.csv, " if weighted is not None else "")
+        + "ratings_friedman.csv, ratings_wilcoxon.csv.</p>"
     )
+
+
+def _tlx_note(protocol: dict, weighted: bool) -> str:
+    from analysis.tlx import tlx_items
+
+    subscales = tlx_items(protocol)
+    low, high = protocol["questionnaire"]["scale"]
+    inverted = {i["key"]: bool(i.get("inverted", False)) for i in protocol["questionnaire"]["items"]}
+    reversed_ = [k for k in subscales if not inverted.get(k, False)]
+    text = (f"Raw TLX = mean of the {len(subscales)} TLX subscales ({_e(', '.join(subscales))}) as workload "
+            "(higher = more load)")
+    if reversed_:
+        text += (f"; {_e(', '.join(reversed_))} (worded so that higher is better) enters as "
+                 f"{low + high} \N{MINUS SIGN} x")
+    text += "."
+    if weighted:
+        text += (" Weighted TLX = \N{GREEK CAPITAL LETTER SIGMA} w<sub>i</sub> x<sub>i</sub> / "
+                 "\N{GREEK CAPITAL LETTER SIGMA} w<sub>i</sub>, w<sub>i</sub> = how often the participant picked that subscale in the "
+                 f"{len(subscales) * (len(subscales) - 1) // 2} pairwise comparisons after rating the condition.")
+    return text
+
+
+def _weights_table(weighted: pd.DataFrame) -> str:
+    frame = weighted.copy()
+    frame["condition"] = frame["condition"].map(_cond)
+    frame["weighted_tlx"] = frame["weighted_tlx"].map(_num)
+    frame = frame.rename(columns=lambda c: c.removeprefix("w_") if c.startswith("w_") else c)
+    return ("<details><summary>TLX weights per participant and condition (times each subscale was picked)"
+            "</summary>" + _table(frame.rename(columns={"participant_id": "participant"})) + "</details>")
 
 
 def _task_section(result: Analysis, figures: dict[str, FigureFile]) -> str:

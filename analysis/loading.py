@@ -33,6 +33,7 @@ log = logging.getLogger(__name__)
 
 PARTICIPANT_COLUMNS = ("participant_id", "order_index", "condition_order", "simulated")
 RATING_COLUMNS = ("participant_id", "condition", "item", "value", "simulated")
+PAIR_COLUMNS = ("participant_id", "condition", "position", "first", "second", "chosen", "simulated")
 TRAJECTORY_COLUMNS = ("t", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase")
 _PARTICIPANT_ID = re.compile(r"^sub-[A-Za-z0-9]+$")
 
@@ -95,6 +96,10 @@ class Study:
         ``participants.tsv`` (``simulated`` as bool).
     ratings : DataFrame
         All ratings, long: participant_id, condition, item, value (int, raw), simulated.
+    tlx_pairs : DataFrame
+        The NASA-TLX pairwise comparisons (``*_tlx-pairs.tsv``), one row per
+        comparison: participant_id, condition, position, first, second,
+        chosen, simulated; empty when the protocol asks for none.
     runs : list of ConditionRun
         One per condition folder found (unfinished ones included; see ``finished``).
     aborted : list of Path
@@ -112,6 +117,7 @@ class Study:
     participants: pd.DataFrame
     ratings: pd.DataFrame
     runs: list[ConditionRun]
+    tlx_pairs: pd.DataFrame = field(default_factory=lambda: _empty(PAIR_COLUMNS))
     aborted: list[Path] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     interviews: dict[str, str] = field(default_factory=dict)
@@ -192,6 +198,7 @@ def load_study(root: Path | str) -> Study:
     runs: list[ConditionRun] = []
     aborted: list[Path] = []
     rating_frames: list[pd.DataFrame] = []
+    pair_frames: list[pd.DataFrame] = []
     interviews: dict[str, str] = {}
     for pid in participants["participant_id"]:
         sub = root / pid
@@ -216,12 +223,13 @@ def load_study(root: Path | str) -> Study:
                 rating_frames.append(_read_ratings(ratings_path, pid, condition, protocol))
             elif run.finished:
                 notes.append(f"{pid} {condition}: no ratings file {ratings_path.name}")
+            pairs_path = folder / f"{pid}_cond-{condition}_tlx-pairs.tsv"
+            if pairs_path.exists():
+                pair_frames.append(_read_pairs(pairs_path, pid, condition, protocol))
     for path in aborted:
         notes.append(f"restarted attempt kept at {path.relative_to(root)} (not analysed)")
-    if rating_frames:
-        ratings = pd.concat(rating_frames, ignore_index=True)
-    else:
-        ratings = pd.DataFrame({c: pd.Series(dtype=object) for c in RATING_COLUMNS})
+    ratings = pd.concat(rating_frames, ignore_index=True) if rating_frames else _empty(RATING_COLUMNS)
+    tlx_pairs = pd.concat(pair_frames, ignore_index=True) if pair_frames else _empty(PAIR_COLUMNS)
     study = Study(
         root=root,
         description=description,
@@ -230,6 +238,7 @@ def load_study(root: Path | str) -> Study:
         participants=participants,
         ratings=ratings,
         runs=runs,
+        tlx_pairs=tlx_pairs,
         aborted=aborted,
         notes=notes,
         interviews=interviews,
@@ -277,6 +286,10 @@ def read_events(path: Path) -> list[dict[str, Any]]:
 
 
 # --- helpers -----------------------------------------------------------------
+
+
+def _empty(columns: Sequence[str]) -> pd.DataFrame:
+    return pd.DataFrame({c: pd.Series(dtype=object) for c in columns})
 
 
 def _is_number(value: object) -> bool:
@@ -369,6 +382,29 @@ def _read_ratings(path: Path, pid: str, condition: str, protocol: Mapping[str, A
     frame["value"] = values.astype(int)
     frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
     return frame[list(RATING_COLUMNS)]
+
+
+def _read_pairs(path: Path, pid: str, condition: str, protocol: Mapping[str, Any]) -> pd.DataFrame:
+    frame = _read_tsv(path, PAIR_COLUMNS)
+    keys = {item["key"] for item in protocol["questionnaire"]["items"]}
+    if set(frame["participant_id"]) - {pid} or set(frame["condition"]) - {condition}:
+        raise StudyDataError(f"{path}: rows for another participant or condition; expected {pid!r} {condition!r}")
+    for column in ("first", "second", "chosen"):
+        unknown = sorted(set(frame[column]) - keys)
+        if unknown:
+            raise StudyDataError(f"{path}: {column} {unknown[0]!r} is not an item of the protocol's {sorted(keys)!r}")
+    bad = frame[(frame["chosen"] != frame["first"]) & (frame["chosen"] != frame["second"])]
+    if len(bad):
+        row = bad.iloc[0]
+        raise StudyDataError(
+            f"{path}: chosen {row['chosen']!r} is neither {row['first']!r} nor {row['second']!r} of its pair"
+        )
+    frame["position"] = pd.to_numeric(frame["position"], errors="coerce")
+    if frame["position"].isna().any():
+        raise StudyDataError(f"{path}: column 'position' has a missing or non-numeric value")
+    frame["position"] = frame["position"].astype(int)
+    frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
+    return frame[list(PAIR_COLUMNS)]
 
 
 def _read_run(folder: Path, pid: str, condition: str) -> ConditionRun:

@@ -1,4 +1,4 @@
-"""Questionnaire ratings: orientation (inverted items), summaries and raw TLX.
+"""Questionnaire ratings: orientation (inverted items) and summaries (TLX scores: :mod:`analysis.tlx`).
 
 The protocol's ``[questionnaire]`` table says which items are inverted
 (``inverted = true``): on a ``[low, high]`` scale an inverted item scores
@@ -16,17 +16,13 @@ import pandas as pd
 
 __all__ = [
     "DAGGER",
-    "TLX_KEYS",
     "RatingItem",
     "oriented_ratings",
     "rating_items",
-    "raw_tlx",
     "summarize_ratings",
 ]
 
 DAGGER = "\N{DAGGER}"
-TLX_KEYS: tuple[str, ...] = ("mental", "physical", "temporal", "performance", "frustration")
-"""The NASA-TLX items (the protocol may add others, such as intuitiveness)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,24 +111,3 @@ def summarize_ratings(
                 }
             )
     return pd.DataFrame(rows)
-
-
-def raw_tlx(ratings: pd.DataFrame, conditions: Sequence[str]) -> pd.DataFrame:
-    """Raw TLX: the plain mean of the TLX items' raw values, per participant and condition.
-
-    The TLX items are :data:`TLX_KEYS` (whichever the ratings contain); values
-    are used as rated, without inversion.
-
-    Returns
-    -------
-    DataFrame
-        participant_id, condition, n_items, raw_tlx; conditions in ``conditions`` order.
-    """
-    tlx = ratings[ratings["item"].isin(TLX_KEYS)]
-    grouped = tlx.groupby(["participant_id", "condition"], sort=False)["value"]
-    out = grouped.agg(n_items="size", raw_tlx="mean").reset_index()
-    out["condition"] = pd.Categorical(out["condition"], categories=list(conditions), ordered=True)
-    out = out.sort_values(["participant_id", "condition"], ignore_index=True)
-    out["condition"] = out["condition"].astype(str)
-    out["raw_tlx"] = out["raw_tlx"].astype(float)
-    return out

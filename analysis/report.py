@@ -21,9 +21,10 @@ from matplotlib.lines import Line2D
 from analysis import plots
 from analysis.classification import ClassificationSummary, summarize_classification
 from analysis.loading import Study, load_study
-from analysis.ratings import oriented_ratings, raw_tlx, summarize_ratings
+from analysis.ratings import oriented_ratings, summarize_ratings
 from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
 from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
+from analysis.tlx import raw_tlx, weighted_tlx
 
 __all__ = ["Analysis", "FigureFile", "analyze", "build_report", "default_out_dir"]
 
@@ -105,12 +106,17 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         ["participant_id", "condition", "item", "label", "value", "inverted", "score", "simulated"]
     ]
     tables["ratings_summary"] = summarize_ratings(study.ratings, study.protocol, conditions)
-    tlx = raw_tlx(study.ratings, conditions)
+    tlx = raw_tlx(study.ratings, study.protocol, conditions)
     tables["raw_tlx_per_participant"] = tlx
+    scores = [tlx.assign(metric="raw_tlx").rename(columns={"raw_tlx": "value"})]
+    if not study.tlx_pairs.empty:
+        weighted = weighted_tlx(study.ratings, study.tlx_pairs, study.protocol, conditions)
+        tables["weighted_tlx_per_participant"] = weighted
+        scores.append(weighted.assign(metric="weighted_tlx").rename(columns={"weighted_tlx": "value"}))
     tests_long = pd.concat(
         [
             scored[["participant_id", "condition", "item", "score"]].rename(columns={"item": "metric", "score": "value"}),
-            tlx.assign(metric="raw_tlx").rename(columns={"raw_tlx": "value"})[["participant_id", "condition", "metric", "value"]],
+            *(s[["participant_id", "condition", "metric", "value"]] for s in scores),
         ],
         ignore_index=True,
     )

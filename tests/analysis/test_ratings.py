@@ -6,7 +6,8 @@ import pandas as pd
 import pytest
 
 from analysis.loading import load_study
-from analysis.ratings import DAGGER, oriented_ratings, raw_tlx, rating_items, summarize_ratings
+from analysis.ratings import DAGGER, oriented_ratings, rating_items, summarize_ratings
+from analysis.tlx import raw_tlx
 
 CONDITIONS = ["voice", "joystick", "tactile"]
 
@@ -44,12 +45,13 @@ def test_inverted_means_and_std_by_hand(study_dir):
 
 def test_raw_tlx_by_hand(study_dir):
     study = load_study(study_dir)
-    tlx = raw_tlx(study.ratings, CONDITIONS).set_index(["participant_id", "condition"])
-    # P01 voice raw: mental 6, physical 5, temporal 4, performance 6, frustration 6
-    # -> (6+5+4+6+6)/5 = 27/5 = 5.4 (intuitiveness 5 is not a TLX item)
-    assert tlx.loc[("sub-P01", "voice"), "raw_tlx"] == pytest.approx(5.4)
-    # P04 tactile: 3 + 2 + 5 + 8 + 1 = 19 -> 3.8
-    assert tlx.loc[("sub-P04", "tactile"), "raw_tlx"] == pytest.approx(3.8)
+    tlx = raw_tlx(study.ratings, study.protocol, CONDITIONS).set_index(["participant_id", "condition"])
+    # P01 voice raw: mental 6, physical 5, temporal 4, performance 6, frustration 6. The pilot's
+    # performance asks "how successful" (inverted = false), so as workload it is 11 - 6 = 5:
+    # (6+5+4+5+6)/5 = 26/5 = 5.2 (intuitiveness 5 is not a TLX item)
+    assert tlx.loc[("sub-P01", "voice"), "raw_tlx"] == pytest.approx(5.2)
+    # P04 tactile: 3 + 2 + 5 + (11 - 8) + 1 = 14 -> 2.8
+    assert tlx.loc[("sub-P04", "tactile"), "raw_tlx"] == pytest.approx(2.8)
     assert set(tlx["n_items"]) == {5}
     assert len(tlx) == 12
 
