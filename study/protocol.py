@@ -166,12 +166,19 @@ class TaskSpec:
 
 @dataclass(frozen=True, slots=True)
 class QuestionnaireItem:
-    """One rating item: ``key`` in the data, ``label`` in plots, ``text`` shown."""
+    """One rating item: ``key`` in the data, ``label`` in plots, ``text`` shown.
+
+    ``anchors`` are the words at the ends of this item's scale (None: the
+    questionnaire's); ``definition`` is the longer explanation shown under the
+    question (the TLX rating scale definitions).
+    """
 
     key: str
     label: str
     text: str
     inverted: bool
+    anchors: tuple[str, str] | None = None
+    definition: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -182,6 +189,8 @@ class QuestionnaireSpec:
     items: tuple[QuestionnaireItem, ...]
     instructions: str
     anchors: tuple[str, str]
+    step: int = 1
+    control: str = "buttons"
 
     def check(self, ratings: Mapping[str, int]) -> dict[str, int]:
         """Validate a full set of answers; return them as ``{key: int}`` in item order.

@@ -20,6 +20,7 @@ __all__ = [
     "TEXT",
     "Rect",
     "draw_button",
+    "drag_position",
     "draw_text",
     "font",
     "layout_row",
@@ -222,6 +223,23 @@ def pointer_position(event: Any, surface_size: tuple[int, int]) -> tuple[float, 
     return None
 
 
+def drag_position(event: Any, surface_size: tuple[int, int]) -> tuple[float, float] | None:
+    """The pixel position of a mouse drag (primary button held) or a moving touch, else None.
+
+    As in :func:`pointer_position`, the mouse motion SDL synthesises from a
+    touch is ignored (the finger's own motion event counts).
+    """
+    import pygame
+
+    if event.type == pygame.MOUSEMOTION:
+        if not event.buttons or not event.buttons[0] or getattr(event, "touch", False):
+            return None
+        return float(event.pos[0]), float(event.pos[1])
+    if event.type == pygame.FINGERMOTION:
+        return event.x * surface_size[0], event.y * surface_size[1]
+    return None
+
+
 def save_surface(surface: pygame.Surface, path: str | Path) -> Path:
     """Write ``surface`` to ``path`` (PNG by extension), creating parent folders."""
     import pygame
@@ -235,5 +253,6 @@ def save_surface(surface: pygame.Surface, path: str | Path) -> Path:
 def layout_row(x: int, y: int, width: int, height: int, n: int, gap: int) -> list[Rect]:
     """``n`` equal rectangles side by side in a row ``width`` pixels wide."""
     cell = (width - gap * (n - 1)) / n
-    return [Rect(round(x + i * (cell + gap)), y, round(cell), height) for i in range(n)]
+    lefts = [x + i * (cell + gap) for i in range(n)]
+    return [Rect(round(left), y, round(left + cell) - round(left), height) for left in lefts]  # no 1-px overlaps
 

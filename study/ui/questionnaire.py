@@ -79,12 +79,18 @@ class QuestionnaireWindow(Window):
         The protocol's ``[questionnaire].items`` (key, label, text, inverted).
     scale : (int, int)
         The protocol's ``[questionnaire].scale``, inclusive.
+    step : int
+        Spacing of the ratings (``[questionnaire].step``; 5 for the standard TLX).
+    control : {"buttons", "slider"}
+        Number buttons, or a scale line with a tick per rating that the
+        participant taps or drags along (``[questionnaire].control``).
     one_at_a_time : bool
         One item per page (default) or all items on one page.
     instructions : str
         One line shown under the title (the protocol's ``[questionnaire].instructions``).
     anchors : (str, str)
-        Words under the lowest and the highest value (``[questionnaire].anchors``).
+        Words under the lowest and the highest value (``[questionnaire].anchors``);
+        an item's own ``anchors`` replace them on its scale.
     title, subtitle : str
         Shown at the top (e.g. "Questionnaire", "Condition 2 of 3").
     size : (int, int)
@@ -103,6 +109,8 @@ class QuestionnaireWindow(Window):
         items: Sequence[Mapping[str, Any] | QuestionnaireItem],
         scale: Sequence[int] = (1, 10),
         *,
+        step: int = 1,
+        control: str = "buttons",
         one_at_a_time: bool = True,
         instructions: str = "",
         anchors: Sequence[str] = ("Very low", "Very high"),
@@ -111,7 +119,7 @@ class QuestionnaireWindow(Window):
         size: tuple[int, int] = (1024, 768),
         fullscreen: bool = False,
     ) -> None:
-        self.state = QuestionnaireState(items, scale, one_at_a_time=one_at_a_time)
+        self.state = QuestionnaireState(items, scale, step=step, one_at_a_time=one_at_a_time, control=control)
         self.instructions = instructions
         self.anchors = (str(anchors[0]), str(anchors[1]))
         self.title = title
@@ -127,6 +135,8 @@ class QuestionnaireWindow(Window):
         """The window for a ``study.protocol.QuestionnaireSpec`` (items, scale, wording)."""
         options.setdefault("instructions", spec.instructions)
         options.setdefault("anchors", spec.anchors)
+        options.setdefault("step", spec.step)
+        options.setdefault("control", spec.control)
         return cls(spec.items, spec.scale, **options)
 
     def open(self) -> Self:
@@ -150,10 +160,16 @@ class QuestionnaireWindow(Window):
                 if name is not None:
                     self.state.press(name)
                 continue
-            point = draw.pointer_position(event, self._surface.get_size())
+            size = self._surface.get_size()
+            point = draw.pointer_position(event, size)
+            dragged = draw.drag_position(event, size) if self.state.control == "slider" else None
             if point is not None:
-                action = hit(layout(self.state, self._surface.get_size())["targets"], *point)
+                action = hit(layout(self.state, size)["targets"], *point)
                 if action is not None:
+                    self.state.click(action)
+            elif dragged is not None:  # sliding along the scale line re-rates; nothing else reacts to a drag
+                action = hit(layout(self.state, size)["targets"], *dragged)
+                if action is not None and action.kind == "rate":
                     self.state.click(action)
         self.draw()
         return self.state.result
@@ -220,7 +236,14 @@ class QuestionnaireWindow(Window):
             draw.draw_text(surface, self.state.message, (rect.x, rect.y), base, draw.BAD, width=rect.w)
         pygame.display.flip()
 
+    def _anchors(self, index: int) -> tuple[str, str]:
+        own = self.state.items[index].anchors
+        return own if own is not None else self.anchors
+
     def _draw_values(self, surface: Any, page: dict[str, Any], index: int, first: int, size: int) -> None:
+        if self.state.control == "slider":
+            self._draw_slider(surface, page["targets"][first : first + len(self.state.values)], index, size)
+            return
         chosen = self.state.value_of(index)
         current = index == self.state.current
         for target in page["targets"][first : first + len(self.state.values)]:
@@ -228,6 +251,38 @@ class QuestionnaireWindow(Window):
             fill = draw.SELECTED if value == chosen else draw.BUTTON
             border = draw.ACCENT if current and value == chosen else None
             draw.draw_button(surface, target.rect, str(value), size=size, fill=fill, border=border)
+
+    def _draw_slider(self, surface: Any, strips: Sequence[Any], index: int, size: int) -> None:
+        """The scale line: a tick per rating (taller every tenth and at the middle), the knob once rated."""
+        import pygame
+
+        values = list(self.state.values)
+        centres = [(t.rect.x + t.rect.w / 2) for t in strips]
+        band = strips[0].rect
+        y = band.y + band.h // 2
+        line = max(3, band.h // 22)
+        pygame.draw.line(surface, draw.MUTED, (centres[0], y), (centres[-1], y), line)
+        n = len(values)
+        major = max(1, (n - 1) // 10)  # 21 ticks (0..100 in fives): a label every 10
+        for k, (value, x) in enumerate(zip(values, centres, strict=True)):
+            middle = 2 * k == n - 1
+            tall = band.h * (0.34 if middle else 0.24 if k % major == 0 else 0.13)
+            pygame.draw.line(surface, draw.TEXT, (x, y - tall), (x, y + tall), max(2, line // 2 + (2 if middle else 0)))
+            if k % major == 0 or k == n - 1:
+                draw.draw_text(surface, str(value), (int(x), int(y + band.h * 0.38)), int(size * 0.7), draw.MUTED,
+                               anchor="midtop")
+        chosen = self.state.value_of(index)
+        if chosen is None:
+            draw.draw_text(surface, "Tap the line, or drag along it", (int((centres[0] + centres[-1]) / 2),
+                           int(y - band.h * 0.4)), int(size * 0.6), draw.MUTED, anchor="midbottom")
+        else:
+            x = centres[values.index(chosen)]
+            radius = max(8, band.h // 6)
+            pygame.draw.circle(surface, draw.SELECTED, (int(x), y), radius)
+            if index == self.state.current:
+                pygame.draw.circle(surface, draw.ACCENT, (int(x), y), radius, width=3)
+            draw.draw_text(surface, str(chosen), (int(x), int(y - band.h * 0.4)), int(size * 1.1), draw.ACCENT,
+                           anchor="midbottom")
 
     def _draw_single(self, surface: Any, page: dict[str, Any], base: int) -> None:
         width, height = surface.get_size()
@@ -238,13 +293,17 @@ class QuestionnaireWindow(Window):
                        max(16, height // 30), draw.MUTED, anchor="topright")
         y = draw.draw_text(surface, item.label, (text_rect.x, text_rect.y), int(base * 2.0), draw.ACCENT,
                            width=text_rect.w)
-        draw.draw_text(surface, item.text, (text_rect.x, y + base // 2), int(base * 1.3), width=text_rect.w)
+        y = draw.draw_text(surface, item.text, (text_rect.x, y + base // 2), int(base * 1.3), width=text_rect.w)
+        if item.definition:
+            draw.draw_text(surface, item.definition, (text_rect.x, y + base // 3), int(base * 0.8), draw.MUTED,
+                           width=text_rect.w)
         self._draw_values(surface, page, index, first, int(base * 1.4))
         buttons = page["targets"][first : first + len(self.state.values)]
-        below = buttons[0].rect.y + buttons[0].rect.h + base // 3
-        draw.draw_text(surface, self.anchors[0], (buttons[0].rect.x, below), base, draw.MUTED)
+        below = buttons[0].rect.y + buttons[0].rect.h + base // 3 + (base // 2 if self.state.control == "slider" else 0)
+        low_word, high_word = self._anchors(index)
+        draw.draw_text(surface, low_word, (buttons[0].rect.x, below), base, draw.MUTED)
         right = buttons[-1].rect.x + buttons[-1].rect.w
-        draw.draw_text(surface, self.anchors[1], (right, below), base, draw.MUTED, anchor="topright")
+        draw.draw_text(surface, high_word, (right, below), base, draw.MUTED, anchor="topright")
         for target in page["targets"][first + len(self.state.values) :]:
             label = {"back": "< Back", "next": "Next >", "submit": "Done"}[target.action.kind]
             fill = draw.GOOD if target.action.kind == "submit" else draw.BUTTON
@@ -262,6 +321,12 @@ class QuestionnaireWindow(Window):
             x = text_rect.x + label.get_width() + base
             draw.draw_text(surface, item.text, (x, text_rect.y + base // 5), base, width=text_rect.w - (x - text_rect.x))
             self._draw_values(surface, page, index, first, base)
+            if item.anchors is not None:  # this item's own words at the ends of its scale
+                strips = page["targets"][first : first + len(self.state.values)]
+                below = strips[0].rect.y + strips[0].rect.h + int(base * 0.5)
+                draw.draw_text(surface, item.anchors[0], (strips[0].rect.x, below), int(base * 0.8), draw.MUTED)
+                draw.draw_text(surface, item.anchors[1], (strips[-1].rect.x + strips[-1].rect.w, below),
+                               int(base * 0.8), draw.MUTED, anchor="topright")
         width = surface.get_width()
         scale_note = f"{self.state.low} = {self.anchors[0]}    {self.state.high} = {self.anchors[1]}"
         draw.draw_text(surface, scale_note, (width - width // 20, surface.get_height() // 40),

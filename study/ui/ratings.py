@@ -19,6 +19,7 @@ from study.protocol import QuestionnaireItem
 from study.ui.draw import Rect, layout_row
 
 __all__ = [
+    "CONTROLS",
     "Action",
     "QuestionnaireItem",
     "QuestionnaireState",
@@ -32,18 +33,21 @@ __all__ = [
 
 
 def parse_items(
-    items: Iterable[Mapping[str, Any] | Any], scale: Sequence[int]
+    items: Iterable[Mapping[str, Any] | QuestionnaireItem], scale: Sequence[int], step: int = 1
 ) -> tuple[tuple[QuestionnaireItem, ...], tuple[int, int]]:
     """Check plain questionnaire data and turn it into items and a scale.
 
     Parameters
     ----------
-    items : iterable of mapping or item
+    items : iterable of mapping or QuestionnaireItem
         Each a mapping with ``key``, ``label``, ``text`` and optionally
-        ``inverted`` (the protocol's ``[questionnaire].items``), or an object
-        with those attributes (``study.protocol.QuestionnaireItem``).
+        ``inverted``, ``anchors`` and ``definition`` (the protocol's
+        ``[questionnaire].items``), or a ``study.protocol.QuestionnaireItem``.
     scale : (int, int)
         Lowest and highest rating, inclusive.
+    step : int
+        Spacing of the ratings (5 for the standard TLX's 0, 5, ..., 100);
+        ``high - low`` must be a multiple of it.
 
     Raises
     ------
@@ -56,21 +60,34 @@ def parse_items(
         or scale[0] >= scale[1]
     ):
         raise ProtocolError(f"questionnaire scale {scale!r}: expected two integers [low, high] with low < high")
+    if isinstance(step, bool) or not isinstance(step, int) or step < 1 or (scale[1] - scale[0]) % step:
+        raise ProtocolError(
+            f"questionnaire step {step!r}: expected a positive integer dividing high - low = {scale[1] - scale[0]}"
+        )
     parsed: list[QuestionnaireItem] = []
     for n, item in enumerate(items):
-        if isinstance(item, Mapping):
-            fields = [item.get(name) for name in ("key", "label", "text")]
-            inverted = item.get("inverted", False)
-        else:
-            fields = [getattr(item, name, None) for name in ("key", "label", "text")]
-            inverted = getattr(item, "inverted", False)
+        if isinstance(item, QuestionnaireItem):
+            parsed.append(item)
+            continue
+        fields = [item.get(name) for name in ("key", "label", "text")]
         if not all(isinstance(v, str) and v for v in fields):
             raise ProtocolError(f"questionnaire item {n} {item!r}: expected non-empty strings key, label and text")
-        parsed.append(QuestionnaireItem(*fields, inverted=bool(inverted)))
+        anchors = item.get("anchors")
+        if anchors is not None and (len(anchors) != 2 or not all(isinstance(a, str) for a in anchors)):
+            raise ProtocolError(f"questionnaire item {n} anchors {anchors!r}: expected two strings [low end, high end]")
+        parsed.append(QuestionnaireItem(
+            *fields, inverted=bool(item.get("inverted", False)),
+            anchors=None if anchors is None else (str(anchors[0]), str(anchors[1])),
+            definition=str(item.get("definition", "")),
+        ))
     keys = [item.key for item in parsed]
     if not keys or len(set(keys)) != len(keys):
         raise ProtocolError(f"questionnaire item keys {keys!r}: expected one or more unique keys")
     return tuple(parsed), (int(scale[0]), int(scale[1]))
+
+
+CONTROLS = ("buttons", "slider")
+"""How a rating is given: one button per value, or a scale line (:class:`QuestionnaireState`)."""
 
 
 class Action(NamedTuple):
@@ -99,14 +116,21 @@ class QuestionnaireState:
     items : sequence of QuestionnaireItem or mapping
         The items, in the order they are asked.
     scale : (int, int)
-        Lowest and highest rating, inclusive (the pilot uses 1..10).
+        Lowest and highest rating, inclusive (the pilot uses 1..10, the
+        standard TLX 0..100).
+    step : int
+        Spacing of the ratings (the standard TLX: 5).
     one_at_a_time : bool
         Show one item per page (True) or all items on one page (False).
+    control : {"buttons", "slider"}
+        One button per rating, or a scale line the participant taps or drags
+        along (the TLX rating sheet's line with a tick at every rating).
 
     Notes
     -----
-    Keys (names as :meth:`press` takes them): a digit rates the current item
-    ("0" is 10 when 0 is not on the scale; "1" then "0" also gives 10);
+    Keys (names as :meth:`press` takes them): digits rate the current item
+    (typed digits combine while they can still become a rating: "7", "5" is
+    75 on 0..100; on 1..10 "0" is 10 and "1" then "0" also gives 10);
     "left" / "right" step the rating down / up; "up" / "down" / "tab" move
     between items on the all-items page; "enter" goes to the next item, and on
     the last item submits; "back" returns to the previous item. Submitting
@@ -118,9 +142,15 @@ class QuestionnaireState:
         items: Sequence[QuestionnaireItem | Mapping[str, Any]],
         scale: Sequence[int] = (1, 10),
         *,
+        step: int = 1,
         one_at_a_time: bool = True,
+        control: str = "buttons",
     ) -> None:
-        self.items, (self.low, self.high) = parse_items(items, scale)
+        self.items, (self.low, self.high) = parse_items(items, scale, step)
+        if control not in CONTROLS:
+            raise ProtocolError(f"questionnaire control {control!r}: expected one of {list(CONTROLS)}")
+        self.step = step
+        self.control = control
         self.one_at_a_time = one_at_a_time
         self.current = 0
         self.ratings: dict[str, int | None] = {item.key: None for item in self.items}
@@ -131,7 +161,11 @@ class QuestionnaireState:
     @property
     def values(self) -> range:
         """The ratings on the scale, lowest first."""
-        return range(self.low, self.high + 1)
+        return range(self.low, self.high + 1, self.step)
+
+    def _scale_text(self) -> str:
+        every = f" in steps of {self.step}" if self.step > 1 else ""
+        return f"the scale {self.low} to {self.high}{every}"
 
     @property
     def done(self) -> bool:
@@ -151,7 +185,7 @@ class QuestionnaireState:
         """Give ``value`` to item ``item`` (default: the current one) and make it current."""
         index = self.current if item is None else item
         if value not in self.values:
-            self.message = f"{value} is not on the scale {self.low} to {self.high}"
+            self.message = f"{value} is not on {self._scale_text()}"
             return
         self.current = index
         self.ratings[self.items[index].key] = int(value)
@@ -195,7 +229,7 @@ class QuestionnaireState:
         self._typed = ""
         value = self.value_of(self.current)
         if key in ("left", "right"):
-            step = 1 if key == "right" else -1
+            step = self.step if key == "right" else -self.step
             if value is None:
                 self.rate(self.low if step > 0 else self.high)
             else:
@@ -226,19 +260,23 @@ class QuestionnaireState:
             self.submit()
 
     def _digit(self, digit: str) -> None:
-        two = int(self._typed + digit) if self._typed else None
-        if two is not None and two in self.values:
-            value = two
-        elif int(digit) in self.values:
-            value = int(digit)
-        elif digit == "0" and 10 in self.values:
-            value = 10
-        else:
-            self.message = f"{digit} is not on the scale {self.low} to {self.high}"
+        """Combine typed digits while they can still become a rating; rate once they are one."""
+        combine = self._typed and not self._typed.startswith("0")
+        for typed in (self._typed + digit, digit) if combine else (digit,):
+            if int(typed) in self.values:
+                self.rate(int(typed))
+                self._typed = typed
+                return
+            if any(str(v).startswith(typed) for v in self.values if v > 0):
+                self._typed = typed  # "7" on 0..100 in fives: wait for "0" or "5"
+                self.message = ""
+                return
+        if digit == "0" and 10 in self.values:
+            self.rate(10)
             self._typed = ""
             return
-        self.rate(value)
-        self._typed = digit
+        self.message = f"{digit} is not on {self._scale_text()}"
+        self._typed = ""
 
 
 def layout(state: QuestionnaireState, size: tuple[int, int]) -> dict[str, Any]:
@@ -254,8 +292,10 @@ def layout(state: QuestionnaireState, size: tuple[int, int]) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``"targets"``: list of :class:`Target`; ``"rows"``: per visible item
-        ``(item index, text rectangle, first value button index)``;
+        ``"targets"``: list of :class:`Target` (with ``control = "slider"`` the
+        rating targets are touching strips along the scale line, each centred
+        on its value's tick); ``"rows"``: per visible item
+        ``(item index, text rectangle, first value target index)``;
         ``"message"``: the rectangle of the message line; ``"font"``: the
         base font size in pixels.
     """
@@ -269,6 +309,8 @@ def layout(state: QuestionnaireState, size: tuple[int, int]) -> dict[str, Any]:
     nav_h = height // 10
     nav_y = height - margin // 2 - nav_h
     nav_w = width // 4
+    if state.control == "slider":
+        gap = 0  # a scale line: touching strips, one per rating, centred on its tick
     if state.one_at_a_time:
         base = height // 18
         text_rect = Rect(margin, int(height * 0.13), inner, int(height * 0.36))

@@ -197,3 +197,79 @@ def test_import_csv_non_integer_error_is_raised_from_the_parse_error(tmp_path, i
 def test_import_csv_missing_file_is_an_os_error(tmp_path, items) -> None:
     with pytest.raises(FileNotFoundError, match="nope.csv"):
         import_ratings_csv(tmp_path / "nope.csv", items, (1, 10))
+
+
+# --- the standard TLX's 0..100 in fives ----------------------------------------------------------------------
+
+
+@pytest.fixture
+def tlx_state(items) -> QuestionnaireState:
+    return QuestionnaireState(items, (0, 100), step=5, control="slider")
+
+
+def test_typed_digits_combine_into_a_rating_on_a_step_five_scale(tlx_state) -> None:
+    assert list(tlx_state.values) == list(range(0, 101, 5))
+    tlx_state.press("7")  # 7 is not a rating, but 70 and 75 are: wait
+    assert tlx_state.ratings["mental"] is None and tlx_state.message == ""
+    tlx_state.press("5")
+    assert tlx_state.ratings["mental"] == 75
+    for digit in "100":
+        tlx_state.press(digit)
+    assert tlx_state.ratings["mental"] == 100
+    tlx_state.press("enter")
+    tlx_state.press("0")
+    tlx_state.press("5")  # "05" is not typed as 5: a leading zero does not combine
+    assert tlx_state.ratings["physical"] == 5
+    tlx_state.press("3")  # "53" can never be a rating; "3" can become 30 or 35
+    assert tlx_state.ratings["physical"] == 5
+    tlx_state.press("0")
+    assert tlx_state.ratings["physical"] == 30
+
+
+def test_arrows_move_one_step_and_values_off_the_steps_are_refused(tlx_state) -> None:
+    tlx_state.press("right")
+    tlx_state.press("right")
+    assert tlx_state.ratings["mental"] == 5
+    tlx_state.press("left")
+    tlx_state.press("left")
+    assert tlx_state.ratings["mental"] == 0
+    tlx_state.rate(42)
+    assert tlx_state.ratings["mental"] == 0 and "42 is not on the scale 0 to 100 in steps of 5" in tlx_state.message
+
+
+@pytest.mark.parametrize(("step", "match"), [(3, r"step 3: expected a positive integer dividing high - low = 100"),
+                                              (0, r"step 0"), (True, r"step True")])
+def test_a_step_that_does_not_divide_the_scale_is_refused(items, step, match) -> None:
+    with pytest.raises(ProtocolError, match=match):
+        QuestionnaireState(items, (0, 100), step=step)
+
+
+def test_an_unknown_control_is_refused(items) -> None:
+    with pytest.raises(ProtocolError, match=r"control 'dial': expected one of \['buttons', 'slider'\]"):
+        QuestionnaireState(items, (1, 10), control="dial")
+
+
+@pytest.mark.parametrize("one_at_a_time", [True, False])
+def test_slider_strips_tile_the_scale_line_without_gaps(items, one_at_a_time) -> None:
+    state = QuestionnaireState(items, (0, 100), step=5, control="slider", one_at_a_time=one_at_a_time)
+    page = layout(state, (1024, 768))
+    for index, _, first in page["rows"]:
+        strips = page["targets"][first : first + 21]
+        assert [t.action for t in strips] == [Action("rate", index, v) for v in range(0, 101, 5)]
+        for a, b in zip(strips, strips[1:], strict=False):
+            assert a.rect.x + a.rect.w == b.rect.x and a.rect.y == b.rect.y  # touching, no gap, no overlap
+        # a tap anywhere on the line rates the value whose tick is nearest
+        line_y = strips[0].rect.y + strips[0].rect.h // 2
+        x0 = strips[0].rect.x + strips[0].rect.w / 2
+        x1 = strips[-1].rect.x + strips[-1].rect.w / 2
+        tick = (x1 - x0) / 20
+        assert hit(page["targets"], x0 + 7.4 * tick, line_y) == Action("rate", index, 35)
+        assert hit(page["targets"], x0 + 7.6 * tick, line_y) == Action("rate", index, 40)
+
+
+def test_item_anchors_and_definition_come_through_parse_items() -> None:
+    parsed, _ = parse_items([{"key": "performance", "label": "Performance", "text": "How successful?",
+                              "anchors": ["Perfect", "Failure"], "definition": "Goals of the task."}], (0, 100), 5)
+    assert parsed[0].anchors == ("Perfect", "Failure") and parsed[0].definition == "Goals of the task."
+    with pytest.raises(ProtocolError, match=r"item 0 anchors \['Perfect'\]: expected two strings"):
+        parse_items([{"key": "p", "label": "P", "text": "?", "anchors": ["Perfect"]}], (0, 100), 5)

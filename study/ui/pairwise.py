@@ -1,0 +1,254 @@
+"""The NASA-TLX pairwise comparisons: which of two subscales contributed more to the workload.
+
+After rating a condition the participant sees every pair of the TLX
+subscales once (15 for six), in a shuffled order with a shuffled side, and
+taps the one that mattered more; each choice moves to the next pair, Back
+returns to the previous one. A subscale's weight is how often it was picked
+(``analysis.tlx``). :class:`PairwiseState` holds the rules (plain values
+in, the choices out); :class:`PairwiseWindow` draws it with pygame.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import random
+import time
+from collections.abc import Sequence
+from typing import Any, NamedTuple, Self
+
+from interfaces.sdl_events import get_events
+from study.errors import ProtocolError
+from study.protocol import QuestionnaireItem
+from study.ui import draw
+from study.ui.draw import Rect
+from study.ui.window import Window
+
+__all__ = ["PAIRWISE_QUESTION", "PairChoice", "PairwiseAborted", "PairwiseState", "PairwiseWindow", "pair_layout"]
+
+log = logging.getLogger(__name__)
+
+PAIRWISE_QUESTION = "Which of the two contributed more to your workload in the task you just did?"
+
+
+class PairwiseAborted(RuntimeError):
+    """The window was closed (or Escape pressed) before every pair was answered."""
+
+
+class PairChoice(NamedTuple):
+    """One answered comparison: ``position`` (1-based, in the order shown), the pair as shown, the pick."""
+
+    position: int
+    first: str
+    second: str
+    chosen: str
+
+
+class PairwiseState:
+    """The comparisons' order and the participant's choices.
+
+    Parameters
+    ----------
+    subscales : sequence of QuestionnaireItem
+        The TLX subscales (key, label, definition), at least two.
+    seed : int or str
+        Fixes the shuffled order and sides (e.g. participant and condition),
+        so a repeated run shows the same sequence.
+
+    Notes
+    -----
+    Keys (as :meth:`press` takes them): "left" or "1" picks the left
+    (first) subscale, "right" or "2" the right one, "back" returns to the
+    previous pair.
+    """
+
+    def __init__(self, subscales: Sequence[QuestionnaireItem], seed: int | str = 0) -> None:
+        keys = [s.key for s in subscales]
+        if len(keys) < 2 or len(set(keys)) != len(keys):
+            raise ProtocolError(f"TLX subscales {keys!r}: expected two or more distinct items for pairwise weights")
+        self.subscales = {s.key: s for s in subscales}
+        rng = random.Random(str(seed))
+        pairs = [tuple(rng.sample(pair, 2)) for pair in itertools.combinations(keys, 2)]
+        rng.shuffle(pairs)
+        self.pairs: list[tuple[str, str]] = pairs
+        self.choices: list[str | None] = [None] * len(pairs)
+        self.current = 0
+
+    @property
+    def done(self) -> bool:
+        """True once every pair has a choice."""
+        return all(c is not None for c in self.choices)
+
+    @property
+    def result(self) -> list[PairChoice] | None:
+        """The choices in the order shown, once every pair is answered."""
+        if not self.done:
+            return None
+        return [PairChoice(i + 1, a, b, str(c)) for i, ((a, b), c) in enumerate(zip(self.pairs, self.choices, strict=True))]
+
+    def choose(self, side: int) -> None:
+        """Pick side 0 (left, first) or 1 (right, second) of the current pair and go to the next."""
+        if self.done or side not in (0, 1):
+            return
+        self.choices[self.current] = self.pairs[self.current][side]
+        if self.current < len(self.pairs) - 1:
+            self.current += 1
+
+    def back(self) -> None:
+        """Return to the previous pair (its choice is kept until changed)."""
+        if not self.done:
+            self.current = max(0, self.current - 1)
+
+    def press(self, key: str) -> None:
+        """Handle a key by name: "left"/"1", "right"/"2", "back"."""
+        if key in ("left", "1"):
+            self.choose(0)
+        elif key in ("right", "2"):
+            self.choose(1)
+        elif key == "back":
+            self.back()
+
+
+class _Target(NamedTuple):
+    rect: Rect
+    action: str  # "left", "right", "back"
+
+
+def pair_layout(size: tuple[int, int], *, can_go_back: bool) -> list[_Target]:
+    """The two cards side by side and, after the first pair, a Back button (pixels)."""
+    width, height = size
+    margin = width // 20
+    gap = width // 25
+    card_w = (width - 2 * margin - gap) // 2
+    top, card_h = int(height * 0.2), int(height * 0.58)
+    targets = [
+        _Target(Rect(margin, top, card_w, card_h), "left"),
+        _Target(Rect(margin + card_w + gap, top, card_w, card_h), "right"),
+    ]
+    if can_go_back:
+        targets.append(_Target(Rect(margin, height - height // 10 - margin // 2, width // 4, height // 10), "back"))
+    return targets
+
+
+class PairwiseWindow(Window):
+    """The comparisons in a pygame window (mouse, touch or keys).
+
+    Parameters
+    ----------
+    subscales : sequence of QuestionnaireItem
+        The TLX subscales.
+    seed : int or str
+        Order of the pairs (see :class:`PairwiseState`).
+    subtitle : str
+        Shown at the top (e.g. "Condition: tactile").
+    size, fullscreen :
+        As for the questionnaire.
+    """
+
+    def __init__(
+        self,
+        subscales: Sequence[QuestionnaireItem],
+        *,
+        seed: int | str = 0,
+        subtitle: str = "",
+        size: tuple[int, int] = (1024, 768),
+        fullscreen: bool = False,
+    ) -> None:
+        self.state = PairwiseState(subscales, seed)
+        self.subtitle = subtitle
+        self.size = size
+        self.fullscreen = fullscreen
+        self.title = "Tac-Nav"
+        self.aborted = False
+
+    def open(self) -> Self:
+        super().open()
+        self.draw()
+        return self
+
+    def step(self) -> list[PairChoice] | None:
+        """Handle the pending events, redraw, and return the choices once all are made."""
+        import pygame
+
+        from study.ui.questionnaire import key_name
+
+        if self._surface is None:
+            self.open()
+        for event in get_events():
+            if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
+                self.aborted = True
+                break
+            if event.type == pygame.KEYDOWN:
+                name = key_name(event)
+                if name is not None:
+                    self.state.press(name)
+                continue
+            point = draw.pointer_position(event, self._surface.get_size())
+            if point is None:
+                continue
+            targets = pair_layout(self._surface.get_size(), can_go_back=self.state.current > 0)
+            for target in targets:
+                if target.rect.contains(*point):
+                    self.state.press(target.action)
+                    break
+        self.draw()
+        return self.state.result
+
+    def run(self, *, fps: float = 30.0, timeout_s: float | None = None) -> list[PairChoice]:
+        """Show the pairs until every one is answered.
+
+        Raises
+        ------
+        PairwiseAborted
+            On Escape, a closed window or the timeout.
+        """
+        import pygame
+
+        self.open()
+        clock = pygame.time.Clock()
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            result = self.step()
+            if result is not None:
+                log.info("pairwise comparisons submitted: %s", [c.chosen for c in result])
+                return result
+            if self.aborted or (deadline is not None and time.monotonic() > deadline):
+                answered = sum(c is not None for c in self.state.choices)
+                raise PairwiseAborted(f"pairwise comparisons closed after {answered} of {len(self.state.pairs)} pairs")
+            clock.tick(fps)
+
+    def draw(self) -> None:
+        """Draw the current pair (or the thank-you once all are answered)."""
+        import pygame
+
+        surface = self._surface
+        surface.fill(draw.BACKGROUND)
+        width, height = surface.get_size()
+        small = max(16, height // 30)
+        draw.draw_text(surface, f"Workload comparisons  {self.subtitle}".strip(), (width // 20, height // 40), small,
+                       draw.MUTED)
+        if self.state.done:
+            draw.draw_text(surface, "Thank you!", (width // 2, height // 2), height // 8, anchor="center")
+            pygame.display.flip()
+            return
+        n = len(self.state.pairs)
+        draw.draw_text(surface, f"Pair {self.state.current + 1} of {n}", (width - width // 20, height // 40), small,
+                       draw.MUTED, anchor="topright")
+        draw.draw_text(surface, PAIRWISE_QUESTION, (width // 20, int(height * 0.09)), height // 22,
+                       width=width - width // 10)
+        pair = self.state.pairs[self.state.current]
+        chosen = self.state.choices[self.state.current]
+        targets = pair_layout((width, height), can_go_back=self.state.current > 0)
+        for key, target in zip(pair, targets, strict=False):
+            item = self.state.subscales[key]
+            fill = draw.SELECTED if chosen == key else draw.BUTTON
+            box = pygame.Rect(target.rect)
+            pygame.draw.rect(surface, fill, box, border_radius=max(6, box.h // 20))
+            pad = box.w // 14
+            y = draw.draw_text(surface, item.label, (box.x + pad, box.y + pad), height // 16, draw.ACCENT,
+                               width=box.w - 2 * pad)
+            draw.draw_text(surface, item.definition or item.text, (box.x + pad, y + pad // 2), height // 28,
+                           width=box.w - 2 * pad)
+        if len(targets) > 2:
+            draw.draw_button(surface, targets[2].rect, "< Back", size=height // 22)
+        pygame.display.flip()
