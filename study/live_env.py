@@ -17,7 +17,7 @@ import logging
 import os
 import queue
 import threading
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +31,15 @@ from study.errors import RatingError
 from study.registry import StudyFolder
 from study.runner import TrialParts
 from study.storage import atomic_write
+from study.tlx_pairs import PairChoice
 
 __all__ = ["LiveEnvironment", "ThreadedFeed"]
 
 log = logging.getLogger(__name__)
+
+
+def _ordinal(n: int) -> str:
+    return {1: "first", 2: "second", 3: "third", 4: "fourth", 5: "fifth"}.get(n, f"{n}th")
 
 
 class ThreadedFeed:
@@ -292,24 +297,40 @@ class LiveEnvironment:
                  "then press Enter to start the trial ")
 
     def questionnaire(self, condition: str, outcome: Mapping[str, Any]) -> dict[str, int]:
-        from study.ui.questionnaire import (
-            QuestionnaireAborted,
-            import_ratings_csv,
-            run_questionnaire,
-        )
+        from study.ui.questionnaire import QuestionnaireAborted, QuestionnaireWindow, import_ratings_csv
 
         q = self.protocol.questionnaire
+        subtitle = f"Condition: {condition}"
+        if "position" in outcome:  # after all trials the participant must know which one to rate
+            subtitle += f" (the {_ordinal(int(outcome['position']))} of the {outcome['n_conditions']} you used)"
         try:
-            return run_questionnaire(q.items, q.scale, subtitle=f"Condition: {condition}",
-                                     fullscreen=self.fullscreen)
+            with QuestionnaireWindow.from_spec(q, subtitle=subtitle, fullscreen=self.fullscreen) as window:
+                return window.run()
         except QuestionnaireAborted:
             while True:  # paper forms: a checked CSV; a bad file is reported and asked for again
                 path = self.ask(f"Questionnaire closed. Path of a CSV with the {condition} ratings (item,value): ")
                 try:
-                    return import_ratings_csv(Path(path.strip()), q.items, q.scale)
+                    return import_ratings_csv(Path(path.strip()), q.items, q.scale, q.step)
                 except (RatingError, OSError) as exc:
                     log.error("%s", exc)
                     self.ask(f"{exc} -- press Enter to try again ")
+
+    def tlx_pairs(self, condition: str, pairs: Sequence[tuple[str, str]]) -> list[PairChoice]:
+        """The NASA-TLX comparisons on the participant's screen; closed: reopen, or record none."""
+        from study.ui.pairwise import PairwiseAborted, PairwiseWindow
+
+        subscales = self.protocol.questionnaire.tlx_subscales
+        while True:
+            try:
+                with PairwiseWindow(subscales, pairs, subtitle=f"Condition: {condition}",
+                                    fullscreen=self.fullscreen) as window:
+                    return window.run()
+            except PairwiseAborted as exc:
+                log.error("%s", exc)
+                answer = self.ask("Comparisons closed. Press Enter to show them again, or type 'none' if the "
+                                  "participant declines (no weighted TLX for this condition): ")
+                if answer.strip().lower() == "none":
+                    return []
 
     def interview(self) -> str:
         lines = []

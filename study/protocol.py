@@ -191,6 +191,14 @@ class QuestionnaireSpec:
     anchors: tuple[str, str]
     step: int = 1
     control: str = "buttons"
+    when: str = "after_all"
+    tlx_items: tuple[str, ...] = ()
+    pairwise_weights: bool = False
+
+    @property
+    def tlx_subscales(self) -> tuple[QuestionnaireItem, ...]:
+        """The items that are NASA-TLX subscales (``tlx_items``), in item order."""
+        return tuple(item for item in self.items if item.key in self.tlx_items)
 
     def check(self, ratings: Mapping[str, int]) -> dict[str, int]:
         """Validate a full set of answers; return them as ``{key: int}`` in item order.
@@ -207,13 +215,14 @@ class QuestionnaireSpec:
         if unknown:
             raise RatingError(f"unknown questionnaire item(s) {unknown!r}: expected items {keys}")
         lo, hi = self.scale
+        expected = f"an integer {lo}..{hi}" + (f" in steps of {self.step}" if self.step > 1 else "")
         out: dict[str, int] = {}
         for key in keys:
             if key not in ratings:
-                raise RatingError(f"rating for {key!r} is missing: expected an integer {lo}..{hi}")
+                raise RatingError(f"rating for {key!r} is missing: expected {expected}")
             value = ratings[key]
-            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-                raise RatingError(f"rating {key}={value!r} is out of range: expected an integer {lo}..{hi}")
+            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi or (value - lo) % self.step:
+                raise RatingError(f"rating {key}={value!r} is out of range: expected {expected}")
             out[key] = int(value)
         return out
 

@@ -9,8 +9,10 @@ screens). Resuming is reading ``session.json`` back:
 * ``calibrating``: an unfinished ``calib/`` is kept aside and calibration restarts;
 * ``running``: the condition's folder is kept aside as ``cond-<c>.aborted-<n>``
   (its bag recovered beside it) and the condition restarts;
-* ``questionnaire`` / ``interview``: the trial is on disk; only the ratings /
-  the notes are asked for;
+* ``questionnaire`` / ``interview``: the trials are on disk; only what is not
+  saved yet is asked for: a condition whose ratings file (or pairwise
+  comparisons file) exists is never asked again, so a kill during the
+  end-of-session questionnaires loses no submitted rating and repeats none;
 * finished conditions and an accepted calibration are reused as they are.
 """
 
@@ -19,7 +21,7 @@ from __future__ import annotations
 import io
 import csv
 import logging
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -32,6 +34,7 @@ from study.errors import StorageError
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
 from study.storage import EventLog, StudyLayout, TsvAppender, atomic_write, make_dirs, read_events
+from study.tlx_pairs import PairChoice, check_pairs, pair_sequence, write_pairs
 from study.trial import TRAJECTORY_COLUMNS, TrialOutcome, TrialRecorder, TrialSetup, run_trial
 
 __all__ = ["Environment", "TrialParts", "run_participant", "trial_outcome_from_events"]
@@ -68,6 +71,8 @@ class Environment(Protocol):
     def brief(self, condition: str, index: int, total: int) -> None: ...
 
     def questionnaire(self, condition: str, outcome: Mapping[str, Any]) -> dict[str, int]: ...
+
+    def tlx_pairs(self, condition: str, pairs: Sequence[tuple[str, str]]) -> list[PairChoice]: ...
 
     def interview(self) -> str: ...
 
@@ -180,7 +185,8 @@ def run_participant(
         else:
             if session_path.exists():
                 raise StorageError(f"participant {pid!r} already has a session: use --resume to continue it")
-            model = SessionModel(pid, list(row.condition_order), simulated=env.simulated)
+            model = SessionModel(pid, list(row.condition_order), simulated=env.simulated,
+                                 questionnaire_when=protocol.questionnaire.when)
         session = Session(model, session_path, slog)
         session.save()
         calib_paths = _calibration_files(layout, pid)
@@ -225,10 +231,7 @@ def run_participant(
                 cond = model.current
                 assert cond is not None
                 notify("questionnaire", cond)
-                outcome = trial_outcome_from_events(layout.cond_file(pid, cond, "events.jsonl"))
-                ratings = protocol.questionnaire.check(env.questionnaire(cond, outcome))
-                _write_ratings(layout.cond_file(pid, cond, "ratings.tsv"), pid, cond, ratings, env.simulated)
-                slog("ratings", condition=cond, **ratings)
+                _rate_condition(study, pid, cond, env, slog)
                 session.send("submit_ratings")
             elif state is State.INTERVIEW:
                 notify("interview", None)
@@ -238,6 +241,50 @@ def run_participant(
         return model
     finally:
         slog.close()
+
+
+def _logged(events_path: Path, kind: str, condition: str) -> bool:
+    return events_path.exists() and any(
+        e["kind"] == kind and e.get("condition") == condition for e in read_events(events_path)
+    )
+
+
+def _rate_condition(study: StudyFolder, pid: str, cond: str, env: Environment, slog: EventLog) -> None:
+    """Ask for what of one condition's questionnaire is not saved yet; each part is written atomically.
+
+    The ratings, then (with ``pairwise_weights``) the TLX comparisons (an
+    empty answer, a participant who declined, is saved as a file with no
+    rows). The questionnaire's ``outcome`` carries the trial's outcome and
+    ``position`` / ``n_conditions`` (the condition's place in the run order). A part
+    whose file exists (a resume after a kill) is kept as it is and not asked
+    again; its session event is logged if the kill came before it was.
+    """
+    layout, spec = study.layout, study.protocol.questionnaire
+    ratings_path = layout.cond_file(pid, cond, "ratings.tsv")
+    if ratings_path.exists():
+        log.info("%s %s: ratings already saved (%s); not asked again", pid, cond, ratings_path.name)
+        if not _logged(slog.path, "ratings", cond):
+            slog("ratings", condition=cond, recovered_from=ratings_path.name)
+    else:
+        order = study.require(pid).condition_order
+        outcome = {**trial_outcome_from_events(layout.cond_file(pid, cond, "events.jsonl")),
+                   "position": order.index(cond) + 1, "n_conditions": len(order)}
+        ratings = spec.check(env.questionnaire(cond, outcome))
+        _write_ratings(ratings_path, pid, cond, ratings, env.simulated)
+        slog("ratings", condition=cond, **ratings)
+    if not spec.pairwise_weights:
+        return
+    pairs_path = layout.cond_file(pid, cond, "tlx-pairs.tsv")
+    if pairs_path.exists():
+        log.info("%s %s: pairwise comparisons already saved; not asked again", pid, cond)
+        if not _logged(slog.path, "tlx_pairs", cond):
+            slog("tlx_pairs", condition=cond, recovered_from=pairs_path.name)
+        return
+    keys = [item.key for item in spec.tlx_subscales]
+    answered = env.tlx_pairs(cond, pair_sequence(keys, f"{pid}-{cond}"))
+    choices = check_pairs(answered, keys) if answered else []  # none: the participant declined
+    write_pairs(pairs_path, pid, cond, choices, env.simulated)
+    slog("tlx_pairs", condition=cond, chosen=[c.chosen for c in choices], declined=not choices)
 
 
 def _run_condition(

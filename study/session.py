@@ -3,11 +3,20 @@
 ::
 
     registered --calibrate--> calibrating --calibrated--> briefing
-    briefing --start_trial--> running --end_trial--> questionnaire
-    running --restart--> briefing                (resume after a crash: condition restarts)
-    questionnaire --submit_ratings--> briefing   (next condition), or
-    questionnaire --submit_ratings--> interview  (after the last condition)
+    briefing --start_trial--> running --end_trial--> questionnaire   (when = "after_each")
+    running --end_trial--> briefing                  (when = "after_all": next condition's trial)
+    running --end_trial--> questionnaire             (when = "after_all": after the last trial)
+    running --restart--> briefing                    (resume after a crash: condition restarts)
+    questionnaire --submit_ratings--> briefing       (after_each: next condition), or
+    questionnaire --submit_ratings--> questionnaire  (after_all: the next condition, in run order), or
+    questionnaire --submit_ratings--> interview      (every condition rated)
     interview --finish--> done
+
+``when`` is the protocol's ``[questionnaire].when``: ``"after_all"`` (the
+paper: the ratings of every condition after all three trials, one
+questionnaire per condition in the order the conditions were run) or
+``"after_each"`` (each condition rated right after its trial). It is stored in
+the model, so a resumed session keeps the timing it started with.
 
 The machine drives a separate :class:`SessionModel` (what is done, what is
 next) that is written atomically to ``session.json`` after every transition,
@@ -28,7 +37,10 @@ from typing import Any
 from study.errors import SessionStateError, StorageError
 from study.storage import atomic_write, to_json
 
-__all__ = ["TRANSITIONS", "Session", "SessionModel", "State"]
+__all__ = ["QUESTIONNAIRE_TIMINGS", "TRANSITIONS", "Session", "SessionModel", "State"]
+
+QUESTIONNAIRE_TIMINGS = ("after_all", "after_each")
+"""``[questionnaire].when``: ratings after all trials (the paper) or after each."""
 
 
 class State(StrEnum):
@@ -41,8 +53,9 @@ class State(StrEnum):
     DONE = "done"
 
 
-#: (state, event) -> next state. ``submit_ratings`` goes to BRIEFING while
-#: conditions remain (resolved in :meth:`Session.send`).
+#: (state, event) -> next state. ``end_trial`` and ``submit_ratings`` go on to
+#: whatever is next (:meth:`SessionModel.next_step`): a trial, a questionnaire
+#: or the interview.
 TRANSITIONS: dict[tuple[State, str], State] = {
     (State.REGISTERED, "calibrate"): State.CALIBRATING,
     (State.CALIBRATING, "calibrated"): State.BRIEFING,
@@ -67,9 +80,13 @@ class SessionModel:
     state : str
         Current :class:`State` value.
     completed : list of str
-        Conditions whose trial and ratings are saved, in order.
+        Conditions whose trial is finished and saved, in run order.
+    rated : list of str
+        Conditions whose ratings are saved, in the order they were rated.
     current : str or None
         The condition being briefed, run or rated.
+    questionnaire_when : {"after_all", "after_each"}
+        When the conditions are rated (the protocol's ``[questionnaire].when``).
     calibrated : bool
         True once the calibration was accepted and saved.
     restarts : dict of str to int
@@ -82,24 +99,51 @@ class SessionModel:
     condition_order: list[str]
     state: str = State.REGISTERED.value
     completed: list[str] = field(default_factory=list)
+    rated: list[str] = field(default_factory=list)
     current: str | None = None
     calibrated: bool = False
     restarts: dict[str, int] = field(default_factory=dict)
     simulated: bool = False
+    questionnaire_when: str = "after_each"
+
+    def __post_init__(self) -> None:
+        if self.questionnaire_when not in QUESTIONNAIRE_TIMINGS:
+            raise ValueError(
+                f"questionnaire_when {self.questionnaire_when!r}: expected one of {list(QUESTIONNAIRE_TIMINGS)}"
+            )
 
     @property
     def remaining(self) -> list[str]:
+        """Conditions whose trial is still to run, in order."""
         return [c for c in self.condition_order if c not in self.completed]
+
+    @property
+    def unrated(self) -> list[str]:
+        """Finished conditions without saved ratings, in run order."""
+        return [c for c in self.completed if c not in self.rated]
+
+    def next_step(self) -> tuple[State, str | None]:
+        """What follows a finished trial or a saved questionnaire: the state and its condition."""
+        if self.unrated and (self.questionnaire_when == "after_each" or not self.remaining):
+            return State.QUESTIONNAIRE, self.unrated[0]
+        if self.remaining:
+            return State.BRIEFING, self.remaining[0]
+        return State.INTERVIEW, None
 
     @classmethod
     def read(cls, path: str | Path) -> SessionModel:
+        """Read ``session.json``; a file from before ``rated`` existed (rated after each) is read as such."""
         path = Path(path)
         try:
             data = json.loads(path.read_text())
+            if "rated" not in data:  # written when "completed" meant trial and ratings saved
+                data["rated"] = list(data.get("completed", []))
+                if data.get("state") == State.QUESTIONNAIRE.value and data.get("current") not in data["rated"]:
+                    data["completed"] = [*data["rated"], data["current"]]
             return cls(**data)
         except FileNotFoundError as exc:
             raise StorageError(f"no session at {str(path)!r}: nothing to resume") from exc
-        except (json.JSONDecodeError, TypeError) as exc:
+        except (json.JSONDecodeError, TypeError, ValueError) as exc:
             raise StorageError(f"session file {str(path)!r} is not a session model: {exc}") from exc
 
 
@@ -152,14 +196,10 @@ class Session:
         elif event == "restart":
             assert m.current is not None
             m.restarts[m.current] = m.restarts.get(m.current, 0) + 1
-        elif event == "submit_ratings":
+        elif event in ("end_trial", "submit_ratings"):
             assert m.current is not None
-            m.completed.append(m.current)
-            if m.remaining:
-                target = State.BRIEFING
-                m.current = m.remaining[0]
-            else:
-                m.current = None
+            (m.completed if event == "end_trial" else m.rated).append(m.current)
+            target, m.current = m.next_step()
         m.state = target.value
         self.save()
         if self._sink is not None:

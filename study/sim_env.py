@@ -13,14 +13,16 @@ command handler.
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from interfaces.clock import Clock, ManualClock, MonotonicClock
 from study.calibration import CalibrationResult, HeadlessCalibrationUI, run_calibration
 from study.participant_sim import SimulatedParticipant
-from study.sim_ratings import answer_questionnaire
+from study.sim_ratings import SECONDS_PER_PAIR, SECONDS_PER_RATING, answer_pairs, answer_questionnaire
+from study.tlx_pairs import PairChoice
 from study.registry import StudyFolder
 from study.runner import TrialParts
 
@@ -117,9 +119,19 @@ class SimEnvironment:
         actor = self.participant.voice(self.protocol, say)
         return TrialParts(controller, link, clock, actor=actor)
 
+    def _take(self, seconds: float) -> None:
+        """With a pace, spend ``seconds`` of simulated answering time (in real time / pace)."""
+        if self.pace:
+            time.sleep(seconds / self.pace)
+
     def questionnaire(self, condition: str, outcome: Mapping[str, Any]) -> dict[str, int]:
         q = self.protocol.questionnaire
-        return answer_questionnaire(q.items, q.scale, condition, outcome, self.participant)
+        self._take(SECONDS_PER_RATING * len(q.items))
+        return answer_questionnaire(q.items, q.scale, condition, outcome, self.participant, step=q.step)
+
+    def tlx_pairs(self, condition: str, pairs: Sequence[tuple[str, str]]) -> list[PairChoice]:
+        self._take(SECONDS_PER_PAIR * len(pairs))
+        return answer_pairs(pairs, self.protocol.questionnaire.tlx_subscales, condition, self.participant)
 
     def interview(self) -> str:
         return "simulated participant: no interview (data is simulated)"

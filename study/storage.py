@@ -49,7 +49,7 @@ log = logging.getLogger(__name__)
 _ID = re.compile(r"[A-Za-z0-9]{1,16}")
 #: Event kinds after which the log is fsynced (the task boundaries).
 BOUNDARY_KINDS = frozenset(
-    {"trial_start", "trial_end", "phase", "state", "fault", "calibration", "ratings", "resume"}
+    {"trial_start", "trial_end", "phase", "state", "fault", "calibration", "ratings", "tlx_pairs", "resume"}
 )
 
 

@@ -10,16 +10,15 @@ in, the choices out); :class:`PairwiseWindow` draws it with pygame.
 
 from __future__ import annotations
 
-import itertools
 import logging
-import random
 import time
 from collections.abc import Sequence
-from typing import Any, NamedTuple, Self
+from typing import NamedTuple, Self
 
 from interfaces.sdl_events import get_events
 from study.errors import ProtocolError
 from study.protocol import QuestionnaireItem
+from study.tlx_pairs import PairChoice, pair_sequence
 from study.ui import draw
 from study.ui.draw import Rect
 from study.ui.window import Window
@@ -35,15 +34,6 @@ class PairwiseAborted(RuntimeError):
     """The window was closed (or Escape pressed) before every pair was answered."""
 
 
-class PairChoice(NamedTuple):
-    """One answered comparison: ``position`` (1-based, in the order shown), the pair as shown, the pick."""
-
-    position: int
-    first: str
-    second: str
-    chosen: str
-
-
 class PairwiseState:
     """The comparisons' order and the participant's choices.
 
@@ -51,9 +41,11 @@ class PairwiseState:
     ----------
     subscales : sequence of QuestionnaireItem
         The TLX subscales (key, label, definition), at least two.
+    pairs : sequence of (str, str), optional
+        The pairs in the order and sides to show
+        (:func:`study.tlx_pairs.pair_sequence`); default that of ``seed``.
     seed : int or str
-        Fixes the shuffled order and sides (e.g. participant and condition),
-        so a repeated run shows the same sequence.
+        Fixes the shuffled order and sides when ``pairs`` is not given.
 
     Notes
     -----
@@ -62,16 +54,19 @@ class PairwiseState:
     previous pair.
     """
 
-    def __init__(self, subscales: Sequence[QuestionnaireItem], seed: int | str = 0) -> None:
+    def __init__(
+        self, subscales: Sequence[QuestionnaireItem], pairs: Sequence[tuple[str, str]] | None = None,
+        *, seed: int | str = 0,
+    ) -> None:
         keys = [s.key for s in subscales]
         if len(keys) < 2 or len(set(keys)) != len(keys):
             raise ProtocolError(f"TLX subscales {keys!r}: expected two or more distinct items for pairwise weights")
         self.subscales = {s.key: s for s in subscales}
-        rng = random.Random(str(seed))
-        pairs = [tuple(rng.sample(pair, 2)) for pair in itertools.combinations(keys, 2)]
-        rng.shuffle(pairs)
-        self.pairs: list[tuple[str, str]] = pairs
-        self.choices: list[str | None] = [None] * len(pairs)
+        self.pairs: list[tuple[str, str]] = list(pairs) if pairs is not None else pair_sequence(keys, seed)
+        unknown = sorted({k for pair in self.pairs for k in pair} - set(keys))
+        if unknown:
+            raise ProtocolError(f"pairwise comparison of {unknown!r}: expected subscales of {keys!r}")
+        self.choices: list[str | None] = [None] * len(self.pairs)
         self.current = 0
 
     @property
@@ -137,6 +132,8 @@ class PairwiseWindow(Window):
     ----------
     subscales : sequence of QuestionnaireItem
         The TLX subscales.
+    pairs : sequence of (str, str), optional
+        The pairs in the order to show; default the order of ``seed``.
     seed : int or str
         Order of the pairs (see :class:`PairwiseState`).
     subtitle : str
@@ -148,13 +145,14 @@ class PairwiseWindow(Window):
     def __init__(
         self,
         subscales: Sequence[QuestionnaireItem],
+        pairs: Sequence[tuple[str, str]] | None = None,
         *,
         seed: int | str = 0,
         subtitle: str = "",
         size: tuple[int, int] = (1024, 768),
         fullscreen: bool = False,
     ) -> None:
-        self.state = PairwiseState(subscales, seed)
+        self.state = PairwiseState(subscales, pairs, seed=seed)
         self.subtitle = subtitle
         self.size = size
         self.fullscreen = fullscreen

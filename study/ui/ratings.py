@@ -356,6 +356,7 @@ def import_ratings_csv(
     path: str | Path,
     items: Sequence[QuestionnaireItem | Mapping[str, Any]],
     scale: Sequence[int] = (1, 10),
+    step: int = 1,
 ) -> dict[str, int]:
     """Read one paper questionnaire typed into a CSV (or TSV) file.
 
@@ -376,6 +377,8 @@ def import_ratings_csv(
         The protocol's questionnaire items (only their keys are used).
     scale : (int, int)
         Lowest and highest allowed rating, inclusive.
+    step : int
+        Spacing of the allowed ratings (5 on the standard TLX's 0..100).
 
     Returns
     -------
@@ -391,9 +394,9 @@ def import_ratings_csv(
     OSError
         When the file cannot be read.
     """
-    parsed, (low, high) = parse_items(items, scale)
+    parsed, (low, high) = parse_items(items, scale, step)
     keys = [item.key for item in parsed]
-    expected = f"an integer in {low}..{high}"
+    expected = f"an integer in {low}..{high}" + (f" in steps of {step}" if step > 1 else "")
     path = Path(path)
     text = path.read_text(encoding="utf-8-sig")
     try:
@@ -429,7 +432,7 @@ def import_ratings_csv(
             value = int(raw)
         except ValueError as exc:
             raise RatingError(f"{where}: value {raw!r} for {key!r} is not {expected}") from exc
-        if not low <= value <= high:
+        if not low <= value <= high or (value - low) % step:
             raise RatingError(f"{where}: value {value!r} for {key!r} is out of range; expected {expected}")
         found[key] = value
         first_row[key] = row

@@ -34,6 +34,54 @@ def test_full_walk_persists_every_transition(tmp_path: Path) -> None:
     assert rec.of_kind("state")[0] == {"from": "registered", "to": "calibrating", "event": "calibrate", "condition": None}
 
 
+def test_after_all_runs_every_trial_then_rates_in_run_order(tmp_path: Path) -> None:
+    rec = EventRecorder()
+    path = tmp_path / "session.json"
+    s = Session(SessionModel("P01", ["joystick", "tactile", "voice"], questionnaire_when="after_all"), path, rec)
+    for e in ["calibrate", "calibrated"]:
+        s.send(e)
+    for cond in ["joystick", "tactile", "voice"]:
+        assert s.state is State.BRIEFING and s.model.current == cond
+        s.send("start_trial")
+        s.send("end_trial")
+    assert s.model.completed == ["joystick", "tactile", "voice"] and s.model.rated == []
+    for cond in ["joystick", "tactile", "voice"]:
+        assert s.state is State.QUESTIONNAIRE and s.model.current == cond
+        assert SessionModel.read(path).current == cond  # a resume asks for this one
+        s.send("submit_ratings")
+    assert s.state is State.INTERVIEW and s.model.rated == ["joystick", "tactile", "voice"]
+    moves = [(e["from"], e["to"]) for e in rec.of_kind("state")]
+    assert moves[2:9] == [("briefing", "running"), ("running", "briefing"), ("briefing", "running"),
+                          ("running", "briefing"), ("briefing", "running"), ("running", "questionnaire"),
+                          ("questionnaire", "questionnaire")]
+
+
+def test_after_each_rates_right_after_each_trial(tmp_path: Path) -> None:
+    s = Session(SessionModel("P01", ["voice", "tactile"], questionnaire_when="after_each"), tmp_path / "s.json")
+    for e in ["calibrate", "calibrated", "start_trial", "end_trial"]:
+        s.send(e)
+    assert s.state is State.QUESTIONNAIRE and s.model.current == "voice" and s.model.remaining == ["tactile"]
+    s.send("submit_ratings")
+    assert s.state is State.BRIEFING and s.model.current == "tactile"
+
+
+def test_an_unknown_timing_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"questionnaire_when 'later': expected one of \['after_all', 'after_each'\]"):
+        SessionModel("P01", ["voice"], questionnaire_when="later")
+
+
+def test_a_session_file_from_before_rated_existed_resumes_its_questionnaire(tmp_path: Path) -> None:
+    path = tmp_path / "session.json"
+    path.write_text('{"participant_id": "P01", "condition_order": ["voice", "tactile"], "state": "questionnaire", '
+                    '"completed": ["voice"], "current": "tactile", "calibrated": true, "restarts": {}, "simulated": true}')
+    model = SessionModel.read(path)
+    assert model.completed == ["voice", "tactile"] and model.rated == ["voice"]
+    assert model.questionnaire_when == "after_each" and model.unrated == ["tactile"]
+    s = Session(model, path)
+    s.send("submit_ratings")
+    assert s.state is State.INTERVIEW
+
+
 def test_event_not_allowed_names_event_and_state(tmp_path: Path) -> None:
     s = Session(SessionModel("P01", ["voice"]), tmp_path / "s.json")
     with pytest.raises(SessionStateError, match=r"event 'start_trial' is not allowed in state 'registered'"):
