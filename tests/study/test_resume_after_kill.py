@@ -96,7 +96,8 @@ def test_kill9_mid_condition_then_resume(tmp_path: Path) -> None:
     assert session["restarts"] == {order[1]: 1}
     # finished data byte-identical
     assert _digests(out / "sub-P01" / "calib") == before["calib"]
-    assert _digests(out / "sub-P01" / f"cond-{order[0]}") == before["first"]
+    # (the first condition's ratings are added after all trials: files are only added, none changed)
+    assert before["first"].items() <= _digests(out / "sub-P01" / f"cond-{order[0]}").items()
     assert hashlib.sha256((out / "participants.tsv").read_bytes()).hexdigest() == before["participants"]
     # the interrupted condition: kept aside, its bag recovered, restarted and finished
     aside = out / "sub-P01" / f"cond-{order[1]}.aborted-1"
