@@ -119,8 +119,12 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
     if not any((study.root / pid / "calib" / f"{pid}_calib-windows.npz").exists() for pid in study.participant_ids):
         return None
     sets = load_calibration_sets(study.root)
+    included = set(study.participant_ids)  # a withdrawn participant's windows stay out unless asked for
+    participants = {pid: data for pid, data in sets.participants.items() if pid in included}
+    if not participants:
+        return None
     method = str(study.protocol.get("calibration", {}).get("method", "ck-svm"))
-    result = evaluate_participants(sets.participants, [method], list(seeds), dataset=study.root.name,
+    result = evaluate_participants(participants, [method], list(seeds), dataset=study.root.name,
                                    kind=sets.kind, test_size=test_size)
     score = result.score(study.root.name, method)
     reports = from_reports(study)
@@ -129,7 +133,7 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
     per = pd.DataFrame({
         "participant_id": list(score.participant_ids),
         "accuracy": score.per_participant,
-        "n_windows": [len(sets.participants[pid][1]) for pid in score.participant_ids],
+        "n_windows": [len(participants[pid][1]) for pid in score.participant_ids],
         "calibration_cv_accuracy": [calib.get(pid, float("nan")) for pid in score.participant_ids],
         "source": [f"{pid}_calib-windows.npz" for pid in score.participant_ids],
     })

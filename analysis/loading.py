@@ -93,7 +93,9 @@ class Study:
     protocol_sha256 : str
         sha256 of the ``protocol.toml`` bytes, computed here.
     participants : DataFrame
-        ``participants.tsv`` (``simulated`` as bool).
+        ``participants.tsv`` (``simulated`` as bool; ``status`` "active" when
+        the file has no such column), the participants analysed: withdrawn
+        ones are left out unless ``include_withdrawn``.
     ratings : DataFrame
         All ratings, long: participant_id, condition, item, value (int, raw), simulated.
     tlx_pairs : DataFrame
@@ -108,6 +110,9 @@ class Study:
         Things the reader noticed and the report should show.
     interviews : dict of str to str
         Participant id -> the experimenter's interview notes (``sub-<ID>_interview.txt``).
+    withdrawn : DataFrame
+        The ``participants.tsv`` rows of withdrawn participants left out of
+        the analysis (none with ``include_withdrawn``: they are in ``participants``).
     """
 
     root: Path
@@ -121,6 +126,7 @@ class Study:
     aborted: list[Path] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     interviews: dict[str, str] = field(default_factory=dict)
+    withdrawn: pd.DataFrame = field(default_factory=lambda: _empty(PARTICIPANT_COLUMNS))
 
     @property
     def simulated(self) -> bool:
@@ -159,13 +165,16 @@ class Study:
         return None
 
 
-def load_study(root: Path | str) -> Study:
+def load_study(root: Path | str, *, include_withdrawn: bool = False) -> Study:
     """Read and check a study folder.
 
     Parameters
     ----------
     root : path
         The study folder (holds ``dataset_description.json``).
+    include_withdrawn : bool
+        Analyse withdrawn participants too (``participants.tsv`` status
+        ``withdrawn``); by default they are left out, and a note says so.
 
     Returns
     -------
@@ -195,6 +204,13 @@ def load_study(root: Path | str) -> Study:
     notes: list[str] = []
 
     participants = _read_participants(root / "participants.tsv", conditions)
+    is_withdrawn = participants["status"] == "withdrawn"
+    withdrawn = participants[is_withdrawn].reset_index(drop=True)
+    for pid, when in zip(withdrawn["participant_id"], withdrawn["withdrawn_wall"], strict=True):
+        notes.append(f"{pid} withdrew ({when}): " + ("analysed as asked (--include-withdrawn)" if include_withdrawn
+                     else "left out of the analysis (their data is kept; --include-withdrawn analyses them)"))
+    if not include_withdrawn:
+        participants = participants[~is_withdrawn].reset_index(drop=True)
     runs: list[ConditionRun] = []
     aborted: list[Path] = []
     rating_frames: list[pd.DataFrame] = []
@@ -242,6 +258,7 @@ def load_study(root: Path | str) -> Study:
         aborted=aborted,
         notes=notes,
         interviews=interviews,
+        withdrawn=withdrawn.iloc[0:0] if include_withdrawn else withdrawn,
     )
     if not study.protocol_hash_matches:
         notes.insert(
@@ -357,6 +374,13 @@ def _read_participants(path: Path, conditions: Sequence[str]) -> pd.DataFrame:
         if sorted(names) != sorted(conditions):
             raise StudyDataError(f"{path}: condition_order {order!r} is not a permutation of {list(conditions)!r}")
     frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
+    if "status" not in frame.columns:  # written before withdrawal existed
+        frame["status"] = "active"
+    if "withdrawn_wall" not in frame.columns:
+        frame["withdrawn_wall"] = ""
+    bad = sorted(set(frame["status"]) - {"active", "withdrawn"})
+    if bad:
+        raise StudyDataError(f"{path}: status {bad[0]!r} is not 'active' or 'withdrawn'")
     return frame
 
 

@@ -155,7 +155,7 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         tables["classification_per_participant"] = classification.per_participant
         tables["classification_confusion"] = classification.confusion_frame().reset_index()
 
-    tables["participants"] = study.participants
+    tables["participants"] = pd.concat([study.participants, study.withdrawn], ignore_index=True)  # as read
     return Analysis(
         study=study,
         conditions=conditions,
@@ -221,7 +221,9 @@ def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
     return figures
 
 
-def build_report(data_dir: Path | str, out_dir: Path | str | None = None, *, evaluate: bool = True) -> Path:
+def build_report(
+    data_dir: Path | str, out_dir: Path | str | None = None, *, evaluate: bool = True, include_withdrawn: bool = False
+) -> Path:
     """Analyse the study in ``data_dir`` and write the report.
 
     Parameters
@@ -235,6 +237,8 @@ def build_report(data_dir: Path | str, out_dir: Path | str | None = None, *, eva
         Re-evaluate the recorded calibration windows offline (default), or only
         read the calibration reports (see
         :func:`analysis.classification.summarize_classification`).
+    include_withdrawn : bool
+        Analyse withdrawn participants too (by default they are left out).
 
     Returns
     -------
@@ -243,7 +247,7 @@ def build_report(data_dir: Path | str, out_dir: Path | str | None = None, *, eva
     """
     from analysis.html import render_report
 
-    study = load_study(data_dir)
+    study = load_study(data_dir, include_withdrawn=include_withdrawn)
     out = Path(out_dir) if out_dir is not None else default_out_dir(data_dir)
     (out / "tables").mkdir(parents=True, exist_ok=True)
     result = analyze(study, evaluate=evaluate)

@@ -3,16 +3,19 @@
 For ``n`` conditions the square has ``n`` rows when ``n`` is even and ``2n``
 rows (the square and its mirror) when ``n`` is odd, so that every condition
 appears equally often in every position and follows every other condition
-equally often. For the pilot's three conditions that is six orders; participant
-``k`` (0-based order of enrolment) gets row ``k mod 6``, so a study should
-recruit in multiples of six.
+equally often. For the pilot's three conditions that is six orders; a new
+participant gets the row the fewest active (not withdrawn) participants use,
+the lowest such row on a tie (:func:`next_row`). Without withdrawals that is
+row ``k mod 6`` for the ``k``-th participant (0-based); a withdrawn
+participant's row goes to the next registration, so the design stays
+balanced. A study should recruit in multiples of six.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-__all__ = ["balanced_latin_square", "condition_order", "participant_count_warning"]
+__all__ = ["balanced_latin_square", "condition_order", "next_row", "participant_count_warning", "row_usage"]
 
 
 def balanced_latin_square(conditions: Sequence[str]) -> list[tuple[str, ...]]:
@@ -48,6 +51,38 @@ def condition_order(conditions: Sequence[str], order_index: int) -> tuple[str, .
         raise ValueError(f"participant order index {order_index!r}: expected an integer >= 0")
     rows = balanced_latin_square(conditions)
     return rows[order_index % len(rows)]
+
+
+def row_usage(conditions: Sequence[str], orders: Sequence[Sequence[str]]) -> list[int]:
+    """How many of ``orders`` (the active participants' condition orders) use each row of the square.
+
+    Raises
+    ------
+    ValueError
+        If an order is not a row of the square (naming it).
+    """
+    rows = balanced_latin_square(conditions)
+    counts = [0] * len(rows)
+    for order in orders:
+        try:
+            counts[rows.index(tuple(order))] += 1
+        except ValueError:
+            raise ValueError(f"condition order {list(order)!r} is not a row of the balanced Latin square") from None
+    return counts
+
+
+def next_row(conditions: Sequence[str], orders: Sequence[Sequence[str]]) -> tuple[int, tuple[str, ...]]:
+    """The row (index, order) for the next participant: the least-used one, the lowest on a tie.
+
+    Parameters
+    ----------
+    orders : sequence of sequence of str
+        The condition orders of the participants who count (active ones:
+        a withdrawn participant's row is free again).
+    """
+    counts = row_usage(conditions, orders)
+    index = counts.index(min(counts))
+    return index, balanced_latin_square(conditions)[index]
 
 
 def participant_count_warning(conditions: Sequence[str], n_participants: int) -> str | None:

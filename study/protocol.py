@@ -25,6 +25,7 @@ from study.errors import ProtocolError
 __all__ = [
     "CONTROLLERS",
     "CalibrationSpec",
+    "ParticipantField",
     "Protocol",
     "QuestionnaireItem",
     "QuestionnaireSpec",
@@ -228,6 +229,31 @@ class QuestionnaireSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class ParticipantField:
+    """One field recorded about each participant at registration (``[participants].fields``).
+
+    ``levels`` are the allowed answers (empty: any one-line text); ``"n/a"``
+    (not given, or declined) is always allowed.
+    """
+
+    key: str
+    description: str
+    levels: tuple[str, ...] = ()
+
+    def check(self, value: str) -> str:
+        """The value, stripped, if it is allowed; else a ParticipantError naming both."""
+        from study.errors import ParticipantError
+
+        text = str(value).strip()
+        if text == "n/a" or (text and not self.levels and "\t" not in text and "\n" not in text):
+            return text
+        if text in self.levels:
+            return text
+        expected = f"one of {list(self.levels) + ['n/a']}" if self.levels else "one line of text, or n/a"
+        raise ParticipantError(f"participant field {self.key} = {value!r}: expected {expected}")
+
+
+@dataclass(frozen=True, slots=True)
 class Protocol:
     """A validated protocol file.
 
@@ -248,6 +274,7 @@ class Protocol:
     calibration: CalibrationSpec
     task: TaskSpec
     questionnaire: QuestionnaireSpec
+    participant_fields: tuple[ParticipantField, ...] = ()
 
     def section(self, name: str) -> Mapping[str, Any]:
         """A top-level table (``"room"``, ``"robot"``, ``"safety"``) as a mapping."""

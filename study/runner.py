@@ -30,7 +30,7 @@ from interfaces.clock import Clock, MonotonicClock
 from interfaces.types import Controller, RobotLink
 from study.bag import BagRecorder, recover_bag
 from study.calibration import CalibrationResult, load_model
-from study.errors import StorageError
+from study.errors import ParticipantError, StorageError
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
 from study.storage import EventLog, StudyLayout, TsvAppender, atomic_write, make_dirs, read_events
@@ -172,6 +172,11 @@ def run_participant(
     """
     row = study.require(participant_id)
     pid = row.participant_id
+    if not row.active:
+        raise ParticipantError(
+            f"participant {pid!r} withdrew ({row.withdrawn_wall}): their data is kept and their session is "
+            "not continued; register a new ID for a new participant"
+        )
     layout = study.layout
     protocol = study.protocol
     session_path = layout.session_json(pid)

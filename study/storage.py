@@ -22,7 +22,7 @@ import os
 import re
 import tempfile
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +33,8 @@ from study.errors import ParticipantError, StorageError
 
 __all__ = [
     "BOUNDARY_KINDS",
+    "PARTICIPANT_COLUMNS",
+    "PARTICIPANT_STATUSES",
     "EventLog",
     "ParticipantRow",
     "StudyLayout",
@@ -285,21 +287,56 @@ class TsvAppender:
         self._file.close()
 
 
+PARTICIPANT_STATUSES = ("active", "withdrawn")
+
+
 @dataclass(frozen=True, slots=True)
 class ParticipantRow:
-    """One line of ``participants.tsv``."""
+    """One line of ``participants.tsv``.
 
-    participant_id: str  # bare ID, without "sub-"
+    Attributes
+    ----------
+    participant_id : str
+        Bare ID, without ``sub-``.
+    order_index : int
+        Order of registration, 0-based (unique).
+    condition_order : tuple of str
+        The participant's row of the balanced Latin square.
+    simulated : bool
+    status : {"active", "withdrawn"}
+        A withdrawn participant's data is kept; the analysis leaves them out
+        by default and their Latin-square row goes to the next registration.
+    withdrawn_wall : str
+        When they withdrew (ISO 8601 UTC), else "". The reason is kept in the
+        participant's folder (``sub-<ID>_withdrawal.json``), not in this
+        table, which is what a shared dataset carries.
+    info : mapping of str to str
+        The protocol's participant fields (``[participants].fields``: age
+        band, handedness, ...), ``"n/a"`` when not given.
+    """
+
+    participant_id: str
     order_index: int
     condition_order: tuple[str, ...]
     simulated: bool
+    status: str = "active"
+    withdrawn_wall: str = ""
+    info: Mapping[str, str] = field(default_factory=dict)
+
+    @property
+    def active(self) -> bool:
+        return self.status == "active"
 
 
-_PARTICIPANT_COLUMNS = ("participant_id", "order_index", "condition_order", "simulated")
+PARTICIPANT_COLUMNS = ("participant_id", "order_index", "condition_order", "simulated", "status", "withdrawn_wall")
 
 
 def read_participants(path: str | Path) -> list[ParticipantRow]:
-    """Read ``participants.tsv`` (empty list when the file does not exist)."""
+    """Read ``participants.tsv`` (empty list when the file does not exist).
+
+    A file written before ``status`` existed reads as every participant
+    active; columns beyond :data:`PARTICIPANT_COLUMNS` are the participant fields.
+    """
     path = Path(path)
     if not path.exists():
         return []
@@ -312,18 +349,29 @@ def read_participants(path: str | Path) -> list[ParticipantRow]:
                     order_index=int(rec["order_index"]),
                     condition_order=tuple(rec["condition_order"].split(",")),
                     simulated=rec["simulated"].lower() == "true",
+                    status=rec.get("status") or "active",
+                    withdrawn_wall=rec.get("withdrawn_wall") or "",
+                    info={k: v for k, v in rec.items() if k not in PARTICIPANT_COLUMNS},
                 )
             )
     return rows
 
 
-def write_participants(path: str | Path, rows: Sequence[ParticipantRow]) -> Path:
-    """Rewrite ``participants.tsv`` atomically."""
+def write_participants(path: str | Path, rows: Sequence[ParticipantRow], fields: Sequence[str] = ()) -> Path:
+    """Rewrite ``participants.tsv`` atomically.
+
+    ``fields`` are the participant fields' columns, in order (the protocol's
+    ``[participants].fields``); any other field a row carries follows them. A
+    missing value is written ``n/a``.
+    """
+    columns = list(fields) + [k for r in rows for k in r.info if k not in fields]
+    columns = list(dict.fromkeys(columns))
     buf = io.StringIO()
     w = csv.writer(buf, delimiter="\t", lineterminator="\n")
-    w.writerow(_PARTICIPANT_COLUMNS)
+    w.writerow([*PARTICIPANT_COLUMNS, *columns])
     for r in rows:
-        w.writerow([f"sub-{r.participant_id}", r.order_index, ",".join(r.condition_order), str(r.simulated).lower()])
+        w.writerow([f"sub-{r.participant_id}", r.order_index, ",".join(r.condition_order), str(r.simulated).lower(),
+                    r.status, r.withdrawn_wall, *(r.info.get(k, "n/a") for k in columns)])
     return atomic_write(path, buf.getvalue())
 
 
@@ -350,6 +398,15 @@ class StudyLayout:
     @property
     def participants(self) -> Path:
         return self.root / "participants.tsv"
+
+    @property
+    def participants_sidecar(self) -> Path:
+        """``participants.json``: what each column of ``participants.tsv`` means (BIDS)."""
+        return self.root / "participants.json"
+
+    def withdrawal(self, pid: str) -> Path:
+        """``sub-<ID>/sub-<ID>_withdrawal.json``: when and why a participant withdrew."""
+        return self.sub(pid) / f"sub-{pid}_withdrawal.json"
 
     def sub(self, pid: str) -> Path:
         return self.root / f"sub-{validate_participant_id(pid)}"

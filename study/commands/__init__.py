@@ -13,4 +13,6 @@ COMMANDS: dict[str, str] = {
     "fake-stretch": "study.commands.fake_stretch",
     "voice": "study.commands.voice",
     "bench": "study.commands.bench",
+    "participant": "study.commands.participant",
+    "status": "study.commands.status",
 }

@@ -20,9 +20,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+    parser.add_argument(
+        "--include-withdrawn", action="store_true",
+        help="analyse withdrawn participants too (by default their data is kept but left out)",
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     from analysis.report import build_report
 
-    path = build_report(args.data_dir, args.out, evaluate=args.evaluate)
+    path = build_report(args.data_dir, args.out, evaluate=args.evaluate, include_withdrawn=args.include_withdrawn)
     print(path)
     return 0
