@@ -220,6 +220,9 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     return (
         "<h2>Questionnaire ratings</h2>"
         + (_figure(figures["ratings"]) if "ratings" in figures else "")
+        + ("<p>The bars are the paper's Fig. 5 (right). Below, every participant's own scores: with a handful "
+           "of participants a mean can hide that they disagree.</p>" + _figure(figures["ratings_participants"])
+           if "ratings_participants" in figures else "")
         + f"<p>Scores are oriented so that higher is better: items marked \N{DAGGER} ({_e(inverted)}) are "
           f"inverted as {low + high} \N{MINUS SIGN} x on the {low}..{high} scale (which items, from the protocol's "
           "<code>[questionnaire]</code>). Mean \N{PLUS-MINUS SIGN} sample standard deviation (n \N{MINUS SIGN} 1).</p>"
@@ -302,6 +305,59 @@ def _task_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     )
 
 
+def _order_section(result: Analysis) -> str:
+    """Order (position) effects: the metrics by run position, the Friedman test, the design's balance."""
+    from analysis.order_effects import position_label
+
+    items = {i.key: i.display for i in rating_items(result.study.protocol)}
+    labels = items | {"raw_tlx": "Raw TLX", "weighted_tlx": "Weighted TLX"} | {
+        k: f"{m.label} ({m.unit})" for k, m in METRICS.items()}
+    summary = result.tables["position_summary"]
+    k = len(result.conditions)
+    rows = []
+    for metric in dict.fromkeys(summary["metric"]):
+        row = {"metric": labels.get(metric, metric)}
+        for pos in range(1, k + 1):
+            s = summary[(summary["metric"] == metric) & (summary["position"] == pos)].iloc[0]
+            row[position_label(pos)] = f"{_num(s['mean'])} \N{PLUS-MINUS SIGN} {_num(s['std'])}"
+        rows.append(row)
+    balance = result.tables["position_balance"].copy()
+    balance["condition"] = balance["condition"].map(_cond)
+    counts = balance.drop(columns="condition").to_numpy()
+    balanced = bool(counts.size) and counts.min() == counts.max()
+    verdict = ("Every condition ran equally often in every position, so a position effect adds variance but "
+               "does not bias the comparison of conditions." if balanced else
+               "<strong>The design is not balanced</strong> (the number of participants is not a multiple of the "
+               "Latin square's rows, or some withdrew): a position effect can bias the comparison of conditions.")
+    return (
+        "<h2>Order (position) effects</h2>"
+        "<p>The same metrics grouped by the run position instead of the condition (1st, 2nd, 3rd run of each "
+        "participant, from <code>participants.tsv</code> condition_order), with the within-subject Friedman test "
+        "across positions: learning or fatigue over the session, whatever the interface. " + verdict + "</p>"
+        + _table(balance.rename(columns={"condition": "runs per position"}))
+        + _table(pd.DataFrame(rows))
+        + _table(_friedman_table(result.position_friedman, labels))
+        + "<p>Tables: tables/position_summary.csv, position_friedman.csv, position_balance.csv.</p>"
+    )
+
+
+def _timelines_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
+    shots = [f for name, f in figures.items() if name.startswith("timelines/")]
+    if not shots:
+        return ""
+    body = "".join(f"<details><summary>{_e(f.name.removeprefix('timelines/'))}</summary>{_figure(f)}</details>"
+                   for f in shots)
+    return (
+        f"<h2>Per-run timelines</h2><details><summary>One figure per participant ({len(shots)}): speed, intents, "
+        "phases, e-stops and faults over time</summary><p>Each run in the participant's run order, two panels: "
+        "linear speed (m/s) and yaw rate (rad/s), commanded (what left the safety gate, blue) and measured "
+        "(odometry, orange). Along the top of the speed panel the emitted intents (tactile: coloured spans, turn "
+        "left blue, turn right orange, speed up green, stop vermilion; voice: a tick per recognised command); "
+        "phases dashed grey, e-stops and other safety stops red, faults dotted black. From each run's "
+        f"trajectory table and event log (figures/timelines/).</p>{body}</details>"
+    )
+
+
 def _paper_reference(method: str) -> str:
     from analysis.evaluation import PAPER_TABLE_I
 
@@ -355,7 +411,8 @@ def _provenance(result: Analysis) -> str:
     return (
         "<h2>Provenance</h2>"
         f"<p>Read only from <code>{_e(result.study.root)}</code>: dataset_description.json, protocol.toml, "
-        "participants.tsv, each condition's events JSONL, bag and trajectory CSV and ratings TSV, and the "
+        "participants.tsv, each condition's events JSONL, bag and trajectory CSV, ratings TSV (and TLX comparisons), "
+        "and the "
         "calibration reports.</p>"
         f"<p>Tables written: {_e(files)}.</p>"
         f"<p>Python {_e(platform.python_version())}; {_e(', '.join(versions))}.</p>"
@@ -369,7 +426,9 @@ def render_report(result: Analysis, figures: Sequence[FigureFile]) -> str:
         _first_screen(result)
         + _ratings_section(result, by_name)
         + _task_section(result, by_name)
+        + _order_section(result)
         + _classification_section(result, by_name)
+        + _timelines_section(result, by_name)
         + _interviews(result)
         + _provenance(result)
         + "</main>"

@@ -24,6 +24,7 @@ __all__ = [
     "ordered_conditions",
     "participant_colors",
     "ratings_bar_chart",
+    "ratings_paired_plot",
     "task_metric_plot",
     "trajectory_panel",
 ]
@@ -94,6 +95,47 @@ def ratings_bar_chart(
     ax.set_yticks(range(0, scale[1] + 1, 2))
     ax.set_ylabel(f"Score ({scale[0]}-{scale[1]}, higher is better)")
     ax.legend(loc="upper center", ncols=len(conditions), frameon=False, bbox_to_anchor=(0.5, 1.12))
+    ax.grid(axis="y", alpha=0.3)
+    ax.set_axisbelow(True)
+    return ax
+
+
+def ratings_paired_plot(
+    ax: Axes,
+    scored: pd.DataFrame,
+    *,
+    conditions: Sequence[str] = PAPER_ORDER,
+    colors: Mapping[str, Any] | None = None,
+    scale: tuple[int, int] = (1, 10),
+    title: str = "",
+) -> Axes:
+    """One metric: every participant's score per condition, joined across conditions, and the mean.
+
+    Parameters
+    ----------
+    scored : DataFrame
+        One metric's rows: participant_id, condition, score (higher is better).
+    colors : mapping, optional
+        Participant id -> colour (:func:`participant_colors`), the same as in
+        the trajectory figure.
+    """
+    conditions = [c for c in conditions if c in set(scored["condition"])]
+    wide = scored.pivot_table(index="participant_id", columns="condition", values="score", aggfunc="first")
+    wide = wide.reindex(columns=conditions)
+    colors = participant_colors(list(wide.index)) if colors is None else colors
+    x = np.arange(len(conditions))
+    offsets = np.linspace(-0.12, 0.12, max(len(wide), 1)) if len(wide) > 1 else np.zeros(1)
+    for (pid, row), dx in zip(wide.iterrows(), offsets, strict=True):
+        ax.plot(x + dx, row.to_numpy(dtype=float), color=colors.get(pid, "grey"), linewidth=0.9, alpha=0.8,
+                marker="o", markersize=3.5, markeredgecolor="black", markeredgewidth=0.4)
+    means = wide.mean(axis=0).to_numpy(dtype=float)
+    ax.hlines(means, x - 0.28, x + 0.28, colors="black", linewidth=2.0, zorder=4)
+    ax.set_xticks(x, [_label(c) for c in conditions], fontsize=8)
+    ax.set_ylim(scale[0] - 0.05 * (scale[1] - scale[0]), scale[1] + 0.05 * (scale[1] - scale[0]))
+    ax.set_xlim(-0.5, len(conditions) - 0.5)
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.tick_params(axis="y", labelsize=7)
     ax.grid(axis="y", alpha=0.3)
     ax.set_axisbelow(True)
     return ax

@@ -21,9 +21,11 @@ from matplotlib.lines import Line2D
 from analysis import plots
 from analysis.classification import ClassificationSummary, summarize_classification
 from analysis.loading import Study, load_study
+from analysis.order_effects import position_balance, position_effects
 from analysis.ratings import oriented_ratings, summarize_ratings
 from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
 from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
+from analysis.timelines import Timeline, run_timeline, timeline_plot
 from analysis.tlx import raw_tlx, weighted_tlx
 
 __all__ = ["Analysis", "FigureFile", "analyze", "build_report", "default_out_dir"]
@@ -54,6 +56,10 @@ class Analysis:
     classification : ClassificationSummary or None
     n_complete : int
         Participants with ratings in every condition (the n of the rating tests).
+    position_friedman : list of FriedmanResult
+        Order (position) effect per metric: run position as the factor.
+    timelines : dict
+        (participant, condition) -> :class:`~analysis.timelines.Timeline`.
     """
 
     study: Study
@@ -64,6 +70,8 @@ class Analysis:
     traces: dict[tuple[str, str], Trace]
     classification: ClassificationSummary | None
     n_complete: int
+    position_friedman: list[FriedmanResult] = field(default_factory=list)
+    timelines: dict[tuple[str, str], Timeline] = field(default_factory=dict)
     room: object = None
     generated: str = field(default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
 
@@ -149,6 +157,15 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     tables["task_friedman"] = _results_frame(f_task)
     tables["task_wilcoxon"] = _results_frame(w_task)
 
+    # order (position) effects: the same metrics by run position
+    positions_long = pd.concat([tests_long, task_long], ignore_index=True)
+    positions, f_positions = position_effects(positions_long, study.participants, len(conditions))
+    tables["position_summary"] = positions
+    tables["position_friedman"] = _results_frame(f_positions)
+    tables["position_balance"] = position_balance(study.participants, conditions).reset_index()
+    timelines = {(r.participant_id, r.condition): run_timeline(r, traces.get((r.participant_id, r.condition)))
+                 for r in study.runs}
+
     # classification
     classification = summarize_classification(study, evaluate=evaluate)
     if classification is not None:
@@ -165,6 +182,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         traces=traces,
         classification=classification,
         n_complete=n_complete,
+        position_friedman=f_positions,
+        timelines=timelines,
         room=room,
     )
 
@@ -172,14 +191,61 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
 # --- figures ------------------------------------------------------------------
 
 
-def _save(fig: Figure, name: str, title: str, out: Path) -> FigureFile:
+def _save(fig: Figure, name: str, title: str, out: Path, *, svg: bool = True, dpi: int = 150) -> FigureFile:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=150, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     png = buf.getvalue()
-    paths = (out / f"{name}.png", out / f"{name}.svg")
+    paths = (out / f"{name}.png", out / f"{name}.svg") if svg else (out / f"{name}.png",)
+    paths[0].parent.mkdir(parents=True, exist_ok=True)
     paths[0].write_bytes(png)
-    fig.savefig(paths[1], format="svg", bbox_inches="tight")
+    if svg:
+        fig.savefig(paths[1], format="svg", bbox_inches="tight")
     return FigureFile(name, title, png, paths)
+
+
+def _ratings_participants_figure(result: Analysis, out: Path) -> FigureFile:
+    study, conditions = result.study, result.conditions
+    scored = result.tables["ratings_per_participant"]
+    labels = dict(zip(scored["item"], scored["label"], strict=False))
+    items = list(dict.fromkeys(result.tables["ratings_summary"]["item"]))
+    cols = min(4, max(1, len(items)))
+    rows = -(-len(items) // cols)
+    fig = Figure(figsize=(2.5 * cols + 0.6, 2.3 * rows + 0.3), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    colors = plots.participant_colors(study.participant_ids)
+    scale = tuple(study.protocol["questionnaire"]["scale"])
+    for ax, item in zip(axes, items, strict=False):
+        plots.ratings_paired_plot(ax, scored[scored["item"] == item], conditions=conditions, colors=colors,
+                                  scale=scale, title=labels.get(item, item))
+    for ax in axes[len(items):]:
+        ax.set_visible(False)
+    handles = [Line2D([], [], color=colors[pid], marker="o", markersize=4, label=pid.removeprefix("sub-"))
+               for pid in study.participant_ids]
+    fig.legend(handles=handles, loc="outside right upper", fontsize=7, title="participant", title_fontsize=7)
+    fig.supylabel("score (higher is better)", fontsize=8)
+    return _save(fig, "ratings_participants", "Every participant's scores, joined across conditions "
+                 "(black bar: mean; \u2020 inverted)", out)
+
+
+def _timeline_figures(result: Analysis, out: Path) -> list[FigureFile]:
+    """One PNG per participant: their runs in run order, two panels each (figures/timelines/)."""
+    protocol = result.study.protocol
+    figures = []
+    orders = dict(zip(result.study.participants["participant_id"], result.study.participants["condition_order"],
+                      strict=True))
+    for pid in result.study.participant_ids:
+        order = [c.strip() for c in str(orders[pid]).split(",")]
+        runs = [(c, result.timelines[(pid, c)]) for c in order if (pid, c) in result.timelines]
+        if not runs:
+            continue
+        fig = Figure(figsize=(9.0, 2.2 * len(runs) + 0.3), layout="constrained")
+        axes = fig.subplots(2 * len(runs), 1, gridspec_kw={"height_ratios": [1.3, 1.0] * len(runs)})
+        for k, (condition, timeline) in enumerate(runs):
+            cond = protocol.get("conditions", {}).get(condition, {})
+            timeline_plot(axes[2 * k : 2 * k + 2], timeline, limits=cond,
+                          title=f"{k + 1}. {plots.CONDITION_LABELS.get(condition, condition)}")
+        figures.append(_save(fig, f"timelines/{pid}", f"{pid}: runs in run order", out, svg=False, dpi=90))
+    return figures
 
 
 def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
@@ -192,6 +258,8 @@ def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
     plots.ratings_bar_chart(fig.subplots(), result.tables["ratings_summary"], conditions=conditions,
                             scale=tuple(study.protocol["questionnaire"]["scale"]))
     figures.append(_save(fig, "ratings", "Questionnaire ratings (mean and standard deviation; \u2020 inverted)", out))
+    if not result.tables["ratings_per_participant"].empty:
+        figures.append(_ratings_participants_figure(result, out))
 
     fig = Figure(figsize=(10.0, 5.6), layout="constrained")
     axes = fig.subplots(2, 3).ravel()
@@ -218,6 +286,7 @@ def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
         plots.confusion_matrix_plot(fig.subplots(), c.confusion, c.labels,
                                     title=f"{c.method}, summed over {len(c.per_participant)} participants")
         figures.append(_save(fig, "confusion", "Aggregated confusion matrix", out))
+    figures += _timeline_figures(result, out)
     return figures
 
 

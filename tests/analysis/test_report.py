@@ -34,8 +34,23 @@ def test_files(report):
         assert (out / "figures" / f"{name}.svg").read_text().lstrip().startswith("<?xml")
     for name in ("ratings_per_participant", "ratings_summary", "raw_tlx_per_participant", "ratings_friedman",
                  "ratings_wilcoxon", "task_metrics_per_run", "task_metrics_summary", "task_friedman",
-                 "task_wilcoxon", "classification_per_participant", "classification_confusion", "participants"):
+                 "task_wilcoxon", "classification_per_participant", "classification_confusion", "participants",
+                 "position_summary", "position_friedman", "position_balance"):
         assert (out / "tables" / f"{name}.csv").exists(), name
+    assert (out / "figures" / "ratings_participants.png").stat().st_size > 5000
+    assert sorted(p.name for p in (out / "figures" / "timelines").glob("*.png")) == [
+        f"sub-P0{i}.png" for i in range(1, 5)]
+
+
+def test_report_sections_for_reviewers(report):
+    _, text = report
+    ratings = text[text.index("<h2>Questionnaire ratings</h2>"): text.index("<h2>Task metrics</h2>")]
+    assert ratings.index('alt="Questionnaire ratings') < ratings.index('alt="Every participant')  # Fig. 5 first
+    order = text[text.index("<h2>Order (position) effects</h2>"): text.index("<h2>Intent classification</h2>")]
+    assert "The design is not balanced" in order  # 4 participants over 6 orders
+    timelines = text[text.index("<h2>Per-run timelines</h2>"):]
+    assert timelines.startswith("<h2>Per-run timelines</h2><details><summary>")  # folded
+    assert timelines.count('<img alt="sub-P0') == 4
 
 
 def test_tables_trace_to_participants(report):
@@ -70,7 +85,7 @@ def test_self_contained(report):
     _, text = report
     assert not re.search(r"""(src|href)=["']?(https?:|//|file:)""", text)
     images = re.findall(r'src="data:image/png;base64,([^"]+)"', text)
-    assert len(images) == 4
+    assert len(images) == 5 + 4  # ratings, paired ratings, task metrics, trajectories, confusion; 4 timelines
     assert all(base64.b64decode(i)[:4] == b"\x89PNG" for i in images)
     assert "<script" not in text
 
