@@ -387,6 +387,7 @@ def _read_participants(path: Path, conditions: Sequence[str]) -> pd.DataFrame:
 def _read_ratings(path: Path, pid: str, condition: str, protocol: Mapping[str, Any]) -> pd.DataFrame:
     frame = _read_tsv(path, RATING_COLUMNS)
     low, high = protocol["questionnaire"]["scale"]
+    step = int(protocol["questionnaire"].get("step", 1))
     keys = {item["key"] for item in protocol["questionnaire"]["items"]}
     bad_ids = set(frame["participant_id"]) - {pid}
     if bad_ids:
@@ -398,9 +399,11 @@ def _read_ratings(path: Path, pid: str, condition: str, protocol: Mapping[str, A
     if unknown:
         raise StudyDataError(f"{path}: item {sorted(unknown)!r} is not in the protocol's {sorted(keys)!r}")
     values = pd.to_numeric(frame["value"], errors="coerce")
-    bad = frame["value"][values.isna() | (values % 1 != 0) | (values < low) | (values > high)].tolist()
+    off_step = (values - low) % step != 0
+    bad = frame["value"][values.isna() | (values % 1 != 0) | (values < low) | (values > high) | off_step].tolist()
     if bad:
-        raise StudyDataError(f"{path}: value {bad[0]!r} is not an integer in {low}..{high}")
+        steps = f" in steps of {step}" if step > 1 else ""
+        raise StudyDataError(f"{path}: value {bad[0]!r} is not an integer in {low}..{high}{steps}")
     if frame["item"].duplicated().any():
         raise StudyDataError(f"{path}: item {frame['item'][frame['item'].duplicated()].iloc[0]!r} rated twice")
     frame["value"] = values.astype(int)

@@ -91,8 +91,9 @@ def ratings_bar_chart(
             error_kw={"elinewidth": 0.8},
         )
     ax.set_xticks(x, labels, rotation=20, ha="right")
-    ax.set_ylim(0, scale[1] + 1)
-    ax.set_yticks(range(0, scale[1] + 1, 2))
+    span = scale[1] - scale[0]
+    ax.set_ylim(min(0, scale[0]), scale[1] + max(1, span // 9))
+    ax.set_yticks(range(min(0, scale[0]), scale[1] + 1, 2 if span <= 10 else 10 * max(1, span // 50)))
     ax.set_ylabel(f"Score ({scale[0]}-{scale[1]}, higher is better)")
     ax.legend(loc="upper center", ncols=len(conditions), frameon=False, bbox_to_anchor=(0.5, 1.12))
     ax.grid(axis="y", alpha=0.3)

@@ -41,6 +41,12 @@ CONTROLLERS: dict[str, tuple[str, str]] = {
     "voice": ("interfaces.voice", "VoiceConfig"),
 }
 _PHASES = ("start", "reached_table", "picked_bottle", "returned")
+SPLITS = ("paper", "nested-cv")
+"""``[calibration].split``: the paper's 80/20 split, or nested cross-validation on all windows."""
+QUESTIONNAIRE_CONTROLS = ("buttons", "slider")
+QUESTIONNAIRE_TIMINGS = ("after_all", "after_each")
+TLX_SUBSCALES = ("mental", "physical", "temporal", "performance", "effort", "frustration")
+"""The NASA-TLX subscales' keys (the default of ``[questionnaire].tlx_items``)."""
 
 
 class _Section:
@@ -132,6 +138,12 @@ class CalibrationSpec:
 
     ``window_samples`` (= round(window_s * sample_rate_hz), 45 in the pilot) is
     the resampled length of every window the classifier is trained on.
+    ``split`` is how the accuracy shown at calibration is measured and what
+    the session uses: ``"paper"`` (Section III-B: shuffle, train on 80 % of
+    the windows, 160 of 200, report the accuracy on the other 40; the model
+    trained on the 160 drives the trial) or ``"nested-cv"`` (train on all
+    windows; the accuracy is ``cv_folds``-fold cross-validation of the whole
+    training, search included).
     """
 
     intents: tuple[Intent, ...]
@@ -142,6 +154,7 @@ class CalibrationSpec:
     rest_between_samples_s: float
     method: str
     cv_folds: int
+    split: str = "paper"
 
     @property
     def window_samples(self) -> int:
@@ -374,9 +387,13 @@ def load_protocol(path: str | Path, *, check_controllers: bool = True) -> Protoc
         rest_between_samples_s=ca.number("rest_between_samples_s", strict=False),
         method=ca.string("method"),
         cv_folds=ca.integer("cv_folds", minimum=2, default=5),
+        split=ca.string("split", choices=SPLITS, default="paper"),
     )
     if calibration.cv_folds > calibration.samples_per_intent:
         raise ca.fail("cv_folds", calibration.cv_folds, f"at most samples_per_intent ({calibration.samples_per_intent})")
+    if calibration.split == "paper" and calibration.samples_per_intent < 5:
+        raise ca.fail("samples_per_intent", calibration.samples_per_intent,
+                      "at least 5 with split = 'paper' (one test window per intent in the 20 %)")
 
     ta = _Section(file, "task", top.get("task", "a [task] table"))
     phases = ta.strings("phases", choices=_PHASES)
@@ -398,39 +415,8 @@ def load_protocol(path: str | Path, *, check_controllers: bool = True) -> Protoc
         phase_keys=MappingProxyType(phase_keys),
     )
 
-    qu = _Section(file, "questionnaire", top.get("questionnaire", "a [questionnaire] table"))
-    scale = qu.get("scale", "[low, high] integers")
-    if (
-        not isinstance(scale, list)
-        or len(scale) != 2
-        or not all(isinstance(v, int) and not isinstance(v, bool) for v in scale)
-        or scale[0] >= scale[1]
-    ):
-        raise qu.fail("scale", scale, "[low, high] integers with low < high")
-    raw_items = qu.get("items", "a list of {key, label, text, inverted} tables")
-    if not isinstance(raw_items, list) or not raw_items:
-        raise qu.fail("items", raw_items, "a non-empty list of {key, label, text, inverted} tables")
-    items = []
-    for i, entry in enumerate(raw_items):
-        it = _Section(file, f"questionnaire.items[{i}]", entry)
-        inverted = it.get("inverted", "true or false")
-        if not isinstance(inverted, bool):
-            raise it.fail("inverted", inverted, "true or false")
-        key = it.string("key")
-        if not key.isidentifier():
-            raise it.fail("key", key, "a snake_case identifier")
-        items.append(QuestionnaireItem(key, it.string("label"), it.string("text"), inverted))
-    if len({item.key for item in items}) != len(items):
-        raise qu.fail("items", [item.key for item in items], "distinct keys")
-    anchors = qu.get("anchors", "two strings", ["Very low", "Very high"])
-    if not isinstance(anchors, list) or len(anchors) != 2 or not all(isinstance(a, str) for a in anchors):
-        raise qu.fail("anchors", anchors, "two strings [low end, high end]")
-    questionnaire = QuestionnaireSpec(
-        scale=(scale[0], scale[1]),
-        items=tuple(items),
-        instructions=qu.string("instructions", default="Please rate the control method you just used."),
-        anchors=(anchors[0], anchors[1]),
-    )
+    questionnaire = _questionnaire(_Section(file, "questionnaire", top.get("questionnaire", "a [questionnaire] table")))
+    participant_fields = _participant_fields(file, top.get("participants", "a [participants] table", {}))
     for name in ("room", "robot", "safety"):
         _Section(file, name, top.get(name, f"a [{name}] table"))
 
@@ -442,6 +428,7 @@ def load_protocol(path: str | Path, *, check_controllers: bool = True) -> Protoc
         calibration=calibration,
         task=task,
         questionnaire=questionnaire,
+        participant_fields=participant_fields,
     )
     if check_controllers:
         for name in study.conditions:
@@ -450,3 +437,89 @@ def load_protocol(path: str | Path, *, check_controllers: bool = True) -> Protoc
             except ImportError:
                 continue  # that controller is not installed here; reported when used
     return protocol
+
+
+def _anchors(section: _Section, default: Any) -> tuple[str, str] | None:
+    value = section.get("anchors", "two strings", default)
+    if value is None:
+        return None
+    if not isinstance(value, list) or len(value) != 2 or not all(isinstance(a, str) and a for a in value):
+        raise section.fail("anchors", value, "two strings [low end, high end]")
+    return (value[0], value[1])
+
+
+def _questionnaire(qu: _Section) -> QuestionnaireSpec:
+    """``[questionnaire]``: the scale and its step, the items, the wording, when and how it is asked."""
+    scale = qu.get("scale", "[low, high] integers")
+    if (
+        not isinstance(scale, list)
+        or len(scale) != 2
+        or not all(isinstance(v, int) and not isinstance(v, bool) for v in scale)
+        or scale[0] >= scale[1]
+    ):
+        raise qu.fail("scale", scale, "[low, high] integers with low < high")
+    step = qu.integer("step", minimum=1, default=1)
+    if (scale[1] - scale[0]) % step:
+        raise qu.fail("step", step, f"a step dividing high - low = {scale[1] - scale[0]}")
+    raw_items = qu.get("items", "a list of {key, label, text, inverted} tables")
+    if not isinstance(raw_items, list) or not raw_items:
+        raise qu.fail("items", raw_items, "a non-empty list of {key, label, text, inverted} tables")
+    items = []
+    for i, entry in enumerate(raw_items):
+        it = _Section(qu.file, f"questionnaire.items[{i}]", entry)
+        inverted = it.get("inverted", "true or false")
+        if not isinstance(inverted, bool):
+            raise it.fail("inverted", inverted, "true or false")
+        key = it.string("key")
+        if not key.isidentifier():
+            raise it.fail("key", key, "a snake_case identifier")
+        definition = it.get("definition", "a string", "")
+        if not isinstance(definition, str):
+            raise it.fail("definition", definition, "a string")
+        items.append(QuestionnaireItem(key, it.string("label"), it.string("text"), inverted,
+                                       anchors=_anchors(it, None), definition=definition))
+    keys = [item.key for item in items]
+    if len(set(keys)) != len(items):
+        raise qu.fail("items", keys, "distinct keys")
+    default_tlx = [k for k in keys if k in TLX_SUBSCALES]
+    tlx_items = qu.get("tlx_items", "a list of item keys", default_tlx)
+    if not isinstance(tlx_items, list) or not set(tlx_items) <= set(keys) or len(set(tlx_items)) != len(tlx_items):
+        raise qu.fail("tlx_items", tlx_items, f"a list of distinct item keys from {keys}")
+    pairwise = qu.get("pairwise_weights", "true or false", False)
+    if not isinstance(pairwise, bool):
+        raise qu.fail("pairwise_weights", pairwise, "true or false")
+    if pairwise and len(tlx_items) < 2:
+        raise qu.fail("pairwise_weights", pairwise, "false unless tlx_items names two or more items")
+    return QuestionnaireSpec(
+        scale=(scale[0], scale[1]),
+        items=tuple(items),
+        instructions=qu.string("instructions", default="Please rate the control method you just used."),
+        anchors=_anchors(qu, ["Very low", "Very high"]) or ("Very low", "Very high"),
+        step=step,
+        control=qu.string("control", choices=QUESTIONNAIRE_CONTROLS, default="buttons"),
+        when=qu.string("when", choices=QUESTIONNAIRE_TIMINGS, default="after_all"),
+        tlx_items=tuple(k for k in keys if k in tlx_items),
+        pairwise_weights=pairwise,
+    )
+
+
+def _participant_fields(file: Path, table: Any) -> tuple[ParticipantField, ...]:
+    """``[participants].fields``: what is recorded about each participant at registration."""
+    section = _Section(file, "participants", table)
+    raw = section.get("fields", "a list of {key, description, levels} tables", [])
+    if not isinstance(raw, list):
+        raise section.fail("fields", raw, "a list of {key, description, levels} tables")
+    fields = []
+    reserved = ("participant_id", "order_index", "condition_order", "simulated", "status", "withdrawn_wall")
+    for i, entry in enumerate(raw):
+        f = _Section(file, f"participants.fields[{i}]", entry)
+        key = f.string("key")
+        if not key.isidentifier() or key in reserved:
+            raise f.fail("key", key, f"a snake_case identifier other than {list(reserved)}")
+        levels = f.get("levels", "a list of strings", [])
+        if not isinstance(levels, list) or not all(isinstance(v, str) and v.strip() for v in levels):
+            raise f.fail("levels", levels, "a list of non-empty strings (empty list: free text)")
+        fields.append(ParticipantField(key, f.string("description"), tuple(levels)))
+    if len({f.key for f in fields}) != len(fields):
+        raise section.fail("fields", [f.key for f in fields], "distinct keys")
+    return tuple(fields)

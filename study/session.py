@@ -35,12 +35,10 @@ from pathlib import Path
 from typing import Any
 
 from study.errors import SessionStateError, StorageError
+from study.protocol import QUESTIONNAIRE_TIMINGS
 from study.storage import atomic_write, to_json
 
-__all__ = ["QUESTIONNAIRE_TIMINGS", "TRANSITIONS", "Session", "SessionModel", "State"]
-
-QUESTIONNAIRE_TIMINGS = ("after_all", "after_each")
-"""``[questionnaire].when``: ratings after all trials (the paper) or after each."""
+__all__ = ["TRANSITIONS", "Session", "SessionModel", "State"]
 
 
 class State(StrEnum):

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from study.errors import ProtocolError, RatingError
-from study.protocol import QuestionnaireItem
+from study.protocol import QUESTIONNAIRE_CONTROLS, QuestionnaireItem
 from study.ui.draw import Rect, layout_row
 
 __all__ = [
@@ -86,7 +86,7 @@ def parse_items(
     return tuple(parsed), (int(scale[0]), int(scale[1]))
 
 
-CONTROLS = ("buttons", "slider")
+CONTROLS = QUESTIONNAIRE_CONTROLS
 """How a rating is given: one button per value, or a scale line (:class:`QuestionnaireState`)."""
 
 
