@@ -34,7 +34,7 @@ class ClassificationSummary:
     ----------
     per_participant : DataFrame
         participant_id, accuracy (0..1), n_windows, source (the file read); after an
-        offline evaluation also calibration_cv_accuracy (from the report).
+        offline evaluation also calibration_accuracy (from the report).
     confusion : ndarray of shape (5, 5)
         Sum over participants; rows true intent, columns predicted, labels 0..4.
     labels : list of str
@@ -89,13 +89,13 @@ def from_reports(study: Study) -> ClassificationSummary | None:
         try:
             report = json.loads(path.read_text(encoding="utf-8"))
             confusion = np.asarray(report["confusion"], dtype=float)
-            accuracy = float(report["cv_accuracy"])
+            accuracy = float(report["accuracy"] if "accuracy" in report else report["cv_accuracy"])  # older reports
         except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-            raise StudyDataError(f"{path}: expected JSON with 'cv_accuracy' and 'confusion': {exc}") from exc
+            raise StudyDataError(f"{path}: expected JSON with 'accuracy' (or 'cv_accuracy') and 'confusion': {exc}") from exc
         if confusion.shape != total.shape or np.any(confusion < 0) or np.any(confusion % 1):
             raise StudyDataError(f"{path}: confusion of shape {confusion.shape} is not a 5 x 5 matrix of counts")
         if not 0.0 <= accuracy <= 1.0:
-            raise StudyDataError(f"{path}: cv_accuracy {accuracy!r} is not in 0..1")
+            raise StudyDataError(f"{path}: accuracy {accuracy!r} is not in 0..1")
         total += confusion.astype(np.int64)
         rows.append({"participant_id": pid, "accuracy": accuracy, "n_windows": int(confusion.sum()),
                      "source": path.name})
@@ -112,7 +112,7 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
     Uses ``analysis.evaluation`` (the paper's protocol: per participant, a
     stratified 80/20 split per seed, the classifier's own search inside ``fit``).
     The calibration-time accuracy from each report is kept beside it in
-    ``calibration_cv_accuracy``. None when no participant has windows.
+    ``calibration_accuracy``. None when no participant has windows.
     """
     from analysis.evaluation import evaluate_participants, load_calibration_sets
 
@@ -134,7 +134,7 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
         "participant_id": list(score.participant_ids),
         "accuracy": score.per_participant,
         "n_windows": [len(participants[pid][1]) for pid in score.participant_ids],
-        "calibration_cv_accuracy": [calib.get(pid, float("nan")) for pid in score.participant_ids],
+        "calibration_accuracy": [calib.get(pid, float("nan")) for pid in score.participant_ids],
         "source": [f"{pid}_calib-windows.npz" for pid in score.participant_ids],
     })
     source = (f"offline evaluation of the recorded calibration windows (analysis.evaluation: stratified "

@@ -371,13 +371,16 @@ def _classification_section(result: Analysis, figures: dict[str, FigureFile]) ->
         return "<h2>Intent classification</h2><p>No calibration reports in this study.</p>"
     per = c.per_participant.copy()
     extra = ""
-    if "calibration_cv_accuracy" in per:
-        cv = per["calibration_cv_accuracy"].dropna()
+    if "calibration_accuracy" in per:
+        cv = per["calibration_accuracy"].dropna()
         if cv.size:
-            extra = (f" At calibration time the study's own cross-validation gave {cv.mean():.4f} "
+            split = result.study.protocol.get("calibration", {}).get("split", "nested-cv")
+            how = ("on the 20 % of windows held out of the paper's 80/20 split" if split == "paper"
+                   else "by cross-validation of the whole training")
+            extra = (f" At calibration time the study measured {cv.mean():.4f} "
                      f"\N{PLUS-MINUS SIGN} {_num(float(cv.std(ddof=1)) if cv.size > 1 else float('nan'), 4)} "
-                     "(calibration_cv_accuracy, from the calibration reports).")
-        per["calibration_cv_accuracy"] = per["calibration_cv_accuracy"].map(lambda v: _num(float(v), 4))
+                     f"{how} (calibration_accuracy, from the calibration reports).")
+        per["calibration_accuracy"] = per["calibration_accuracy"].map(lambda v: _num(float(v), 4))
     per["accuracy"] = per["accuracy"].map(lambda v: f"{v:.4f}")
     return (
         "<h2>Intent classification</h2>"

@@ -5,8 +5,10 @@ The flow (``[calibration]`` of the protocol gives every number)::
     for each intent, in the protocol's prompt order:
         "ready" countdown (countdown_s)
         samples_per_intent x ( "recording" window_s, then "rest" rest_between_samples_s )
-    train make_intent_classifier(method) on the windows (its own hyperparameter search)
-    cross-validate the whole training (cv_folds stratified folds, search inside each fold)
+    split = "paper" (Section III-B): shuffle, train make_intent_classifier(method) on 80 %
+        (160 of 200, stratified by intent; its own hyperparameter search inside), score the other 40
+    split = "nested-cv": train on all windows; cross-validate the whole training
+        (cv_folds stratified folds, search inside each fold)
     show accuracy + per-class confusion -> accept, redo one intent's samples, or abort
 
 Time is driven by the frames' own stamps, so the same code captures from the
@@ -91,7 +93,9 @@ class CalibrationUI(Protocol):
         intent_index: int | None = None, n_intents: int | None = None,
     ) -> list[str]: ...
 
-    def ask_accept(self, cv_accuracy: float, confusion: Any, *, labels: Sequence[str] | None = None) -> Any: ...
+    def ask_accept(
+        self, accuracy: float, confusion: Any, *, labels: Sequence[str] | None = None, what: str = ...
+    ) -> Any: ...
 
 
 class _Decision(NamedTuple):
@@ -106,7 +110,7 @@ class HeadlessCalibrationUI:
     Parameters
     ----------
     decide : callable, optional
-        ``decide(cv_accuracy, confusion, labels, attempt) -> (action, intent)``;
+        ``decide(accuracy, confusion, labels, attempt) -> (action, intent)``;
         default: accept.
     """
 
@@ -122,12 +126,14 @@ class HeadlessCalibrationUI:
             log.debug("calibration prompt: %s %s %d/%d", *key, total)
         return []
 
-    def ask_accept(self, cv_accuracy: float, confusion: Any, *, labels: Sequence[str] | None = None) -> _Decision:
+    def ask_accept(self, accuracy: float, confusion: Any, *, labels: Sequence[str] | None = None,
+                   what: str = "Accuracy") -> _Decision:
         self.attempt += 1
         names = list(labels) if labels is not None else [i.value for i in INTENT_LABELS]
+        log.debug("calibration result: %s %.3f", what, accuracy)
         if self.decide is None:
             return _Decision("accept")
-        action, intent = self.decide(cv_accuracy, np.asarray(confusion), names, self.attempt)
+        action, intent = self.decide(accuracy, np.asarray(confusion), names, self.attempt)
         return _Decision(action, intent)
 
 
@@ -227,44 +233,68 @@ def _hyperparameters(model: Any) -> dict[str, Any]:
 def train_and_report(
     X: NDArray[np.floating], y: NDArray[np.int64], spec: CalibrationSpec, *, random_state: int | None = 0
 ) -> tuple[Any, dict[str, Any]]:
-    """Fit the protocol's classifier on all windows and cross-validate the whole procedure.
+    """Fit the protocol's classifier and measure its accuracy the protocol's way (``spec.split``).
 
-    The cross-validation refits the factory's estimator (its hyperparameter
-    search included) inside each of ``spec.cv_folds`` stratified folds, so the
-    accuracy is an honest estimate for unseen windows.
+    ``"paper"``: the windows are shuffled and split 80 / 20, stratified by
+    intent (``train_test_split(..., test_size=0.2, stratify=y,
+    random_state=random_state)``, the split ``tacnav evaluate`` makes for
+    seed ``random_state``); the classifier (its hyperparameter search inside
+    ``fit``) is trained on the 80 % and is the model the session uses; the
+    accuracy and confusion are those of the 20 % it never saw.
+    ``"nested-cv"``: the model is fitted on all windows and the accuracy is
+    ``spec.cv_folds``-fold stratified cross-validation of the whole training
+    (search refitted inside each fold).
 
     Returns
     -------
     model : estimator
-        Fitted on all windows.
+        The fitted classifier (on the 80 %, or on all windows).
     report : dict
-        ``cv_accuracy``, ``confusion`` (5 x 5, rows true, cols predicted),
-        ``per_class_recall``, ``hyperparameters``, ``grip_threshold``,
-        ``method``, ``cv_folds``, ``n_windows``, ``fit_s``.
+        ``accuracy``, ``split``, ``accuracy_source`` (in words),
+        ``confusion`` (5 x 5, rows true, cols predicted), ``per_class_recall``,
+        ``hyperparameters``, ``grip_threshold``, ``method``, ``n_windows``,
+        ``fit_s``; ``"paper"`` also ``n_train``, ``test_indices`` (into the
+        saved windows); ``"nested-cv"`` also ``cv_folds``.
     """
-    from sklearn.model_selection import StratifiedKFold, cross_val_predict
+    from sklearn.model_selection import StratifiedKFold, cross_val_predict, train_test_split
 
     from interfaces.tactile import make_intent_classifier
     from interfaces.tactile.controller import grip_threshold_from_calibration
 
+    extra: dict[str, Any]
     t = time.perf_counter()
-    model = make_intent_classifier(spec.method, random_state=random_state).fit(X, y)
-    fit_s = time.perf_counter() - t
-    folds = StratifiedKFold(spec.cv_folds, shuffle=True, random_state=random_state)
-    pred = cross_val_predict(make_intent_classifier(spec.method, random_state=random_state), X, y, cv=folds)
-    confusion = _confusion(y, np.asarray(pred, dtype=np.int64))
+    if spec.split == "paper":
+        index = np.arange(len(y))
+        train, test = train_test_split(index, test_size=0.2, stratify=y, random_state=random_state)
+        model = make_intent_classifier(spec.method, random_state=random_state).fit(X[train], y[train])
+        fit_s = time.perf_counter() - t
+        truth, pred = y[test], np.asarray(model.predict(X[test]), dtype=np.int64)
+        source = f"test set of the paper's 80/20 split ({len(test)} windows the model never saw)"
+        extra = {"n_train": int(len(train)), "test_indices": sorted(int(i) for i in test)}
+    else:
+        model = make_intent_classifier(spec.method, random_state=random_state).fit(X, y)
+        fit_s = time.perf_counter() - t
+        folds = StratifiedKFold(spec.cv_folds, shuffle=True, random_state=random_state)
+        truth = y
+        pred = np.asarray(cross_val_predict(make_intent_classifier(spec.method, random_state=random_state), X, y,
+                                            cv=folds), dtype=np.int64)
+        source = f"{spec.cv_folds}-fold cross-validation of the whole training (search inside each fold)"
+        extra = {"cv_folds": spec.cv_folds}
+    confusion = _confusion(truth, pred)
     totals = confusion.sum(axis=1)
     report = {
-        "cv_accuracy": float(np.trace(confusion) / confusion.sum()),
+        "accuracy": float(np.trace(confusion) / confusion.sum()),
+        "split": spec.split,
+        "accuracy_source": source,
         "confusion": confusion.tolist(),
         "labels": [i.value for i in INTENT_LABELS],
         "per_class_recall": [float(confusion[k, k] / totals[k]) if totals[k] else None for k in range(len(totals))],
         "hyperparameters": _hyperparameters(model),
         "grip_threshold": float(grip_threshold_from_calibration(X)),
         "method": spec.method,
-        "cv_folds": spec.cv_folds,
         "n_windows": int(len(y)),
         "fit_s": fit_s,
+        **extra,
     }
     return model, report
 
@@ -373,9 +403,11 @@ def run_calibration(
     redos: list[str] = []
     for attempt in range(1, max_attempts + 1):
         model, report = train_and_report(X, y, spec, random_state=random_state)
-        sink("calibration", step="trained", attempt=attempt, cv_accuracy=report["cv_accuracy"])
-        log.info("calibration attempt %d: CV accuracy %.3f", attempt, report["cv_accuracy"])
-        decision = ui.ask_accept(report["cv_accuracy"], np.asarray(report["confusion"]), labels=report["labels"])
+        sink("calibration", step="trained", attempt=attempt, accuracy=report["accuracy"], split=spec.split)
+        log.info("calibration attempt %d: accuracy %.3f (%s)", attempt, report["accuracy"], report["accuracy_source"])
+        label = "Accuracy on the held-out 20 %" if spec.split == "paper" else "Cross-validated accuracy"
+        decision = ui.ask_accept(report["accuracy"], np.asarray(report["confusion"]), labels=report["labels"],
+                                 what=label)
         action, which = decision[0], decision[1]
         if action == "accept":
             break
@@ -403,5 +435,5 @@ def run_calibration(
     atomic_write(paths["windows"], buf.getvalue())
     save_model(model, paths["model"])
     atomic_write(paths["report"], json.dumps(report, indent=2) + "\n")
-    sink("calibration", step="accepted", cv_accuracy=report["cv_accuracy"], redone=redos)
+    sink("calibration", step="accepted", accuracy=report["accuracy"], redone=redos)
     return CalibrationResult(X, y, t_start, model, report, dict(paths))

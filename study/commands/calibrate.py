@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from study.commands.registration import add_info_argument
+
 HELP = "calibrate a participant (prompts, capture, CK-SVM training, accept/redo); the session resumes after it"
 
 
@@ -17,12 +19,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--simulate-participant", action="store_true",
                         help="a simulated participant follows the prompts (needs --sensor sim; no windows)")
     parser.add_argument("--seed", type=int, default=0, help="with --simulate-participant: its seed")
+    add_info_argument(parser)
     parser.add_argument("--fullscreen", action="store_true", help="prompts fill the display")
 
 
 def run(args: argparse.Namespace) -> int:
     import json
+    import sys
 
+    from study.commands.registration import participant_info
     from study.demo import DEFAULT_PROTOCOL
     from study.errors import ParticipantError
     from study.protocol import load_protocol
@@ -41,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     row = study.find(pid)
     resume = row is not None
     if row is None:
-        row = study.register(pid, simulated=simulated)
+        row = study.register(pid, simulated=simulated, info=participant_info(
+            protocol.participant_fields, args.info, ask=None if simulated or not sys.stdin.isatty() else input))
     elif study.layout.calib_file(pid, "report.json").exists():
         raise ParticipantError(
             f"participant {pid!r} is already calibrated ({study.layout.calib_dir(pid)}); "
@@ -59,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     run_participant(study, pid, env, resume=resume and study.layout.session_json(pid).exists(),
                     until=State.BRIEFING)
     report = json.loads(study.layout.calib_file(pid, "report.json").read_text())
-    print(f"calibration of {pid}: cross-validated accuracy {100 * report['cv_accuracy']:.1f} % "
+    print(f"calibration of {pid}: accuracy {100 * report['accuracy']:.1f} % ({report['accuracy_source']}) "
           f"({report['method']}, {report['n_windows']} windows); saved in {study.layout.calib_dir(pid)}")
     print(f"next: tacnav session --protocol {protocol.path} --participant {pid} --robot ... --resume")
     return 0

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from study.commands.registration import add_info_argument
+
 HELP = "run one participant's session: calibration, the conditions in counterbalanced order, questionnaires"
 
 
@@ -25,6 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --simulate-participant: run K times faster than real time (0 = as fast as possible)")
     parser.add_argument("--seed", type=int, default=0, help="with --simulate-participant: its seed")
     parser.add_argument("--domain", type=int, default=None, help="DDS domain id for --robot dds")
+    add_info_argument(parser)
     parser.add_argument("--fullscreen", action="store_true", help="participant screens fill the display")
 
 
@@ -32,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
     import logging
     import sys
 
+    from study.commands.registration import participant_info
     from study.errors import ParticipantError
     from study.protocol import load_protocol
     from study.registry import StudyFolder
@@ -55,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
             raise ParticipantError(
                 f"participant {pid!r} already exists in {str(out)!r}: use --resume to continue, or a new ID"
             )
-        row = study.register(pid, simulated=simulated)
+        row = study.register(pid, simulated=simulated, info=participant_info(
+            protocol.participant_fields, args.info, ask=None if simulated or not sys.stdin.isatty() else input))
         n = len(study.participants())
         from study.counterbalance import participant_count_warning
 

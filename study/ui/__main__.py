@@ -84,12 +84,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.screen == "console":
         _preview_console(protocol, args)
     elif args.screen == "questionnaire":
+        from study.protocol import load_protocol
         from study.ui.questionnaire import QuestionnaireAborted, QuestionnaireWindow
 
-        spec = protocol["questionnaire"]
-        window = QuestionnaireWindow(spec["items"], spec["scale"], instructions=spec.get("instructions", ""),
-                                     anchors=spec.get("anchors", ("Very low", "Very high")),
-                                     subtitle="(preview)", fullscreen=args.fullscreen)
+        spec = load_protocol(args.protocol, check_controllers=False).questionnaire
+        window = QuestionnaireWindow.from_spec(spec, subtitle="(preview)", fullscreen=args.fullscreen)
         try:
             print(window.open().run())
         except QuestionnaireAborted as exc:

@@ -191,6 +191,7 @@ class CalibrationScreen(Window):
         self.size = size
         self.fullscreen = fullscreen
         self.instructions = dict(DEFAULT_INSTRUCTIONS if instructions is None else instructions)
+        self._accuracy_label = "Cross-validated accuracy"  # set by ask_accept
         self.title = title
         self._surface: Any = None
         self._created = False
@@ -283,7 +284,7 @@ class CalibrationScreen(Window):
         page = prompt_layout(n, (width, height))
         unit = page["unit"]
         draw.draw_text(surface, "Calibration result", (unit, unit), int(unit * 1.4), draw.MUTED)
-        draw.draw_text(surface, f"Cross-validated accuracy: {100 * cv_accuracy:.1f} %", (unit, int(unit * 3)),
+        draw.draw_text(surface, f"{self._accuracy_label}: {100 * cv_accuracy:.1f} %", (unit, int(unit * 3)),
                        int(unit * 2.2), draw.ACCENT)
         draw.draw_text(surface, "rows: intent asked for; columns: predicted (counts); last column: recall",
                        (unit, page["header"][0].y - unit), int(unit * 0.8), draw.MUTED)
@@ -350,6 +351,7 @@ class CalibrationScreen(Window):
         confusion: ArrayLike,
         *,
         labels: Sequence[str] | None = None,
+        what: str = "Cross-validated accuracy",
         fps: float = 30.0,
         timeout_s: float | None = None,
     ) -> CalibrationDecision:
@@ -363,6 +365,9 @@ class CalibrationScreen(Window):
             Counts, rows the intent asked for, columns the prediction.
         labels : sequence of str, optional
             Row / column intents; default the five intents in label order 0..4.
+        what : str
+            How the accuracy was measured, shown before it ("Accuracy on the
+            held-out 20 %" for the paper's split).
         fps : float
             Redraw rate, Hz.
         timeout_s : float, optional
@@ -379,6 +384,7 @@ class CalibrationScreen(Window):
         if not 0.0 <= float(cv_accuracy) <= 1.0:
             raise ValueError(f"cross-validated accuracy {cv_accuracy!r}: expected a fraction in 0..1")
         matrix = check_confusion(confusion, names)
+        self._accuracy_label = what
         state = AcceptPromptState(names)
         clock = pygame.time.Clock()
         deadline = None if timeout_s is None else time.monotonic() + timeout_s

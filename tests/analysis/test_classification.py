@@ -52,7 +52,7 @@ def test_offline_evaluation_of_the_recorded_windows(fresh_study):
     assert per["participant_id"].tolist() == ["sub-P01", "sub-P02"]
     assert per["n_windows"].tolist() == [200, 200]
     # the report's accuracies are kept beside the fresh ones
-    assert per["calibration_cv_accuracy"].tolist() == pytest.approx([0.91, 0.905])
+    assert per["calibration_accuracy"].tolist() == pytest.approx([0.91, 0.905])
     # the fixture's intents are separable blobs: the CK-SVM gets the held-out 20 % right
     assert per["accuracy"].min() >= 0.9
     assert summary.confusion.sum() == 2 * 40  # 20 % of 200 windows per participant, one seed

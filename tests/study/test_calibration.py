@@ -68,7 +68,7 @@ def test_redo_one_intent_then_accept_and_save(spec, tmp_path: Path) -> None:  # 
     assert steps == ["captured", "trained", "redo", "trained", "accepted"]
     report = json.loads(paths["report"].read_text())
     assert report["redone_intents"] == ["stop"] and report["simulated"] is True
-    assert np.asarray(report["confusion"]).sum() == 40 and 0.0 <= report["cv_accuracy"] <= 1.0
+    assert np.asarray(report["confusion"]).sum() == 8 and 0.0 <= report["accuracy"] <= 1.0
     assert report["grip_threshold"] > 0
     with np.load(paths["windows"]) as data:
         assert data["X"].shape == (40, 45, 11, 5) and data["y"].tolist() == result.y.tolist()
@@ -83,3 +83,35 @@ def test_abort(spec, tmp_path: Path) -> None:  # noqa: ANN001
     with pytest.raises(CalibrationError, match="'abort' by the experimenter"):
         run_calibration(lambda i: person.calibration_source(spec, i), spec, ui, paths, simulated=True)
     assert not paths["report"].exists()
+
+
+@pytest.fixture(scope="module")
+def windows(spec):  # noqa: ANN001, ANN201
+    person = SimulatedParticipant(2, seed=5)
+    X, y, _ = capture_windows(person.calibration_source(spec, None), spec, HeadlessCalibrationUI())
+    return X, y
+
+
+def test_paper_split_trains_on_80_percent_and_scores_the_rest_as_evaluate_does(spec, windows) -> None:  # noqa: ANN001
+    from analysis.evaluation import evaluate_participants
+    from study.calibration import train_and_report
+
+    X, y = windows
+    model, report = train_and_report(X, y, spec, random_state=3)
+    test = np.asarray(report["test_indices"])
+    assert report["split"] == "paper" and report["n_train"] == 32 and len(test) == 8
+    assert sorted(np.bincount(y[test], minlength=5).tolist()) == [1, 1, 2, 2, 2]  # stratified: 8 x 20 % = 1.6 each
+    assert np.asarray(report["confusion"]).sum() == 8
+    assert report["accuracy"] == pytest.approx(float(np.mean(model.predict(X[test]) == y[test])))
+    # the same split and seed as `tacnav evaluate --seeds 1` would use for seed 3: the same accuracy
+    result = evaluate_participants({"sub-X": (X.astype(np.float64), y)}, ["ck-svm"], [3], dataset="d", kind="synthetic")
+    assert result.score("d", "ck-svm").per_participant[0] == pytest.approx(report["accuracy"])
+
+
+def test_nested_cv_fits_on_all_windows_and_cross_validates(spec, windows) -> None:  # noqa: ANN001
+    from study.calibration import train_and_report
+
+    X, y = windows
+    _, report = train_and_report(X, y, dataclasses.replace(spec, split="nested-cv"), random_state=0)
+    assert report["split"] == "nested-cv" and report["cv_folds"] == 4 and "test_indices" not in report
+    assert np.asarray(report["confusion"]).sum() == 40

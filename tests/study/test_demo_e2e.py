@@ -63,7 +63,7 @@ def test_calibration_windows(demo: Path) -> None:
         assert data["X"].shape == (200, 45, 11, 5) and data["X"].dtype == np.float32
         assert np.bincount(data["y"]).tolist() == [40] * 5
     report = json.loads((demo / "sub-S01" / "calib" / "sub-S01_calib-report.json").read_text())
-    assert 0.5 < report["cv_accuracy"] <= 1.0 and np.asarray(report["confusion"]).sum() == 200
+    assert 0.5 < report["accuracy"] <= 1.0 and np.asarray(report["confusion"]).sum() == 40  # the held-out 20 %
     assert report["simulated"] is True
 
 

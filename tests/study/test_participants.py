@@ -108,3 +108,23 @@ def test_participant_withdraw_and_status_commands(tmp_path: Path, capsys: pytest
     assert "next participant: row 1, order joystick, tactile, voice" in out
     assert main(["status", str(tmp_path / "nothing")]) != 0
     assert "is not a study folder" in capsys.readouterr().err
+
+
+def test_info_from_the_command_line_and_the_terminal() -> None:
+    from study.commands.registration import participant_info
+
+    answers = iter(["both", "right", ""])  # a wrong answer is asked again; an empty free text too
+    asked: list[str] = []
+
+    def ask(prompt: str) -> str:
+        asked.append(prompt)
+        return next(answers, "n/a")
+
+    info = participant_info(FIELDS, ["age_band=30-44"], ask=ask)
+    assert info == {"age_band": "30-44", "handedness": "right", "notes": "n/a"}
+    assert asked[0] == "Dominant hand [left / right / ambidextrous / n/a]: " and asked[-1].startswith("Free text [text, or n/a]")
+    assert participant_info(FIELDS, [], ask=None) == {}  # not interactive: nothing asked, the study fills n/a
+    with pytest.raises(ParticipantError, match=r"--info 'age_band:65\+': expected KEY=VALUE"):
+        participant_info(FIELDS, ["age_band:65+"], ask=None)
+    with pytest.raises(ParticipantError, match=r"--info 'shoe': not a field of the protocol's \[participants\]"):
+        participant_info(FIELDS, ["shoe=42"], ask=None)
