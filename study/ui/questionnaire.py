@@ -274,14 +274,14 @@ class QuestionnaireWindow(Window):
         chosen = self.state.value_of(index)
         if chosen is None:
             draw.draw_text(surface, "Tap the line, or drag along it", (int((centres[0] + centres[-1]) / 2),
-                           int(y - band.h * 0.4)), int(size * 0.6), draw.MUTED, anchor="midbottom")
+                           int(y - band.h * 0.3)), int(size * 0.6), draw.MUTED, anchor="midbottom")
         else:
             x = centres[values.index(chosen)]
             radius = max(8, band.h // 6)
             pygame.draw.circle(surface, draw.SELECTED, (int(x), y), radius)
             if index == self.state.current:
                 pygame.draw.circle(surface, draw.ACCENT, (int(x), y), radius, width=3)
-            draw.draw_text(surface, str(chosen), (int(x), int(y - band.h * 0.4)), int(size * 1.1), draw.ACCENT,
+            draw.draw_text(surface, str(chosen), (int(x), int(y - band.h * 0.3)), int(size * 0.9), draw.ACCENT,
                            anchor="midbottom")
 
     def _draw_single(self, surface: Any, page: dict[str, Any], base: int) -> None:

@@ -314,7 +314,7 @@ def layout(state: QuestionnaireState, size: tuple[int, int]) -> dict[str, Any]:
     if state.one_at_a_time:
         base = height // 18
         text_rect = Rect(margin, int(height * 0.13), inner, int(height * 0.36))
-        buttons_y = int(height * 0.52)
+        buttons_y = int(height * (0.57 if state.control == "slider" else 0.52))  # room for a definition above
         first = len(targets)
         for value, rect in zip(state.values, layout_row(margin, buttons_y, inner, height // 7, n_values, gap), strict=True):
             targets.append(Target(rect, Action("rate", state.current, value)))
