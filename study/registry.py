@@ -21,7 +21,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from study.counterbalance import next_row, participant_count_warning
-from study.errors import ParticipantError, StorageError
+from study.errors import DataRefusalError, ParticipantError, ParticipantExistsError, UsageError
 from study.protocol import Protocol
 from study.storage import (
     EventLog,
@@ -86,7 +86,7 @@ class StudyFolder:
 
         Raises
         ------
-        StorageError
+        DataRefusalError
             If ``root`` holds a study made with another protocol file, or is a
             non-empty folder that is not a study.
         """
@@ -94,14 +94,14 @@ class StudyFolder:
         if layout.description.exists():
             desc = json.loads(layout.description.read_text())
             if desc.get("protocol_sha256") != protocol.sha256:
-                raise StorageError(
+                raise DataRefusalError(
                     f"study folder {str(layout.root)!r} was made with protocol sha256 "
                     f"{desc.get('protocol_sha256')!r}, not {protocol.sha256!r} ({protocol.path}): "
                     "use a new folder for a changed protocol"
                 )
             return cls(layout, protocol, bool(desc.get("simulated", simulated)))
         if layout.root.exists() and any(layout.root.iterdir()):
-            raise StorageError(f"{str(layout.root)!r} is not empty and not a study folder: choose another --out")
+            raise DataRefusalError(f"{str(layout.root)!r} is not empty and not a study folder: choose another --out")
         make_dirs(layout.root)
         atomic_write(layout.protocol_copy, protocol.path.read_bytes())
         atomic_write(
@@ -135,14 +135,14 @@ class StudyFolder:
 
         Raises
         ------
-        StorageError
+        UsageError
             If ``root`` is not a study folder.
         """
         from study.protocol import load_protocol
 
         layout = StudyLayout(Path(root))
         if not layout.description.exists() or not layout.protocol_copy.exists():
-            raise StorageError(
+            raise UsageError(
                 f"{str(layout.root)!r} is not a study folder (no dataset_description.json and protocol.toml)"
             )
         return cls.open_or_create(layout.root, load_protocol(layout.protocol_copy), simulated=False)
@@ -175,7 +175,7 @@ class StudyFolder:
         fields = self.check_info(info or {})
         rows = self.participants()
         if any(r.participant_id == pid for r in rows) or self.layout.sub(pid).exists():
-            raise ParticipantError(
+            raise ParticipantExistsError(
                 f"participant {pid!r} already exists in {str(self.layout.root)!r}: "
                 "use --resume to continue that session, or choose a new ID"
             )

@@ -30,7 +30,7 @@ from interfaces.clock import Clock, MonotonicClock
 from interfaces.types import Controller, RobotLink
 from study.bag import BagRecorder, recover_bag
 from study.calibration import CalibrationResult, load_model
-from study.errors import ParticipantError, StorageError
+from study.errors import DataRefusalError, ParticipantWithdrawnError
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
 from study.storage import EventLog, StudyLayout, TsvAppender, atomic_write, make_dirs, read_events
@@ -167,13 +167,15 @@ def run_participant(
 
     Raises
     ------
+    DataRefusalError
+        If a new session would overwrite one on disk.
     StorageError
-        If a new session would overwrite one on disk, or a resume finds none.
+        If a resume finds none.
     """
     row = study.require(participant_id)
     pid = row.participant_id
     if not row.active:
-        raise ParticipantError(
+        raise ParticipantWithdrawnError(
             f"participant {pid!r} withdrew ({row.withdrawn_wall}): their data is kept and their session is "
             "not continued; register a new ID for a new participant"
         )
@@ -189,7 +191,7 @@ def run_participant(
             slog("resume", state=model.state, condition=model.current)
         else:
             if session_path.exists():
-                raise StorageError(f"participant {pid!r} already has a session: use --resume to continue it")
+                raise DataRefusalError(f"participant {pid!r} already has a session: use --resume to continue it")
             model = SessionModel(pid, list(row.condition_order), simulated=env.simulated,
                                  questionnaire_when=protocol.questionnaire.when)
         session = Session(model, session_path, slog)

@@ -15,4 +15,5 @@ COMMANDS: dict[str, str] = {
     "bench": "study.commands.bench",
     "participant": "study.commands.participant",
     "status": "study.commands.status",
+    "protocol": "study.commands.protocol",
 }

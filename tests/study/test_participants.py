@@ -12,7 +12,7 @@ import pytest
 
 from study.cli import main
 from study.errors import ParticipantError
-from study.protocol import ParticipantField, load_protocol
+from study.protocol import ParticipantField, ParticipantsSpec, load_protocol
 from study.registry import StudyFolder
 from study.runner import run_participant
 from study.sim_env import SimEnvironment
@@ -28,7 +28,7 @@ FIELDS = (
 
 @pytest.fixture
 def study(tmp_path: Path) -> StudyFolder:
-    protocol = dataclasses.replace(load_protocol(PILOT), participant_fields=FIELDS)
+    protocol = dataclasses.replace(load_protocol(PILOT), participants=ParticipantsSpec(fields=FIELDS))
     return StudyFolder.open_or_create(tmp_path / "study", protocol, simulated=True)
 
 
