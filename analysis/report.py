@@ -191,9 +191,10 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
 # --- figures ------------------------------------------------------------------
 
 
-def _save(fig: Figure, name: str, title: str, out: Path, *, svg: bool = True, dpi: int = 150) -> FigureFile:
+def _save(fig: Figure, name: str, title: str, out: Path, *, svg: bool = True, dpi: int = 150,
+          tight: bool = True) -> FigureFile:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight" if tight else None)
     png = buf.getvalue()
     paths = (out / f"{name}.png", out / f"{name}.svg") if svg else (out / f"{name}.png",)
     paths[0].parent.mkdir(parents=True, exist_ok=True)
@@ -238,13 +239,15 @@ def _timeline_figures(result: Analysis, out: Path) -> list[FigureFile]:
         runs = [(c, result.timelines[(pid, c)]) for c in order if (pid, c) in result.timelines]
         if not runs:
             continue
-        fig = Figure(figsize=(9.0, 2.2 * len(runs) + 0.3), layout="constrained")
+        height = 2.3 * len(runs) + 0.2
+        fig = Figure(figsize=(9.0, height))  # fixed margins: a layout engine would triple the drawing time
         axes = fig.subplots(2 * len(runs), 1, gridspec_kw={"height_ratios": [1.3, 1.0] * len(runs)})
+        fig.subplots_adjust(left=0.07, right=0.99, top=1 - 0.3 / height, bottom=0.45 / height, hspace=0.6)
         for k, (condition, timeline) in enumerate(runs):
             cond = protocol.get("conditions", {}).get(condition, {})
-            timeline_plot(axes[2 * k : 2 * k + 2], timeline, limits=cond,
+            timeline_plot(axes[2 * k : 2 * k + 2], timeline, limits=cond, xlabel=k == len(runs) - 1,
                           title=f"{k + 1}. {plots.CONDITION_LABELS.get(condition, condition)}")
-        figures.append(_save(fig, f"timelines/{pid}", f"{pid}: runs in run order", out, svg=False, dpi=90))
+        figures.append(_save(fig, f"timelines/{pid}", f"{pid}: runs in run order", out, svg=False, dpi=90, tight=False))
     return figures
 
 

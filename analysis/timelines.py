@@ -128,7 +128,7 @@ def _intent_band(ax: Axes, timeline: Timeline, end: float) -> None:
 
 
 def timeline_plot(axes: Sequence[Axes], timeline: Timeline, *, limits: Mapping[str, float] | None = None,
-                  title: str = "") -> Sequence[Axes]:
+                  title: str = "", xlabel: bool = True) -> Sequence[Axes]:
     """Draw a run: ``axes[0]`` linear speed (m/s) with the intents, ``axes[1]`` yaw rate (rad/s).
 
     Commanded speed is a step line, measured speed a thin line; phases are
@@ -154,6 +154,7 @@ def timeline_plot(axes: Sequence[Axes], timeline: Timeline, *, limits: Mapping[s
     _marks(bottom, timeline, labels=False)
     end_text = f", ended: {timeline.end_reason}" if timeline.end_reason else ", unfinished"
     top.set_title(title + end_text, fontsize=8, loc="left")
-    bottom.set_xlabel("time since trial start (s)", fontsize=7)
+    if xlabel:
+        bottom.set_xlabel("time since trial start (s)", fontsize=7)
     top.legend(fontsize=6, loc="upper left", ncols=2, frameon=False, bbox_to_anchor=(0.0, 0.88))
     return axes
