@@ -11,17 +11,15 @@ in, the choices out); :class:`PairwiseWindow` draws it with pygame.
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Sequence
-from typing import NamedTuple, Self
+from typing import Any, NamedTuple
 
-from interfaces.sdl_events import get_events
 from study.errors import ProtocolError
 from study.protocol import QuestionnaireItem
 from study.tlx_pairs import PairChoice, pair_sequence
 from study.ui import draw
 from study.ui.draw import Rect
-from study.ui.window import Window
+from study.ui.window import AnswerScreen
 
 __all__ = ["PAIRWISE_QUESTION", "PairChoice", "PairwiseAborted", "PairwiseState", "PairwiseWindow", "pair_layout"]
 
@@ -125,7 +123,7 @@ def pair_layout(size: tuple[int, int], *, can_go_back: bool) -> list[_Target]:
     return targets
 
 
-class PairwiseWindow(Window):
+class PairwiseWindow(AnswerScreen):
     """The comparisons in a pygame window (mouse, touch or keys).
 
     Parameters
@@ -159,38 +157,24 @@ class PairwiseWindow(Window):
         self.title = "Tac-Nav"
         self.aborted = False
 
-    def open(self) -> Self:
-        super().open()
-        self.draw()
-        return self
+    def press(self, name: str) -> None:
+        self.state.press(name)
 
-    def step(self) -> list[PairChoice] | None:
-        """Handle the pending events, redraw, and return the choices once all are made."""
-        import pygame
+    def pointer(self, event: Any, size: tuple[int, int]) -> None:
+        point = draw.pointer_position(event, size)
+        if point is None:
+            return
+        for target in pair_layout(size, can_go_back=self.state.current > 0):
+            if target.rect.contains(*point):
+                self.state.press(target.action)
+                return
 
-        from study.ui.questionnaire import key_name
-
-        if self._surface is None:
-            self.open()
-        for event in get_events():
-            if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
-                self.aborted = True
-                break
-            if event.type == pygame.KEYDOWN:
-                name = key_name(event)
-                if name is not None:
-                    self.state.press(name)
-                continue
-            point = draw.pointer_position(event, self._surface.get_size())
-            if point is None:
-                continue
-            targets = pair_layout(self._surface.get_size(), can_go_back=self.state.current > 0)
-            for target in targets:
-                if target.rect.contains(*point):
-                    self.state.press(target.action)
-                    break
-        self.draw()
+    def answer(self) -> list[PairChoice] | None:
         return self.state.result
+
+    def aborted_error(self) -> Exception:
+        answered = sum(c is not None for c in self.state.choices)
+        return PairwiseAborted(f"pairwise comparisons closed after {answered} of {len(self.state.pairs)} pairs")
 
     def run(self, *, fps: float = 30.0, timeout_s: float | None = None) -> list[PairChoice]:
         """Show the pairs until every one is answered.
@@ -200,20 +184,9 @@ class PairwiseWindow(Window):
         PairwiseAborted
             On Escape, a closed window or the timeout.
         """
-        import pygame
-
-        self.open()
-        clock = pygame.time.Clock()
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        while True:
-            result = self.step()
-            if result is not None:
-                log.info("pairwise comparisons submitted: %s", [c.chosen for c in result])
-                return result
-            if self.aborted or (deadline is not None and time.monotonic() > deadline):
-                answered = sum(c is not None for c in self.state.choices)
-                raise PairwiseAborted(f"pairwise comparisons closed after {answered} of {len(self.state.pairs)} pairs")
-            clock.tick(fps)
+        result: list[PairChoice] = self._run(fps, timeout_s)
+        log.info("pairwise comparisons submitted: %s", [c.chosen for c in result])
+        return result
 
     def draw(self) -> None:
         """Draw the current pair (or the thank-you once all are answered)."""

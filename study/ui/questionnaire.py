@@ -16,11 +16,9 @@ Example
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Mapping, Sequence
-from typing import Any, Self
+from typing import Any
 
-from interfaces.sdl_events import get_events
 from study.ui import draw
 from study.ui.ratings import (
     QuestionnaireItem,
@@ -30,7 +28,7 @@ from study.ui.ratings import (
     import_ratings_csv,
     layout,
 )
-from study.ui.window import Window
+from study.ui.window import AnswerScreen
 
 __all__ = [
     "QuestionnaireAborted",
@@ -47,30 +45,7 @@ class QuestionnaireAborted(RuntimeError):
     """The window was closed (or Escape pressed) before the ratings were submitted."""
 
 
-def key_name(event: Any) -> str | None:
-    """The :meth:`QuestionnaireState.press` name of a KEYDOWN event, or None."""
-    import pygame
-
-    if pygame.K_0 <= event.key <= pygame.K_9:
-        return chr(event.key)
-    names = {getattr(pygame, f"K_KP_{d}"): str(d) for d in range(10)}
-    names |= {
-        pygame.K_LEFT: "left",
-        pygame.K_RIGHT: "right",
-        pygame.K_UP: "up",
-        pygame.K_DOWN: "down",
-        pygame.K_TAB: "tab",
-        pygame.K_RETURN: "enter",
-        pygame.K_KP_ENTER: "enter",
-        pygame.K_BACKSPACE: "back",
-    }
-    if event.key in names:
-        return names[event.key]
-    text = getattr(event, "unicode", "")
-    return text if len(text) == 1 and text.isdigit() else None
-
-
-class QuestionnaireWindow(Window):
+class QuestionnaireWindow(AnswerScreen):
     """The questionnaire in a pygame window.
 
     Parameters
@@ -139,40 +114,30 @@ class QuestionnaireWindow(Window):
         options.setdefault("control", spec.control)
         return cls(spec.items, spec.scale, **options)
 
-    def open(self) -> Self:
-        """Open (or take over) the window and draw the first page."""
-        super().open()
-        self.draw()
-        return self
+    def press(self, name: str) -> None:
+        self.state.press(name)
 
-    def step(self) -> dict[str, int] | None:
-        """Handle the pending pygame events, redraw, and return the ratings once submitted."""
-        import pygame
+    def pointer(self, event: Any, size: tuple[int, int]) -> None:
+        point = draw.pointer_position(event, size)
+        dragged = draw.drag_position(event, size) if self.state.control == "slider" else None
+        if point is not None:
+            action = hit(layout(self.state, size)["targets"], *point)
+            if action is not None:
+                self.state.click(action)
+        elif dragged is not None:  # sliding along the scale line re-rates; nothing else reacts to a drag
+            action = hit(layout(self.state, size)["targets"], *dragged)
+            if action is not None and action.kind == "rate":
+                self.state.click(action)
 
-        if self._surface is None:
-            self.open()
-        for event in get_events():
-            if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
-                self.aborted = True
-                break
-            if event.type == pygame.KEYDOWN:
-                name = key_name(event)
-                if name is not None:
-                    self.state.press(name)
-                continue
-            size = self._surface.get_size()
-            point = draw.pointer_position(event, size)
-            dragged = draw.drag_position(event, size) if self.state.control == "slider" else None
-            if point is not None:
-                action = hit(layout(self.state, size)["targets"], *point)
-                if action is not None:
-                    self.state.click(action)
-            elif dragged is not None:  # sliding along the scale line re-rates; nothing else reacts to a drag
-                action = hit(layout(self.state, size)["targets"], *dragged)
-                if action is not None and action.kind == "rate":
-                    self.state.click(action)
-        self.draw()
+    def answer(self) -> dict[str, int] | None:
         return self.state.result
+
+    def aborted_error(self) -> Exception:
+        answered = [k for k, v in self.state.ratings.items() if v is not None]
+        return QuestionnaireAborted(
+            f"questionnaire closed before it was submitted (answered: {answered!r}); "
+            "use import_ratings_csv for a paper form"
+        )
 
     def run(self, *, fps: float = 30.0, timeout_s: float | None = None) -> dict[str, int]:
         """Show the questionnaire until the participant submits it.
@@ -194,23 +159,9 @@ class QuestionnaireWindow(Window):
         QuestionnaireAborted
             On Escape, a closed window or the timeout; nothing is returned.
         """
-        import pygame
-
-        self.open()
-        clock = pygame.time.Clock()
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        while True:
-            result = self.step()
-            if result is not None:
-                log.info("questionnaire submitted: %s", result)
-                return result
-            if self.aborted or (deadline is not None and time.monotonic() > deadline):
-                answered = [k for k, v in self.state.ratings.items() if v is not None]
-                raise QuestionnaireAborted(
-                    f"questionnaire closed before it was submitted (answered: {answered!r}); "
-                    "use import_ratings_csv for a paper form"
-                )
-            clock.tick(fps)
+        result: dict[str, int] = self._run(fps, timeout_s)
+        log.info("questionnaire submitted: %s", result)
+        return result
 
     def draw(self) -> None:
         """Draw the current page and show it."""
