@@ -22,7 +22,7 @@ from analysis import plots
 from analysis.classification import ClassificationSummary, summarize_classification
 from analysis.loading import Study, load_study
 from analysis.order_effects import position_balance, position_effects
-from analysis.ratings import oriented_ratings, summarize_ratings
+from analysis.ratings import oriented_ratings, rating_items, summarize_ratings
 from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
 from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
 from analysis.timelines import Timeline, run_timeline, timeline_plot
@@ -128,7 +128,10 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         ],
         ignore_index=True,
     )
-    f_ratings, w_ratings = within_subject_tests(tests_long, value="value", metric="metric", conditions=conditions)
+    rating_metrics = [i.key for i in rating_items(study.protocol)] + ["raw_tlx"] + (
+        ["weighted_tlx"] if "weighted_tlx_per_participant" in tables else [])
+    f_ratings, w_ratings = within_subject_tests(tests_long, value="value", metric="metric", conditions=conditions,
+                                                metrics=rating_metrics)
     tables["ratings_friedman"] = _results_frame(f_ratings)
     tables["ratings_wilcoxon"] = _results_frame(w_ratings)
     per_cond = scored.groupby("participant_id")["condition"].nunique()
@@ -153,7 +156,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     task_long = metrics.melt(id_vars=["participant_id", "condition"], value_vars=list(PLOTTED_METRICS),
                              var_name="metric", value_name="value")
     task_long["value"] = task_long["value"].astype(float)
-    f_task, w_task = within_subject_tests(task_long, value="value", metric="metric", conditions=conditions)
+    f_task, w_task = within_subject_tests(task_long, value="value", metric="metric", conditions=conditions,
+                                          metrics=PLOTTED_METRICS)
     tables["task_friedman"] = _results_frame(f_task)
     tables["task_wilcoxon"] = _results_frame(w_task)
 
@@ -287,7 +291,8 @@ def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
         fig = Figure(figsize=(4.8, 4.2), layout="constrained")
         c = result.classification
         plots.confusion_matrix_plot(fig.subplots(), c.confusion, c.labels,
-                                    title=f"{c.method}, summed over {len(c.per_participant)} participants")
+                                    title=f"{c.method}, summed over {len(c.per_participant)} participant"
+                                    + ("" if len(c.per_participant) == 1 else "s"))
         figures.append(_save(fig, "confusion", "Aggregated confusion matrix", out))
     figures += _timeline_figures(result, out)
     return figures

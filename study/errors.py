@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from interfaces.errors import ConfigurationError
+from interfaces.errors import ConfigurationError, DeviceError
 
 __all__ = [
     "CalibrationError",
     "DataRefusalError",
+    "PreflightError",
     "ParticipantError",
     "ParticipantExistsError",
     "ParticipantWithdrawnError",
@@ -65,6 +66,20 @@ class ParticipantExistsError(ParticipantError, DataRefusalError):
 
 class ParticipantWithdrawnError(ParticipantError, DataRefusalError):
     """The participant withdrew: their data is kept and their session is not continued."""
+
+
+class PreflightError(DeviceError):
+    """A device a session needs failed its preflight (nothing was registered).
+
+    Attributes
+    ----------
+    report : study.preflight.PreflightReport
+        Every check, passed or not.
+    """
+
+    def __init__(self, message: str, report: object = None) -> None:
+        super().__init__(message)
+        self.report = report
 
 
 class RatingError(ValueError):

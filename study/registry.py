@@ -3,12 +3,16 @@
 Creating writes ``dataset_description.json``, a byte copy of the protocol, an
 empty ``participants.tsv`` and ``participants.json`` (what each of its columns
 means, the protocol's participant fields included). Opening an existing folder
-checks that it was made with the same protocol (by sha256). Registering a
-participant gives it the next order index, the least-used Latin-square row
-among the active participants (:func:`study.counterbalance.next_row`) and the
-protocol's participant fields; an ID that is already there is refused: an
-existing participant is never overwritten. Withdrawing keeps every file,
-marks the row withdrawn and frees its Latin-square row.
+checks that it was made with the same protocol (by sha256). A folder is real
+or simulated for life, fixed at creation (``"simulated"`` in its
+description): opening a simulated study (the demo, a dry run) for a real
+session, or a real study for a simulated or dry-run one, is refused.
+Registering a participant gives it the next order index, the least-used
+Latin-square row among the active participants
+(:func:`study.counterbalance.next_row`) and the protocol's participant
+fields; an ID that is already there is refused: an existing participant is
+never overwritten. Withdrawing keeps every file, marks the row withdrawn and
+frees its Latin-square row.
 """
 
 from __future__ import annotations
@@ -48,12 +52,28 @@ def _tacnav_version() -> str:
         return "unknown"
 
 
+def _check_kind(root: Path, folder_simulated: bool, simulated: bool) -> None:
+    """Refuse to mix real and simulated data in one study folder."""
+    if folder_simulated and not simulated:
+        raise DataRefusalError(
+            f"study folder {str(root)!r} is a simulated study (the demo or a dry run): a real participant "
+            "cannot join it; choose another --out for real sessions"
+        )
+    if simulated and not folder_simulated:
+        raise DataRefusalError(
+            f"study folder {str(root)!r} is a real study: a simulated or dry-run participant cannot join it; "
+            "use another --out (a dry run's default is data/<study>-dry-run)"
+        )
+
+
 _COLUMN_DESCRIPTIONS: dict[str, dict[str, object]] = {
     "participant_id": {"Description": "Pseudonymous participant label (sub-<ID>)"},
     "order_index": {"Description": "Order of registration in this study, from 0"},
     "condition_order": {"Description": "The participant's row of the balanced Latin square: conditions in run order"},
     "simulated": {"Description": "true for a simulated participant (tacnav demo, dry runs)",
                   "Levels": {"true": "simulated", "false": "a person"}},
+    "dry_run": {"Description": "true for a dry run (tacnav session --dry-run): simulated parts or no real participant",
+                "Levels": {"true": "dry run", "false": "a study session"}},
     "status": {"Description": "Whether the participant is in the study",
                "Levels": {"active": "in the study", "withdrawn": "withdrew: data kept, left out of the analysis "
                           "by default, Latin-square row given to the next registration"}},
@@ -81,14 +101,15 @@ class StudyFolder:
     simulated: bool
 
     @classmethod
-    def open_or_create(cls, root: str | Path, protocol: Protocol, *, simulated: bool) -> StudyFolder:
-        """Open ``root`` if it is a study made with ``protocol``, else create it.
+    def open_existing(cls, root: str | Path, protocol: Protocol, *, simulated: bool) -> StudyFolder | None:
+        """Open ``root`` if it is a study made with ``protocol``; None if it is absent or empty. Writes nothing.
 
         Raises
         ------
         DataRefusalError
-            If ``root`` holds a study made with another protocol file, or is a
-            non-empty folder that is not a study.
+            If ``root`` holds a study made with another protocol file, a study
+            whose real/simulated kind is not ``simulated``, or is a non-empty
+            folder that is not a study.
         """
         layout = StudyLayout(Path(root))
         if layout.description.exists():
@@ -99,9 +120,26 @@ class StudyFolder:
                     f"{desc.get('protocol_sha256')!r}, not {protocol.sha256!r} ({protocol.path}): "
                     "use a new folder for a changed protocol"
                 )
-            return cls(layout, protocol, bool(desc.get("simulated", simulated)))
+            folder_simulated = desc.get("simulated") is True  # a folder that does not say so is real
+            _check_kind(layout.root, folder_simulated, simulated)
+            return cls(layout, protocol, folder_simulated)
         if layout.root.exists() and any(layout.root.iterdir()):
             raise DataRefusalError(f"{str(layout.root)!r} is not empty and not a study folder: choose another --out")
+        return None
+
+    @classmethod
+    def open_or_create(cls, root: str | Path, protocol: Protocol, *, simulated: bool) -> StudyFolder:
+        """Open ``root`` if it is a study made with ``protocol``, else create it.
+
+        Raises
+        ------
+        DataRefusalError
+            As :meth:`open_existing`.
+        """
+        existing = cls.open_existing(root, protocol, simulated=simulated)
+        if existing is not None:
+            return existing
+        layout = StudyLayout(Path(root))
         make_dirs(layout.root)
         atomic_write(layout.protocol_copy, protocol.path.read_bytes())
         atomic_write(
@@ -145,7 +183,10 @@ class StudyFolder:
             raise UsageError(
                 f"{str(layout.root)!r} is not a study folder (no dataset_description.json and protocol.toml)"
             )
-        return cls.open_or_create(layout.root, load_protocol(layout.protocol_copy), simulated=False)
+        simulated = json.loads(layout.description.read_text()).get("simulated") is True  # its own kind
+        folder = cls.open_existing(layout.root, load_protocol(layout.protocol_copy), simulated=simulated)
+        assert folder is not None  # the description exists
+        return folder
 
     def participants(self) -> list[ParticipantRow]:
         return read_participants(self.layout.participants)
@@ -155,12 +196,18 @@ class StudyFolder:
         return next((r for r in self.participants() if r.participant_id == pid), None)
 
     def register(
-        self, participant_id: str, *, simulated: bool, info: dict[str, str] | None = None
+        self, participant_id: str, *, simulated: bool, dry_run: bool = False, info: dict[str, str] | None = None
     ) -> ParticipantRow:
         """Add a participant with the next order index and the least-used Latin-square row.
 
         Parameters
         ----------
+        participant_id : str
+        simulated : bool
+            Any part of the participant's data is simulated (a simulated
+            participant, skin or robot, or a dry run).
+        dry_run : bool
+            Registered by ``tacnav session --dry-run`` (implies ``simulated``).
         info : dict, optional
             The protocol's participant fields (key -> value); a field not
             given is ``"n/a"``.
@@ -168,10 +215,15 @@ class StudyFolder:
         Raises
         ------
         ParticipantError
-            If the ID is malformed or already registered (use ``--resume``),
-            or a field is unknown or has a value its levels do not allow.
+            If the ID is malformed, or a field is unknown or has a value its levels do not allow.
+        ParticipantExistsError
+            If it is already registered (use ``--resume``).
+        DataRefusalError
+            If ``simulated`` does not match the study's kind.
         """
         pid = validate_participant_id(participant_id)
+        simulated = simulated or dry_run
+        _check_kind(self.layout.root, self.simulated, simulated)
         fields = self.check_info(info or {})
         rows = self.participants()
         if any(r.participant_id == pid for r in rows) or self.layout.sub(pid).exists():
@@ -181,7 +233,7 @@ class StudyFolder:
             )
         active = [r.condition_order for r in rows if r.active]
         _, order = next_row(self.protocol.study.conditions, active)
-        row = ParticipantRow(pid, len(rows), order, simulated, info=fields)
+        row = ParticipantRow(pid, len(rows), order, simulated, dry_run, info=fields)
         make_dirs(self.layout.sub(pid))
         self._write_participants([*rows, row])
         warning = participant_count_warning(self.protocol.study.conditions, len(active) + 1)

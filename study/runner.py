@@ -33,9 +33,11 @@ from study.calibration import CalibrationResult, load_model
 from study.errors import DataRefusalError, ParticipantWithdrawnError
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
-from study.storage import EventLog, StudyLayout, TsvAppender, atomic_write, make_dirs, read_events
+from study.session_log import session_log
+from study.storage import EventLog, StudyLayout, atomic_write, make_dirs, read_events, wall_now
+from study.timebase import TimeBase
 from study.tlx_pairs import PairChoice, check_pairs, pair_sequence, write_pairs
-from study.trial import TRAJECTORY_COLUMNS, TrialOutcome, TrialRecorder, TrialSetup, run_trial
+from study.trial import TrialOutcome, TrialRecorder, TrialSetup, open_trajectory, run_trial
 
 __all__ = ["Environment", "TrialParts", "run_participant", "trial_outcome_from_events"]
 
@@ -59,6 +61,7 @@ class Environment(Protocol):
     """Where the participant, devices and screens come from."""
 
     simulated: bool
+    dry_run: bool
     auto_phases: bool
     pace: float | None
 
@@ -110,9 +113,19 @@ def _set_aside_condition(layout: StudyLayout, pid: str, condition: str) -> None:
     bag = aside / layout.cond_file(pid, condition, "bag").name
     if bag.exists():
         try:
-            recover_bag(bag)
+            recover_bag(bag, time_base=_time_base(aside / layout.cond_file(pid, condition, "events.jsonl").name))
         except Exception as exc:  # noqa: BLE001 - the torn original is kept either way
             log.warning("could not recover the bag of %s: %s", aside.name, exc)
+
+
+def _time_base(events_path: Path) -> TimeBase | None:
+    """The time base a trial recorded in its ``trial_start`` event (None before it started)."""
+    if not events_path.exists():
+        return None
+    start = next((e for e in read_events(events_path) if e["kind"] == "trial_start"), None)
+    if start is None or "clock_offset_ns" not in start:
+        return None
+    return TimeBase(int(start["clock_offset_ns"]), str(start.get("clock", "monotonic")))
 
 
 def _write_ratings(path: Path, pid: str, condition: str, ratings: Mapping[str, int], simulated: bool) -> None:
@@ -148,6 +161,7 @@ def run_participant(
     resume: bool = False,
     on_stage: Callable[[str, str | None], None] | None = None,
     until: State = State.DONE,
+    provenance: Mapping[str, Any] | None = None,
 ) -> SessionModel:
     """Run (or resume) a participant's session to ``done``.
 
@@ -164,6 +178,10 @@ def run_participant(
     until : State
         Stop when the session reaches this state (``State.BRIEFING``: only
         calibrate, as ``tacnav calibrate`` does).
+    provenance : mapping, optional
+        This run's provenance record (``study.provenance.collect_provenance``),
+        appended to ``session.json``; default: the software, the protocol and
+        what the environment simulates. The run also logs to ``sub-<ID>_session.log``.
 
     Raises
     ------
@@ -179,11 +197,26 @@ def run_participant(
             f"participant {pid!r} withdrew ({row.withdrawn_wall}): their data is kept and their session is "
             "not continued; register a new ID for a new participant"
         )
+    with session_log(study.layout.session_log(pid)):
+        return _run(study, pid, env, resume=resume, notify=on_stage or (lambda stage, cond: None), until=until,
+                    provenance=provenance)
+
+
+def _run(
+    study: StudyFolder,
+    pid: str,
+    env: Environment,
+    *,
+    resume: bool,
+    notify: Callable[[str, str | None], None],
+    until: State,
+    provenance: Mapping[str, Any] | None,
+) -> SessionModel:
     layout = study.layout
     protocol = study.protocol
+    row = study.require(pid)
     session_path = layout.session_json(pid)
     slog = EventLog(layout.session_events(pid), env.session_clock())
-    notify = on_stage or (lambda stage, cond: None)
     try:
         if resume:
             model = SessionModel.read(session_path)
@@ -192,8 +225,9 @@ def run_participant(
         else:
             if session_path.exists():
                 raise DataRefusalError(f"participant {pid!r} already has a session: use --resume to continue it")
-            model = SessionModel(pid, list(row.condition_order), simulated=env.simulated,
+            model = SessionModel(pid, list(row.condition_order), simulated=env.simulated, dry_run=env.dry_run,
                                  questionnaire_when=protocol.questionnaire.when)
+        model.provenance.append(dict(provenance) if provenance is not None else _default_provenance(protocol, env))
         session = Session(model, session_path, slog)
         session.save()
         calib_paths = _calibration_files(layout, pid)
@@ -294,6 +328,14 @@ def _rate_condition(study: StudyFolder, pid: str, cond: str, env: Environment, s
     slog("tlx_pairs", condition=cond, chosen=[c.chosen for c in choices], declined=not choices)
 
 
+def _default_provenance(protocol: Any, env: Environment) -> dict[str, Any]:
+    """The software and protocol of a run whose caller gave no provenance (the demo)."""
+    from study.provenance import software
+
+    return {"started_wall": wall_now(), **software(), "protocol_file": str(protocol.path),
+            "protocol_sha256": protocol.sha256, "simulated": env.simulated, "dry_run": env.dry_run}
+
+
 def _run_condition(
     study: StudyFolder, pid: str, cond: str, env: Environment, calibration: Mapping[str, Any]
 ) -> TrialOutcome:
@@ -313,7 +355,7 @@ def _run_condition(
     rec = TrialRecorder(
         events,
         BagRecorder(layout.cond_file(pid, cond, "bag")),
-        TsvAppender(layout.cond_file(pid, cond, "trajectory.csv"), TRAJECTORY_COLUMNS),
+        open_trajectory(layout.cond_file(pid, cond, "trajectory.csv")),
     )
     try:
         parts = env.trial(cond, rec, calibration)
@@ -335,6 +377,7 @@ def _run_condition(
             console=parts.console,
             pace=env.pace,
             simulated=env.simulated,
+            dry_run=env.dry_run,
         )
         with parts.link:
             outcome = run_trial(setup, rec)

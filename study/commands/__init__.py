@@ -16,4 +16,5 @@ COMMANDS: dict[str, str] = {
     "participant": "study.commands.participant",
     "status": "study.commands.status",
     "protocol": "study.commands.protocol",
+    "check": "study.commands.check",
 }
