@@ -25,6 +25,7 @@ from analysis.statistics import NOT_COMPUTABLE, FriedmanResult, WilcoxonResult, 
 from analysis.task_metrics import METRICS
 
 if TYPE_CHECKING:
+    from analysis.loading import Study
     from analysis.report import Analysis, FigureFile
 
 __all__ = ["render_report"]
@@ -192,6 +193,12 @@ def _section_caveat(result: Analysis, wilcoxons: Sequence[WilcoxonResult]) -> st
     return _caveat(result) if any(r.computable for r in wilcoxons) else ""
 
 
+def _withdrawn_note(study: Study, analysed: int) -> str:
+    """ "in participants.tsv", or how many of them are analysed when some withdrew."""
+    n = len(study.withdrawn)
+    return f"analysed of {analysed + n} in participants.tsv ({n} withdrawn, left out)" if n else "in participants.tsv"
+
+
 def _first_screen(result: Analysis) -> str:
     study = result.study
     d = study.description
@@ -217,8 +224,9 @@ def _first_screen(result: Analysis) -> str:
     facts = [
         ("Data", ("simulated: produced by the simulated participant and robot, not by people" if study.simulated
                   else "real: recorded from participants") + mixed),
-        ("Participants", f"<strong>{n}</strong> in participants.tsv; {result.n_complete} rated all "
-                         f"{len(result.conditions)} conditions; {finished} of {expected} runs complete"),
+        ("Participants", f"<strong>{n}</strong> {_withdrawn_note(study, n)}; "
+                         f"{result.n_complete} rated all {len(result.conditions)} conditions; "
+                         f"{finished} of {expected} runs complete"),
         ("Conditions", ", ".join(_e(_cond(c)) for c in result.conditions)),
         ("Protocol sha256", hash_line),
         ("Protocol file", _e(d.get("protocol_file", "?"))),

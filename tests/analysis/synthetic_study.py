@@ -275,3 +275,14 @@ def write_study(root: Path, *, simulated: bool = True, runs: dict | None = None,
                       clock_offset_ns)
     (root / "participants.tsv").write_text("\n".join(lines) + "\n")
     return root
+
+
+def mark_withdrawn(root: Path, pid: str, when: str = "2026-01-01T00:00:00Z") -> None:
+    """Mark ``pid`` withdrawn in ``participants.tsv`` as ``tacnav participant withdraw`` does (status columns)."""
+    path = root / "participants.tsv"
+    lines = path.read_text().splitlines()
+    out = ["\t".join([lines[0], "status", "withdrawn_wall"])]
+    for line in lines[1:]:
+        status = "withdrawn" if line.startswith(pid + "\t") else "active"
+        out.append("\t".join([line, status, when if status == "withdrawn" else ""]))
+    path.write_text("\n".join(out) + "\n")

@@ -9,7 +9,7 @@ import pytest
 
 from analysis.bags import read_bag
 from analysis.loading import StudyDataError, load_study, read_events
-from synthetic_study import DT, RUNS, simulate
+from synthetic_study import DT, RUNS, mark_withdrawn, simulate
 
 
 def test_loads_the_fixture(study_dir):
@@ -116,19 +116,8 @@ def test_not_a_bag(tmp_path):
         read_bag(tmp_path / "bag")
 
 
-def _withdraw(root, pid: str) -> None:
-    path = root / "participants.tsv"
-    lines = path.read_text().splitlines()
-    header = lines[0].split("\t")
-    out = ["\t".join([*header, "status", "withdrawn_wall"])]
-    for line in lines[1:]:
-        status = "withdrawn" if line.startswith(pid + "\t") else "active"
-        out.append("\t".join([line, status, "2026-01-01T00:00:00Z" if status == "withdrawn" else ""]))
-    path.write_text("\n".join(out) + "\n")
-
-
 def test_withdrawn_participants_are_left_out_unless_asked_for(fresh_study):
-    _withdraw(fresh_study, "sub-P02")
+    mark_withdrawn(fresh_study, "sub-P02")
     study = load_study(fresh_study)
     assert study.participant_ids == ["sub-P01", "sub-P03", "sub-P04"]
     assert set(study.ratings["participant_id"]) == {"sub-P01", "sub-P03", "sub-P04"}
@@ -140,7 +129,7 @@ def test_withdrawn_participants_are_left_out_unless_asked_for(fresh_study):
 
 
 def test_an_unknown_status_is_refused(fresh_study):
-    _withdraw(fresh_study, "sub-P02")
+    mark_withdrawn(fresh_study, "sub-P02")
     path = fresh_study / "participants.tsv"
     path.write_text(path.read_text().replace("withdrawn\t", "paused\t"))
     with pytest.raises(StudyDataError, match=r"status 'paused' is not 'active' or 'withdrawn'"):

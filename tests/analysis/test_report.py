@@ -152,3 +152,17 @@ def test_timeout_run_and_missing_ratings(fresh_study):
     assert summary.loc[("mental", "voice"), "n"] == 3
     text = render_report(result, [])
     assert "3 rated all 3 conditions" in text and "n = 3" in text
+
+
+def test_a_withdrawn_participant_is_left_out_and_said_so(fresh_study):
+    from synthetic_study import mark_withdrawn
+
+    mark_withdrawn(fresh_study, "sub-P02")
+    text = build_report(fresh_study, fresh_study / "out", evaluate=False).read_text(encoding="utf-8")
+    first = _first_screen(text)
+    assert "<strong>3</strong> analysed of 4 in participants.tsv (1 withdrawn, left out)" in first
+    assert "sub-P02 withdrew (2026-01-01T00:00:00Z): left out of the analysis" in first
+    per = pd.read_csv(fresh_study / "out" / "tables" / "ratings_per_participant.csv")
+    assert "sub-P02" not in set(per["participant_id"])
+    listed = pd.read_csv(fresh_study / "out" / "tables" / "participants.csv")
+    assert listed.set_index("participant_id").loc["sub-P02", "status"] == "withdrawn"  # still listed, as read
