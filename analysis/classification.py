@@ -145,7 +145,7 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
     per = pd.DataFrame({
         "participant_id": list(score.participant_ids),
         "accuracy": score.per_participant,
-        "n_windows": [len(participants[pid][1]) for pid in score.participant_ids],
+        "n_windows": [len(kept[pid][1]) for pid in score.participant_ids],
         "calibration_accuracy": [calib.get(pid, float("nan")) for pid in score.participant_ids],
         "source": [f"{pid}_calib-windows.npz" for pid in score.participant_ids],
     })

@@ -56,3 +56,15 @@ def test_offline_evaluation_of_the_recorded_windows(fresh_study):
     # the fixture's intents are separable blobs: the CK-SVM gets the held-out 20 % right
     assert per["accuracy"].min() >= 0.9
     assert summary.confusion.sum() == 2 * 40  # 20 % of 200 windows per participant, one seed
+
+
+def test_a_withdrawn_participants_windows_are_not_evaluated(fresh_study):
+    from synthetic_study import mark_withdrawn
+
+    for pid in ("sub-P03", "sub-P04"):
+        (fresh_study / pid / "calib" / f"{pid}_calib-windows.npz").unlink()
+    mark_withdrawn(fresh_study, "sub-P02")
+    per = summarize_classification(load_study(fresh_study), evaluate=True).per_participant
+    assert per["participant_id"].tolist() == ["sub-P01"] and per["n_windows"].tolist() == [200]
+    everyone = summarize_classification(load_study(fresh_study, include_withdrawn=True), evaluate=True)
+    assert everyone.per_participant["participant_id"].tolist() == ["sub-P01", "sub-P02"]
