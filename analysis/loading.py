@@ -114,6 +114,10 @@ class Study:
     withdrawn : DataFrame
         The ``participants.tsv`` rows of withdrawn participants left out of
         the analysis (none with ``include_withdrawn``: they are in ``participants``).
+    sessions : dict of str to dict
+        Participant id -> ``session.json`` (state, restarts, provenance); absent ones are left out.
+    session_events : dict of str to list of dict
+        Participant id -> the session log (``sub-<ID>_events.jsonl``: state changes, resumes).
     """
 
     root: Path
@@ -128,6 +132,8 @@ class Study:
     notes: list[str] = field(default_factory=list)
     interviews: dict[str, str] = field(default_factory=dict)
     withdrawn: pd.DataFrame = field(default_factory=lambda: _empty(PARTICIPANT_COLUMNS))
+    sessions: dict[str, dict[str, Any]] = field(default_factory=dict)
+    session_events: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
 
     @property
     def simulated(self) -> bool:
@@ -223,6 +229,8 @@ def load_study(root: Path | str, *, include_withdrawn: bool = False) -> Study:
     rating_frames: list[pd.DataFrame] = []
     pair_frames: list[pd.DataFrame] = []
     interviews: dict[str, str] = {}
+    sessions: dict[str, dict[str, Any]] = {}
+    session_events: dict[str, list[dict[str, Any]]] = {}
     for pid in participants["participant_id"]:
         sub = root / pid
         if not sub.is_dir():
@@ -232,6 +240,7 @@ def load_study(root: Path | str, *, include_withdrawn: bool = False) -> Study:
         interview = sub / f"{pid}_interview.txt"
         if interview.is_file():
             interviews[pid] = interview.read_text(encoding="utf-8", errors="replace")
+        _read_session(sub, pid, sessions, session_events, notes)
         for condition in conditions:
             folder = sub / f"cond-{condition}"
             if not folder.is_dir():
@@ -266,6 +275,8 @@ def load_study(root: Path | str, *, include_withdrawn: bool = False) -> Study:
         notes=notes,
         interviews=interviews,
         withdrawn=withdrawn.iloc[0:0] if include_withdrawn else withdrawn,
+        sessions=sessions,
+        session_events=session_events,
     )
     if not study.protocol_hash_matches:
         notes.insert(
@@ -441,6 +452,23 @@ def _read_pairs(path: Path, pid: str, condition: str, protocol: Mapping[str, Any
     frame["position"] = frame["position"].astype(int)
     frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
     return frame[list(PAIR_COLUMNS)]
+
+
+def _read_session(sub: Path, pid: str, sessions: dict[str, dict[str, Any]],
+                  session_events: dict[str, list[dict[str, Any]]], notes: list[str]) -> None:
+    """``session.json`` and the session log of one participant, where they exist (a bad one is a note)."""
+    path = sub / "session.json"
+    if path.is_file():
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            notes.append(f"{pid}: session.json is not readable JSON ({exc}); its records are not shown")
+        else:
+            if isinstance(data, dict):
+                sessions[pid] = data
+    log_path = sub / f"{pid}_events.jsonl"
+    if log_path.is_file():
+        session_events[pid] = read_events(log_path)
 
 
 def _read_run(folder: Path, pid: str, condition: str) -> ConditionRun:

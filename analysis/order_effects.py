@@ -49,7 +49,7 @@ def by_position(long: pd.DataFrame, participants: pd.DataFrame) -> pd.DataFrame:
 
 
 def position_effects(
-    long: pd.DataFrame, participants: pd.DataFrame, n_conditions: int
+    long: pd.DataFrame, participants: pd.DataFrame, n_conditions: int, metrics: Sequence[str] | None = None
 ) -> tuple[pd.DataFrame, list[FriedmanResult]]:
     """Mean ± SD of each metric by run position, and a Friedman test across positions.
 
@@ -61,6 +61,9 @@ def position_effects(
         participant_id and condition_order (``participants.tsv``).
     n_conditions : int
         Number of positions.
+    metrics : sequence of str, optional
+        Every metric to report, in order, whether or not it has values (a test
+        without data says why it is not computable); default those in ``long``.
 
     Returns
     -------
@@ -72,7 +75,7 @@ def position_effects(
     labelled = by_position(long, participants)
     labels = [position_label(k) for k in range(1, n_conditions + 1)]
     rows = []
-    for metric in pd.unique(labelled["metric"]):
+    for metric in (pd.unique(labelled["metric"]) if metrics is None else metrics):
         part = labelled[labelled["metric"] == metric]
         for k, label in enumerate(labels, start=1):
             v = part.loc[part["position"] == k, "value"].astype(float).dropna()
@@ -80,7 +83,7 @@ def position_effects(
                          "mean": float(v.mean()) if v.size else float("nan"),
                          "std": float(v.std(ddof=1)) if v.size > 1 else float("nan")})
     tests, _ = within_subject_tests(labelled, value="value", metric="metric", conditions=labels,
-                                    condition="position_label")
+                                    condition="position_label", metrics=metrics)
     return pd.DataFrame(rows), tests
 
 

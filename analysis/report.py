@@ -20,6 +20,7 @@ from matplotlib.lines import Line2D
 
 from analysis import plots
 from analysis.classification import ClassificationSummary, summarize_classification
+from analysis.integrity import integrity_table
 from analysis.loading import Study, load_study
 from analysis.order_effects import position_balance, position_effects
 from analysis.ratings import oriented_ratings, rating_items, summarize_ratings
@@ -163,7 +164,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
 
     # order (position) effects: the same metrics by run position
     positions_long = pd.concat([tests_long, task_long], ignore_index=True)
-    positions, f_positions = position_effects(positions_long, study.participants, len(conditions))
+    positions, f_positions = position_effects(positions_long, study.participants, len(conditions),
+                                              metrics=[*rating_metrics, *PLOTTED_METRICS])
     tables["position_summary"] = positions
     tables["position_friedman"] = _results_frame(f_positions)
     tables["position_balance"] = position_balance(study.participants, conditions).reset_index()
@@ -177,6 +179,7 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         tables["classification_confusion"] = classification.confusion_frame().reset_index()
 
     tables["participants"] = pd.concat([study.participants, study.withdrawn], ignore_index=True)  # as read
+    tables["data_integrity"] = integrity_table(study)
     return Analysis(
         study=study,
         conditions=conditions,

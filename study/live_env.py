@@ -45,6 +45,12 @@ def _ordinal(n: int) -> str:
 class ThreadedFeed:
     """A :class:`~study.trial.FrameFeed` over a blocking tactile source, read by a thread.
 
+    The thread puts each frame in a queue; a :class:`~interfaces.errors.SensorError`
+    (unplugged, silent) ends it and is raised by the next :meth:`frames`, so the
+    trial loop stops the robot, logs the fault and calls :meth:`reconnect`. Any
+    other exception in the thread (a bug) is logged with its traceback and
+    reported the same way, as a ``SensorError`` naming it.
+
     Parameters
     ----------
     open_source : callable
@@ -57,6 +63,7 @@ class ThreadedFeed:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._source: TactileSource | None = None
+        self._error: BaseException | None = None
         self._start()
 
     def _start(self) -> None:
@@ -74,8 +81,18 @@ class ThreadedFeed:
                 self._queue.put(frame)
         except SensorError as exc:
             self._queue.put(exc)
+        except Exception as exc:  # noqa: BLE001 - a reader bug must stop the robot and be logged, not end the thread quietly
+            if self._stop.is_set():  # close() pulled the port from under a read: expected
+                log.debug("tactile reader stopped while reading: %r", exc)
+                return
+            log.exception("tactile reader thread failed")
+            self._queue.put(SensorError(f"tactile reader failed: {type(exc).__name__}: {exc}"))
 
     def frames(self, now: float) -> list[TactileFrame]:
+        """The frames read since the last call; the reader's error once they are all handed out."""
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
         out: list[TactileFrame] = []
         while True:
             try:
@@ -83,11 +100,15 @@ class ThreadedFeed:
             except queue.Empty:
                 return out
             if isinstance(item, BaseException):
-                raise item
+                if not out:
+                    raise item
+                self._error = item  # the frames that came before it are recorded first
+                return out
             out.append(item)
 
     def reconnect(self, now: float) -> bool:
         self.close()
+        self._error = None
         try:
             self._start()
         except SensorError as exc:
@@ -179,9 +200,13 @@ class LiveEnvironment:
 
         return SerialTactileSensor(self.sensor, tare=self._tare)
 
-    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
+    def _calibration_screen(self) -> Any:
+        """The participant's calibration screen (a context manager)."""
         from study.ui.calibration_screen import CalibrationScreen
 
+        return CalibrationScreen(fullscreen=self.fullscreen)
+
+    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
         spec = self.protocol.calibration
         sensor_box: dict[str, Any] = {}
         if self.sensor != "sim":
@@ -208,7 +233,7 @@ class LiveEnvironment:
             dead = getattr(sensor, "dead_taxels", [])  # a property of the serial sensor
             return list(dead() if callable(dead) else dead)
 
-        with CalibrationScreen(fullscreen=self.fullscreen) as screen:
+        with self._calibration_screen() as screen:
             try:
                 return run_calibration(open_source, spec, screen, paths, simulated=self.simulated,
                                        dry_run=self.dry_run, events=sink, dead_taxels=dead)
@@ -229,21 +254,32 @@ class LiveEnvironment:
                 self._tare = Tare(baseline=data["baseline"], scale=data["scale"])
 
     # -- trials -------------------------------------------------------------------
-    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+    def _open_link(self, condition: str, sink: Any) -> Any:
+        """The robot link for one trial (its safety gate takes the condition's limits)."""
         from interfaces.stretch import open_robot_link
-        from study.ui.console import Console
 
         if self.robot is None:
             raise UsageError("this environment has no robot link (calibration only): cannot run a trial")
         kwargs: dict[str, Any] = {"clock": self._clock, "events": sink}
         if self.robot == "dds" and self.domain is not None:
             kwargs["domain"] = self.domain
-        link = open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+        return open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+
+    def _console(self, condition: str) -> Any:
+        """The experimenter console for one trial."""
+        from study.ui.console import Console
+
         cond = self.protocol.condition(condition)
-        console = Console(
+        return Console(
             self.protocol.raw["room"], max_linear=float(cond["max_linear"]), max_angular=float(cond["max_angular"]),
-            phase_keys=dict(self.protocol.task.phase_keys), footprint=self.protocol.raw["robot"].get("footprint"), phases=self.protocol.task.phases,
+            phase_keys=dict(self.protocol.task.phase_keys), footprint=self.protocol.raw["robot"].get("footprint"),
+            phases=self.protocol.task.phases,
         )
+
+    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+        link = self._open_link(condition, sink)
+        console = self._console(condition)
+        cond = self.protocol.condition(condition)
         kind = cond["controller"]
         if kind == "tactile":
             from interfaces.tactile.controller import TactileController
