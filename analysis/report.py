@@ -11,7 +11,7 @@ from __future__ import annotations
 import io
 import logging
 from dataclasses import asdict, dataclass, field
-from datetime import UTC, datetime
+from datetime import datetime, timezone
 from pathlib import Path
 
 import pandas as pd
@@ -28,6 +28,7 @@ from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, with
 from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
 from analysis.timelines import Timeline, run_timeline, timeline_plot
 from analysis.tlx import raw_tlx, weighted_tlx
+from analysis.wide import ratings_wide, wide_by_condition
 
 __all__ = ["Analysis", "FigureFile", "analyze", "build_report", "default_out_dir"]
 
@@ -74,7 +75,7 @@ class Analysis:
     position_friedman: list[FriedmanResult] = field(default_factory=list)
     timelines: dict[tuple[str, str], Timeline] = field(default_factory=dict)
     room: object = None
-    generated: str = field(default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
+    generated: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
     @property
     def min_holm_p(self) -> float:
@@ -118,10 +119,14 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     tlx = raw_tlx(study.ratings, study.protocol, conditions)
     tables["raw_tlx_per_participant"] = tlx
     scores = [tlx.assign(metric="raw_tlx").rename(columns={"raw_tlx": "value"})]
+    weighted = None
     if not study.tlx_pairs.empty:
         weighted = weighted_tlx(study.ratings, study.tlx_pairs, study.protocol, conditions)
         tables["weighted_tlx_per_participant"] = weighted
         scores.append(weighted.assign(metric="weighted_tlx").rename(columns={"weighted_tlx": "value"}))
+    items = [item.key for item in rating_items(study.protocol)]
+    tables["ratings_wide"] = ratings_wide(study.ratings, tlx, study.participants, items=items, conditions=conditions,
+                                          weighted_tlx=weighted)
     tests_long = pd.concat(
         [
             scored[["participant_id", "condition", "item", "score"]].rename(columns={"item": "metric", "score": "value"}),
@@ -142,6 +147,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     traces = load_traces(study, room)
     metrics = task_metrics(study, room, traces)
     tables["task_metrics_per_run"] = metrics
+    tables["task_metrics_wide"] = wide_by_condition(metrics, study.participants, metrics=list(METRICS),
+                                                    conditions=conditions)
     summary_rows = []
     for key, info in METRICS.items():
         for condition in conditions:

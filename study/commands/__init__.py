@@ -18,4 +18,5 @@ COMMANDS: dict[str, str] = {
     "status": "study.commands.status",
     "protocol": "study.commands.protocol",
     "check": "study.commands.check",
+    "export": "study.commands.export",
 }

@@ -54,6 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--domain", type=domain_option, default=None, help="DDS domain id for --robot dds")
     add_info_argument(parser)
     parser.add_argument("--fullscreen", action="store_true", help="participant screens fill the display")
+    parser.add_argument("--lsl", action="store_true",
+                        help="stream every trial to LabStreamingLayer (needs tacnav[lsl]; liblsl's own config: "
+                             "LSLAPICFG or lsl_api.cfg, docs/lsl.md)")
 
 
 def _preflight(args: argparse.Namespace, protocol: Any, mode: Any, out: Path, remaining: list[str],
@@ -98,6 +101,44 @@ def _scripted_parts(args: argparse.Namespace, mode: Any) -> dict[str, Any]:
     return {"experimenter": experimenter, "cues": args.prompt_cues}
 
 
+def _register(study: Any, pid: str, protocol: Any, mode: Any, *, info: dict[str, str]) -> Any:
+    """Register the participant with their fields (a Latin-square row is spent) and say which order it got."""
+    import sys
+
+    from study.counterbalance import participant_count_warning
+
+    row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run, info=info)
+    n = len(study.participants())
+    dry = " (DRY RUN: marked dry-run and simulated)" if mode.dry_run else ""
+    print(f"participant {pid}: order {', '.join(row.condition_order)} (participant #{n} of this study){dry}")
+    note = participant_count_warning(protocol.study.conditions, n)
+    if note:
+        print(f"note: {note}", file=sys.stderr)
+    return row
+
+
+def _environment(args: argparse.Namespace, protocol: Any, mode: Any, order_index: int, *, sim_env: bool,
+                 scripted: dict[str, Any]) -> Any:
+    """Everything simulated, the dry run's stand-ins on the real path, or the live environment."""
+    if sim_env:
+        from study.participant_sim import SimulatedParticipant
+        from study.sim_env import SimEnvironment
+
+        return SimEnvironment(protocol, SimulatedParticipant(order_index, args.seed), pace=args.pace or None,
+                              dry_run=True)
+    if scripted:
+        from study.dry_run import DryRunEnvironment
+        from study.participant_sim import SimulatedParticipant
+
+        participant = SimulatedParticipant(order_index, args.seed) if args.simulate_participant else None
+        return DryRunEnvironment(protocol, participant=participant, robot=args.robot, sensor=mode.sensor,
+                                 domain=args.domain, fullscreen=args.fullscreen, dry_run=True, **scripted)
+    from study.live_env import LiveEnvironment
+
+    return LiveEnvironment(protocol, robot=args.robot, sensor=mode.sensor, domain=args.domain,
+                           fullscreen=args.fullscreen, dry_run=mode.dry_run)
+
+
 def run(args: argparse.Namespace) -> int:
     import logging
     import sys
@@ -105,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
     from study.commands.registration import participant_info
     from study.errors import ParticipantError, ParticipantExistsError, ParticipantWithdrawnError, UsageError
     from study.protocol import load_protocol
+    from study.provenance import collect_provenance
     from study.registry import StudyFolder
     from study.run_mode import default_out, run_mode
     from study.runner import run_participant
@@ -122,6 +164,11 @@ def run(args: argparse.Namespace) -> int:
     if args.simulate_participant and not sim_env and mode.sensor == "sim":
         raise UsageError("--simulate-participant on the real path needs --sensor PORT (tacnav fake-skin); "
                          "with --sensor sim it needs --robot sim too")
+    streams = None
+    if args.lsl:  # before anything is registered: a missing pylsl costs no participant
+        from study.lsl import lsl_streams
+
+        streams = lsl_streams(protocol, simulated=mode.simulated)
     existing = StudyFolder.open_existing(out, protocol, simulated=mode.simulated)
     row = existing.find(pid) if existing is not None else None
     remaining, calibrated = list(protocol.study.conditions), False
@@ -143,47 +190,20 @@ def run(args: argparse.Namespace) -> int:
         participant_info(protocol.participant_fields, args.info, ask=None)  # a bad --info fails before the preflight
     report = _preflight(args, protocol, mode, out, remaining, calibrated, screens=not sim_env)
     study = existing or StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
-    if not args.resume:
-        row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run, info=participant_info(
+    if row is None:
+        row = _register(study, pid, protocol, mode, info=participant_info(
             protocol.participant_fields, args.info, ask=None if mode.simulated or not sys.stdin.isatty() else input))
-        n = len(study.participants())
-        from study.counterbalance import participant_count_warning
-
-        note = participant_count_warning(protocol.study.conditions, n)
-        dry = " (DRY RUN: marked dry-run and simulated)" if mode.dry_run else ""
-        print(f"participant {pid}: order {', '.join(row.condition_order)} (participant #{n} of this study){dry}")
-        if note:
-            print(f"note: {note}", file=sys.stderr)
-    assert row is not None
 
     def on_stage(stage: str, condition: str | None) -> None:
         line = f"stage: {stage}" + (f" {condition}" if condition else "")
         print(line, flush=True)
         log.info("%s", line)
 
-    if sim_env:
-        from study.participant_sim import SimulatedParticipant
-        from study.sim_env import SimEnvironment
-
-        env: Any = SimEnvironment(protocol, SimulatedParticipant(row.order_index, args.seed),
-                                  pace=args.pace or None, dry_run=True)
-    elif scripted:
-        from study.dry_run import DryRunEnvironment
-        from study.participant_sim import SimulatedParticipant
-
-        participant = SimulatedParticipant(row.order_index, args.seed) if args.simulate_participant else None
-        env = DryRunEnvironment(protocol, participant=participant, robot=args.robot, sensor=mode.sensor,
-                                domain=args.domain, fullscreen=args.fullscreen, dry_run=True, **scripted)
-    else:
-        from study.live_env import LiveEnvironment
-
-        env = LiveEnvironment(protocol, robot=args.robot, sensor=mode.sensor, domain=args.domain,
-                              fullscreen=args.fullscreen, dry_run=mode.dry_run)
-    from study.provenance import collect_provenance
-
+    env = _environment(args, protocol, mode, row.order_index, sim_env=sim_env, scripted=scripted)
     provenance = collect_provenance(protocol=protocol, link=args.robot, sensor=mode.sensor, domain=args.domain,
                                     simulated_components=mode.simulated_components, dry_run=mode.dry_run,
                                     preflight=report)
-    model = run_participant(study, pid, env, resume=args.resume, on_stage=on_stage, provenance=provenance)
+    model = run_participant(study, pid, env, resume=args.resume, on_stage=on_stage, provenance=provenance,
+                            streams=streams)
     print(f"session {pid}: {model.state}; data in {study.layout.sub(pid)}")
     return 0

@@ -13,8 +13,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
+from interfaces.compat import Self
 from interfaces.sdl_events import get_events
 from study.ui import draw
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from pathlib import Path
 
 import html5lib
@@ -24,6 +23,7 @@ from synthetic_study import PROTOCOL
 
 from analysis.loading import load_study
 from analysis.report import analyze, build_report
+from interfaces.compat import tomllib
 
 ITEMS = [i["key"] for i in tomllib.loads(PROTOCOL.read_text())["questionnaire"]["items"]]
 NOT_COMPUTABLE = "not computable: "

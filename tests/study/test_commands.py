@@ -120,3 +120,16 @@ def test_demo_force_keeps_an_unlisted_or_real_marked_participant_folder(tmp_path
     (out / "sub-S01" / "session.json").write_text(json.dumps({"simulated": True}))
     prepare_out(out, force=True)  # all simulated: replaced
     assert not out.exists()
+
+
+def test_lsl_without_pylsl_fails_before_anything_is_registered(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(__import__("sys").modules, "pylsl", None)  # `import pylsl` raises ImportError
+    code = main(["session", "--protocol", str(PILOT), "--participant", "P01", "--robot", "sim", "--sensor", "sim",
+                 "--dry-run", "--simulate-participant", "--lsl", "--out", str(tmp_path / "s")])
+    assert code == 3 and 'pip install "tacnav[lsl]"' in _one_line_error(capsys)
+    assert not (tmp_path / "s").exists()  # no study folder, no participant, no spent order
+    code = main(["demo", "--participants", "1", "--lsl", "--out", str(tmp_path / "d")])
+    assert code == 3 and 'pip install "tacnav[lsl]"' in _one_line_error(capsys)
+    assert not (tmp_path / "d").exists()
