@@ -25,7 +25,7 @@ __all__ = ["PAIRWISE_QUESTION", "PairChoice", "PairwiseAborted", "PairwiseState"
 
 log = logging.getLogger(__name__)
 
-PAIRWISE_QUESTION = "Which of the two contributed more to your workload in the task you just did?"
+PAIRWISE_QUESTION = "Which of the two contributed more to your workload with the control method named at the top?"
 
 
 class PairwiseAborted(RuntimeError):

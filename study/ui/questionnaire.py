@@ -223,17 +223,17 @@ class QuestionnaireWindow(AnswerScreen):
                 draw.draw_text(surface, str(value), (int(x), int(y + band.h * 0.38)), int(size * 0.7), draw.MUTED,
                                anchor="midtop")
         chosen = self.state.value_of(index)
+        above = int(y - band.h * 0.4)  # the hint and the chosen value sit clear of the middle tick (0.34)
         if chosen is None:
-            draw.draw_text(surface, "Tap the line, or drag along it", (int((centres[0] + centres[-1]) / 2),
-                           int(y - band.h * 0.3)), int(size * 0.6), draw.MUTED, anchor="midbottom")
+            draw.draw_text(surface, "Tap the line, or drag along it", (int((centres[0] + centres[-1]) / 2), above),
+                           int(size * 0.6), draw.MUTED, anchor="midbottom")
         else:
             x = centres[values.index(chosen)]
             radius = max(8, band.h // 6)
             pygame.draw.circle(surface, draw.SELECTED, (int(x), y), radius)
             if index == self.state.current:
                 pygame.draw.circle(surface, draw.ACCENT, (int(x), y), radius, width=3)
-            draw.draw_text(surface, str(chosen), (int(x), int(y - band.h * 0.3)), int(size * 0.9), draw.ACCENT,
-                           anchor="midbottom")
+            draw.draw_text(surface, str(chosen), (int(x), above), int(size * 0.9), draw.ACCENT, anchor="midbottom")
 
     def _draw_single(self, surface: Any, page: dict[str, Any], base: int) -> None:
         width, height = surface.get_size()
