@@ -281,7 +281,8 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
                 if key not in scored.index:
                     row[i.display] = "\N{EN DASH}"
                 elif i.inverted:
-                    row[i.display] = f"{scored.loc[key, 'value']} \N{RIGHTWARDS ARROW} {scored.loc[key, 'score']:.0f}"
+                    arrow = "\N{NO-BREAK SPACE}\N{RIGHTWARDS ARROW}\N{NO-BREAK SPACE}"  # "60 -> 40" on one line
+                    row[i.display] = f"{scored.loc[key, 'value']}{arrow}{scored.loc[key, 'score']:.0f}"
                 else:
                     row[i.display] = f"{scored.loc[key, 'value']}"
             row["raw TLX"] = _num(tlx[(pid, c)])
