@@ -81,6 +81,10 @@ def test_demo_and_analyze_rate_after_all_trials(tmp_path: Path, name: str, capsy
     assert (tables / "weighted_tlx_per_participant.csv").exists() == tlx
     text = report.read_text()
     assert ("Weighted TLX" in text) == tlx and "Order (position) effects" in text
+    with (tables / "ratings_wide.csv").open() as f:
+        wide = list(csv.DictReader(f))
+    assert len(wide) == 2
+    assert all((f"weighted_tlx_{c}" in wide[0]) == tlx for c in protocol.study.conditions)  # beside raw_tlx_<c>
     if tlx:
         with (tables / "weighted_tlx_per_participant.csv").open() as f:
             weights = list(csv.DictReader(f))
