@@ -18,6 +18,9 @@ OUT/
 ```
 
 Runs that did not finish stay in ``sourcedata/`` only (the README lists them).
+A withdrawn participant (``tacnav participant withdraw``) is left out of the
+dataset altogether: no row in ``participants.tsv``, no ``sub-<ID>/``, nothing
+of theirs in ``sourcedata/``; their data stays in the study folder.
 """
 
 from __future__ import annotations
@@ -64,6 +67,7 @@ class BidsExport:
     participants: int
     runs: int
     skipped_runs: tuple[str, ...]
+    withdrawn: tuple[str, ...] = ()
 
 
 def tacnav_provenance() -> tuple[str, str]:
@@ -118,6 +122,7 @@ def _participants(study: Study) -> tuple[str, dict[str, Any]]:
     """participants.tsv passed through (every column, as written) and its sidecar."""
     path = study.root / "participants.tsv"
     frame = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False)
+    frame = frame[frame["participant_id"].isin(study.participant_ids)]  # withdrawn participants left out
     own_path = study.root / "participants.json"
     own: dict[str, Any] = json.loads(own_path.read_text(encoding="utf-8")) if own_path.exists() else {}
     sidecar: dict[str, Any] = {}
@@ -193,8 +198,14 @@ def _readme(study: Study, skipped: list[str]) -> str:
 
 
 def _copy_source(study: Study, out: Path) -> None:
+    """The study folder byte for byte, without derivatives/ and without the withdrawn participants."""
     target = out / _SOURCE
-    shutil.copytree(study.root, target, ignore=shutil.ignore_patterns("derivatives"))
+    withdrawn = list(study.withdrawn["participant_id"])
+    shutil.copytree(study.root, target, ignore=shutil.ignore_patterns("derivatives", *withdrawn))
+    if withdrawn:  # their rows go too; the other rows stay as written
+        lines = (study.root / "participants.tsv").read_text(encoding="utf-8").splitlines(keepends=True)
+        kept = [line for line in lines if line.split("\t", 1)[0] not in withdrawn]
+        (target / "participants.tsv").write_text("".join(kept), encoding="utf-8")
 
 
 def export_bids(study_dir: str | Path, out_dir: str | Path) -> BidsExport:
@@ -250,4 +261,5 @@ def export_bids(study_dir: str | Path, out_dir: str | Path) -> BidsExport:
     _write_json(out / f"task-{TASK}_tracksys-{TRACKSYS}_channels.json", channels_sidecar())
     _copy_source(study, out)
     log.info("BIDS dataset of %s written to %s (%d runs)", study.root, out, n_runs)
-    return BidsExport(out, study.simulated, len(study.participant_ids), n_runs, tuple(skipped))
+    return BidsExport(out, study.simulated, len(study.participant_ids), n_runs, tuple(skipped),
+                      tuple(study.withdrawn["participant_id"]))

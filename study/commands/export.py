@@ -26,6 +26,8 @@ def run(args: argparse.Namespace) -> int:
         raise DataRefusalError(str(exc)) from exc
     kind = "SIMULATED " if result.simulated else ""
     print(f"BIDS dataset ({kind}{result.participants} participants, {result.runs} runs): {result.root}")
+    if result.withdrawn:
+        print(f"withdrawn, left out (their data stays in the study folder): {', '.join(result.withdrawn)}")
     if result.skipped_runs:
         print(f"not finished, kept in sourcedata only: {', '.join(result.skipped_runs)}")
     print(f"check it with: bids-validator-deno {result.root}")

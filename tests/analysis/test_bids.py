@@ -181,3 +181,20 @@ def test_refuses_a_non_empty_folder_and_the_study_itself(study_dir: Path, tmp_pa
     assert (tmp_path / "out" / "keep.txt").read_text() == "mine"
     with pytest.raises(StudyDataError, match="inside the study folder"):
         export_bids(study_dir, study_dir / "bids")
+
+
+def test_a_withdrawn_participant_is_left_out_of_the_dataset(fresh_study: Path, tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    from synthetic_study import mark_withdrawn
+
+    mark_withdrawn(fresh_study, "sub-P02")
+    out = tmp_path / "bids"
+    assert main(["export", "bids", str(fresh_study), str(out)]) == 0
+    assert "withdrawn, left out (their data stays in the study folder): sub-P02" in capsys.readouterr().out
+    listed = pd.read_csv(out / "participants.tsv", sep="\t")["participant_id"].tolist()
+    assert listed == [p for p in RATINGS if p != "sub-P02"]
+    assert pd.read_csv(out / "phenotype" / "ratings.tsv", sep="\t")["participant_id"].tolist() == listed
+    source = out / "sourcedata" / "tacnav"
+    assert not (out / "sub-P02").exists() and not (source / "sub-P02").exists()
+    assert "sub-P02" not in (source / "participants.tsv").read_text()
+    assert (source / "sub-P01").is_dir() and (fresh_study / "sub-P02").is_dir()  # the study folder is untouched
