@@ -52,7 +52,12 @@ def test_stream_ending_early_is_an_error(spec) -> None:  # noqa: ANN001
 def test_redo_one_intent_then_accept_and_save(spec, tmp_path: Path) -> None:  # noqa: ANN001
     person = SimulatedParticipant(0, seed=5)
     decisions = iter([("redo", "stop"), ("accept", None)])
-    ui = HeadlessCalibrationUI(decide=lambda acc, conf, labels, attempt: next(decisions))
+    shown: list[tuple[float, np.ndarray]] = []  # what the experimenter saw at each attempt
+
+    def decide(acc, conf, labels, attempt):  # noqa: ANN001, ANN202
+        shown.append((acc, np.asarray(conf)))
+        return next(decisions)
+
     opened: list[object] = []
 
     def open_source(intents):  # noqa: ANN001, ANN202
@@ -61,19 +66,48 @@ def test_redo_one_intent_then_accept_and_save(spec, tmp_path: Path) -> None:  # 
 
     events: list[tuple[str, dict]] = []
     paths = {"windows": tmp_path / "w.npz", "model": tmp_path / "m.skops", "report": tmp_path / "r.json"}
-    result = run_calibration(open_source, spec, ui, paths, simulated=True,
+    result = run_calibration(open_source, spec, HeadlessCalibrationUI(decide=decide), paths, simulated=True,
                              events=lambda kind, **f: events.append((kind, f)))
     assert opened == [None, [Intent.STOP]]
     steps = [f["step"] for _, f in events]
     assert steps == ["captured", "trained", "redo", "trained", "accepted"]
+    assert [f["accuracy"] for _, f in events if f["step"] == "trained"] == [acc for acc, _ in shown]
+
+    # The report is the accepted attempt's accuracy, as shown, and adds up.
     report = json.loads(paths["report"].read_text())
     assert report["redone_intents"] == ["stop"] and report["simulated"] is True
-    assert np.asarray(report["confusion"]).sum() == 8 and 0.0 <= report["accuracy"] <= 1.0
+    confusion = np.asarray(report["confusion"])
+    assert report["split"] == "paper" and report["accuracy"] == shown[-1][0] and np.array_equal(confusion, shown[-1][1])
+    # The paper's split: 32 windows trained, 8 held out (stratified); the accuracy is the 8's, as shown.
+    test = np.asarray(report["test_indices"])
+    assert report["n_train"] == 32 and len(test) == confusion.sum() == 8
+    assert confusion.sum(axis=1).tolist() == np.bincount(result.y[test], minlength=5).tolist()
+    assert report["accuracy"] == pytest.approx(np.trace(confusion) / 8)
+    rows = confusion.sum(axis=1)
+    assert report["per_class_recall"] == pytest.approx([d / n if n else None for d, n in zip(np.diag(confusion), rows)])
+    # Honestly held out: the accepted model's predictions on exactly those 8 windows give the confusion.
+    predicted = result.model.predict(result.X[test])
+    assert np.mean(predicted == result.y[test]) == pytest.approx(report["accuracy"])
+    assert report["accuracy"] > 0.2  # above chance
     assert report["grip_threshold"] > 0
+
+    # The redo replaced the stop windows, and only those: their start times come from the redo's
+    # own timeline (stop only), the others' from the first capture's.
+    stop = result.y == Intent.STOP.label
+    first = np.array([s.start for s in prompt_timeline(spec) if s.intent is not Intent.STOP])
+    redo = np.array([s.start for s in prompt_timeline(spec, [Intent.STOP])])
+    np.testing.assert_allclose(result.t_start[~stop] - result.t_start[0], first - first[0])
+    np.testing.assert_allclose(result.t_start[stop] - result.t_start[stop][0], redo - redo[0])
+    first_stop = min(s.start for s in prompt_timeline(spec) if s.intent is Intent.STOP)
+    assert result.t_start[stop].max() < first_stop  # not the first capture's stop windows (from 57 s)
+
+    # What was saved is what was accepted: the windows, and a model that predicts alike.
     with np.load(paths["windows"]) as data:
-        assert data["X"].shape == (40, 45, 11, 5) and data["y"].tolist() == result.y.tolist()
+        assert np.array_equal(data["X"], result.X) and np.array_equal(data["y"], result.y)
+        assert np.array_equal(data["t_start"], result.t_start)
+    assert result.X.shape == (40, 45, 11, 5)
     model = load_model(paths["model"])
-    assert model.predict(result.X[:3]).shape == (3,)
+    np.testing.assert_array_equal(model.predict(result.X), result.model.predict(result.X))
 
 
 def test_abort(spec, tmp_path: Path) -> None:  # noqa: ANN001

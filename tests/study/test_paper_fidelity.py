@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import re
-import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+
+from interfaces.compat import tomllib
 
 ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "paper-fidelity.md"

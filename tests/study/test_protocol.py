@@ -247,7 +247,7 @@ def test_the_pilot_follows_the_papers_procedure() -> None:
 
 
 def test_nasa_tlx_is_the_pilot_except_its_questionnaire() -> None:
-    import tomllib
+    from interfaces.compat import tomllib
 
     pilot, tlx = (tomllib.loads(path.read_text()) for path in (PILOT, NASA_TLX))
     assert set(pilot) == set(tlx)
