@@ -4,8 +4,9 @@ The report's tables are long (one row per participant, condition and metric).
 A repeated-measures ANOVA or Friedman test in JASP or SPSS wants the other
 shape: one row per participant and one column per metric and condition, named
 ``<metric>_<condition>`` (``mental_voice``, ``time_total_s_tactile``). Every
-participant of ``participants.tsv`` has a row; a value that was not recorded
-(an unfinished run, a missing rating) is an empty cell.
+analysed participant of ``participants.tsv`` (withdrawn ones are left out
+unless asked for) has a row; a value that was not recorded (an unfinished run,
+a missing rating) is an empty cell.
 """
 
 from __future__ import annotations
