@@ -23,7 +23,8 @@ def test_demo_with_one_or_two_participants_writes_the_report(n: int, tmp_path: P
     assert f"<strong>{n}</strong> in participants.tsv; {n} rated all 3 conditions; {3 * n} of {3 * n} runs" in text
     for section in ("Questionnaire ratings", "Task metrics", "Trajectories", "Intent classification"):
         assert section in text
-    assert text.count("data:image/png;base64,") == 4  # ratings, task metrics, trajectories, confusion
+    # ratings, every participant's ratings, task metrics, trajectories, confusion, one timeline per participant
+    assert text.count("data:image/png;base64,") == 5 + n
     friedman = pd.read_csv(out / "derivatives" / "report" / "tables" / "ratings_friedman.csv", dtype={"note": "string"})
     if n == 1:  # nothing to test with one participant, and the report says why
         assert friedman["note"].str.startswith("not computable: 1 participant").all()

@@ -114,7 +114,8 @@ def test_dry_run_of_the_real_path(tmp_path: Path, fake_stretch: Any, fake_skin: 
 
     # Calibration from serial frames: raw ADC counts in the tare, the board's dead taxel found, 40 windows.
     report = json.loads((sub / "calib" / f"sub-{PID}_calib-report.json").read_text())
-    assert report["n_windows"] == 40 and report["dead_taxels"] == [[3, 2]] and report["cv_accuracy"] > 0.5
+    assert report["n_windows"] == 40 and report["dead_taxels"] == [[3, 2]] and report["accuracy"] > 0.5
+    assert report["split"] == "paper" and report["n_train"] == 32  # the pilot's 80/20 split of the 40 windows
     with np.load(sub / "calib" / f"sub-{PID}_calib-tare.npz") as tare:
         assert 195.0 <= float(np.median(tare["baseline"])) <= 260.0  # the board's no-touch counts (200 + noise)
     with np.load(sub / "calib" / f"sub-{PID}_calib-windows.npz") as windows:

@@ -197,7 +197,7 @@ def test_a_failed_session_preflight_registers_nothing(
     assert code == 4
     assert (tmp_path / "s" / "participants.tsv").read_bytes() == before
     assert sorted(p.name for p in (tmp_path / "s").iterdir()) == [
-        "dataset_description.json", "participants.tsv", "protocol.toml", "sub-P01"]
+        "dataset_description.json", "participants.json", "participants.tsv", "protocol.toml", "sub-P01"]
     assert study.register("P02", simulated=False).order_index == 1  # the row P02 would have had is still free
 
 

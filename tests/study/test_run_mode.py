@@ -76,7 +76,7 @@ def test_a_dry_run_is_marked_dry_run_and_simulated_everywhere(tmp_path: Path) ->
     assert json.loads((out / "dataset_description.json").read_text())["simulated"] is True
     [row] = read_participants(out / "participants.tsv")
     assert row.simulated and row.dry_run
-    assert "\tdry_run\n" in (out / "participants.tsv").read_text().splitlines(keepends=True)[0]
+    assert "dry_run" in (out / "participants.tsv").read_text().splitlines()[0].split("\t")
     session = json.loads((out / "sub-DRY01" / "session.json").read_text())
     assert session["dry_run"] is True and session["simulated"] is True and session["state"] == "done"
     report = json.loads((out / "sub-DRY01" / "calib" / "sub-DRY01_calib-report.json").read_text())
