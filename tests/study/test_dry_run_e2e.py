@@ -133,8 +133,12 @@ def test_dry_run_of_the_real_path(tmp_path: Path, fake_stretch: Any, fake_skin: 
     assert t_unplug <= lost["t_mono"] < back["t_mono"]
     commands = [e for e in events if e["kind"] == "command"]
     assert [c for c in commands if c["t_mono"] < t_unplug][-1]["linear"] > 0.05  # moving when it was pulled
-    zero = next(c for c in commands if c["t_mono"] >= t_unplug)
-    assert (zero["linear"], zero["angular"]) == (0.0, 0.0) and zero["t_mono"] - t_unplug <= 0.5
+    # Stopped within 0.5 s of the unplug. Until the driver notices the silence the decoder may still emit
+    # from frames it already had (a speed-up ramp then logs a command or two): the first zero is what counts.
+    zero = next(c for c in commands if c["t_mono"] >= t_unplug and (c["linear"], c["angular"]) == (0.0, 0.0))
+    assert zero["t_mono"] - t_unplug <= 0.5 and zero["t_mono"] - lost["t_mono"] <= 0.05  # zero on the fault
+    assert all((c["linear"], c["angular"]) == (0.0, 0.0)
+               for c in commands if zero["t_mono"] <= c["t_mono"] <= back["t_mono"])
     assert any(e["kind"] == "intent" and e["t_mono"] > back["t_mono"] for e in events)  # decoding again
     trajectory = rows(tactile / f"sub-{PID}_cond-tactile_trajectory.csv")
     assert path_length(trajectory) > 0.1
