@@ -34,7 +34,7 @@ class ClassificationSummary:
     ----------
     per_participant : DataFrame
         participant_id, accuracy (0..1), n_windows, source (the file read); after an
-        offline evaluation also calibration_cv_accuracy (from the report).
+        offline evaluation also calibration_accuracy (from the report).
     confusion : ndarray of shape (5, 5)
         Sum over participants; rows true intent, columns predicted, labels 0..4.
     labels : list of str
@@ -93,13 +93,13 @@ def from_reports(study: Study) -> ClassificationSummary | None:
         try:
             report = json.loads(path.read_text(encoding="utf-8"))
             confusion = np.asarray(report["confusion"], dtype=float)
-            accuracy = float(report["cv_accuracy"])
+            accuracy = float(report["accuracy"] if "accuracy" in report else report["cv_accuracy"])  # older reports
         except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-            raise StudyDataError(f"{path}: expected JSON with 'cv_accuracy' and 'confusion': {exc}") from exc
+            raise StudyDataError(f"{path}: expected JSON with 'accuracy' (or 'cv_accuracy') and 'confusion': {exc}") from exc
         if confusion.shape != total.shape or np.any(confusion < 0) or np.any(confusion % 1):
             raise StudyDataError(f"{path}: confusion of shape {confusion.shape} is not a 5 x 5 matrix of counts")
         if not 0.0 <= accuracy <= 1.0:
-            raise StudyDataError(f"{path}: cv_accuracy {accuracy!r} is not in 0..1")
+            raise StudyDataError(f"{path}: accuracy {accuracy!r} is not in 0..1")
         total += confusion.astype(np.int64)
         rows.append({"participant_id": pid, "accuracy": accuracy, "n_windows": int(confusion.sum()),
                      "source": path.name})
@@ -116,7 +116,7 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
     Uses ``analysis.evaluation`` (the paper's protocol: per participant, a
     stratified 80/20 split per seed, the classifier's own search inside ``fit``).
     The calibration-time accuracy from each report is kept beside it in
-    ``calibration_cv_accuracy``. None when no participant has windows.
+    ``calibration_accuracy``. None when no participant has windows.
     Participants whose windows are too few for the split are left out
     (``excluded`` says why); when that is everyone, the calibration reports
     are used instead.
@@ -126,7 +126,8 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
     if not any((study.root / pid / "calib" / f"{pid}_calib-windows.npz").exists() for pid in study.participant_ids):
         return None
     sets = load_calibration_sets(study.root)
-    kept, excluded = splittable(sets.participants, test_size)
+    included = set(study.participant_ids)  # a withdrawn participant's windows stay out unless asked for
+    kept, excluded = splittable({pid: data for pid, data in sets.participants.items() if pid in included}, test_size)
     for pid, reason in excluded.items():
         log.warning("%s: calibration windows not evaluated offline: %s", pid, reason)
     if not kept:
@@ -144,8 +145,8 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
     per = pd.DataFrame({
         "participant_id": list(score.participant_ids),
         "accuracy": score.per_participant,
-        "n_windows": [len(sets.participants[pid][1]) for pid in score.participant_ids],
-        "calibration_cv_accuracy": [calib.get(pid, float("nan")) for pid in score.participant_ids],
+        "n_windows": [len(kept[pid][1]) for pid in score.participant_ids],
+        "calibration_accuracy": [calib.get(pid, float("nan")) for pid in score.participant_ids],
         "source": [f"{pid}_calib-windows.npz" for pid in score.participant_ids],
     })
     source = (f"offline evaluation of the recorded calibration windows (analysis.evaluation: stratified "

@@ -25,6 +25,7 @@ from analysis.statistics import NOT_COMPUTABLE, FriedmanResult, WilcoxonResult, 
 from analysis.task_metrics import METRICS
 
 if TYPE_CHECKING:
+    from analysis.loading import Study
     from analysis.report import Analysis, FigureFile
 
 __all__ = ["render_report"]
@@ -192,6 +193,12 @@ def _section_caveat(result: Analysis, wilcoxons: Sequence[WilcoxonResult]) -> st
     return _caveat(result) if any(r.computable for r in wilcoxons) else ""
 
 
+def _withdrawn_note(study: Study, analysed: int) -> str:
+    """ "in participants.tsv", or how many of them are analysed when some withdrew."""
+    n = len(study.withdrawn)
+    return f"analysed of {analysed + n} in participants.tsv ({n} withdrawn, left out)" if n else "in participants.tsv"
+
+
 def _first_screen(result: Analysis) -> str:
     study = result.study
     d = study.description
@@ -217,8 +224,9 @@ def _first_screen(result: Analysis) -> str:
     facts = [
         ("Data", ("simulated: produced by the simulated participant and robot, not by people" if study.simulated
                   else "real: recorded from participants") + mixed),
-        ("Participants", f"<strong>{n}</strong> in participants.tsv; {result.n_complete} rated all "
-                         f"{len(result.conditions)} conditions; {finished} of {expected} runs complete"),
+        ("Participants", f"<strong>{n}</strong> {_withdrawn_note(study, n)}; "
+                         f"{result.n_complete} rated all {len(result.conditions)} conditions; "
+                         f"{finished} of {expected} runs complete"),
         ("Conditions", ", ".join(_e(_cond(c)) for c in result.conditions)),
         ("Protocol sha256", hash_line),
         ("Protocol file", _e(d.get("protocol_file", "?"))),
@@ -254,11 +262,14 @@ def _integrity(result: Analysis) -> str:
 def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     study = result.study
     items = rating_items(study.protocol)
-    labels = {i.key: i.display for i in items} | {"raw_tlx": "Raw TLX (raw scale, lower = less load)"}
+    labels = {i.key: i.display for i in items} | {
+        "raw_tlx": "Raw TLX (workload, lower = less load)", "weighted_tlx": "Weighted TLX (workload, lower = less load)"}
     low, high = study.protocol["questionnaire"]["scale"]
     summary = _mean_std_table(result.tables["ratings_summary"], "item", [i.display for i in items], result.conditions)
     scored = result.tables["ratings_per_participant"].set_index(["participant_id", "condition", "item"])
     tlx = result.tables["raw_tlx_per_participant"].set_index(["participant_id", "condition"])["raw_tlx"]
+    weighted_table = result.tables.get("weighted_tlx_per_participant")
+    weighted = None if weighted_table is None else weighted_table.set_index(["participant_id", "condition"])
     rows = []
     for pid in study.participant_ids:
         for c in result.conditions:
@@ -270,16 +281,22 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
                 if key not in scored.index:
                     row[i.display] = "\N{EN DASH}"
                 elif i.inverted:
-                    row[i.display] = f"{scored.loc[key, 'value']} \N{RIGHTWARDS ARROW} {scored.loc[key, 'score']:.0f}"
+                    arrow = "\N{NO-BREAK SPACE}\N{RIGHTWARDS ARROW}\N{NO-BREAK SPACE}"  # "60 -> 40" on one line
+                    row[i.display] = f"{scored.loc[key, 'value']}{arrow}{scored.loc[key, 'score']:.0f}"
                 else:
                     row[i.display] = f"{scored.loc[key, 'value']}"
             row["raw TLX"] = _num(tlx[(pid, c)])
+            if weighted is not None:
+                row["weighted TLX"] = _num(weighted["weighted_tlx"].get((pid, c)))
             rows.append(row)
     per = pd.DataFrame(rows)
     inverted = ", ".join(i.label for i in items if i.inverted)
     return (
         "<h2>Questionnaire ratings</h2>"
         + (_figure(figures["ratings"]) if "ratings" in figures else "")
+        + ("<p>The bars are the paper's Fig. 5 (right). Below, every participant's own scores: with a handful "
+           "of participants a mean can hide that they disagree.</p>" + _figure(figures["ratings_participants"])
+           if "ratings_participants" in figures else "")
         + f"<p>Scores are oriented so that higher is better: items marked \N{DAGGER} ({_e(inverted)}) are "
           f"inverted as {low + high} \N{MINUS SIGN} x on the {low}..{high} scale (which items, from the protocol's "
           "<code>[questionnaire]</code>). Mean \N{PLUS-MINUS SIGN} sample standard deviation (n \N{MINUS SIGN} 1).</p>"
@@ -294,11 +311,42 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
         + _tests_table(result.wilcoxon["ratings"], _wilcoxon_table(result.wilcoxon["ratings"], labels),
                        "Wilcoxon test")
         + "<h3>Per participant</h3><p>Raw rating as given; for \N{DAGGER} items raw \N{RIGHTWARDS ARROW} "
-          "inverted score. Raw TLX = mean of the five TLX items' raw ratings (no inversion).</p>"
+          f"inverted score. {_tlx_note(study.protocol, weighted is not None)}</p>"
         + _table(per)
+        + (_weights_table(weighted_table) if weighted_table is not None else "")
         + "<p>Tables: tables/ratings_per_participant.csv, ratings_summary.csv, raw_tlx_per_participant.csv, "
-          "ratings_friedman.csv, ratings_wilcoxon.csv.</p>"
+        + ("weighted_tlx_per_participant.csv, " if weighted is not None else "")
+        + "ratings_friedman.csv, ratings_wilcoxon.csv.</p>"
     )
+
+
+def _tlx_note(protocol: dict, weighted: bool) -> str:
+    from analysis.tlx import tlx_items
+
+    subscales = tlx_items(protocol)
+    low, high = protocol["questionnaire"]["scale"]
+    inverted = {i["key"]: bool(i.get("inverted", False)) for i in protocol["questionnaire"]["items"]}
+    reversed_ = [k for k in subscales if not inverted.get(k, False)]
+    text = (f"Raw TLX = mean of the {len(subscales)} TLX subscales ({_e(', '.join(subscales))}) as workload "
+            "(higher = more load)")
+    if reversed_:
+        text += (f"; {_e(', '.join(reversed_))} (worded so that higher is better) enters as "
+                 f"{low + high} \N{MINUS SIGN} x")
+    text += "."
+    if weighted:
+        text += (" Weighted TLX = \N{GREEK CAPITAL LETTER SIGMA} w<sub>i</sub> x<sub>i</sub> / "
+                 "\N{GREEK CAPITAL LETTER SIGMA} w<sub>i</sub>, w<sub>i</sub> = how often the participant picked that subscale in the "
+                 f"{len(subscales) * (len(subscales) - 1) // 2} pairwise comparisons after rating the condition.")
+    return text
+
+
+def _weights_table(weighted: pd.DataFrame) -> str:
+    frame = weighted.copy()
+    frame["condition"] = frame["condition"].map(_cond)
+    frame["weighted_tlx"] = frame["weighted_tlx"].map(_num)
+    frame = frame.rename(columns=lambda c: c.removeprefix("w_") if c.startswith("w_") else c)
+    return ("<details><summary>TLX weights per participant and condition (times each subscale was picked)"
+            "</summary>" + _table(frame.rename(columns={"participant_id": "participant"})) + "</details>")
 
 
 def _task_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
@@ -333,6 +381,59 @@ def _task_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     )
 
 
+def _order_section(result: Analysis) -> str:
+    """Order (position) effects: the metrics by run position, the Friedman test, the design's balance."""
+    from analysis.order_effects import position_label
+
+    items = {i.key: i.display for i in rating_items(result.study.protocol)}
+    labels = items | {"raw_tlx": "Raw TLX", "weighted_tlx": "Weighted TLX"} | {
+        k: f"{m.label} ({m.unit})" for k, m in METRICS.items()}
+    summary = result.tables["position_summary"]
+    k = len(result.conditions)
+    rows = []
+    for metric in dict.fromkeys(summary["metric"]):
+        row = {"metric": labels.get(metric, metric)}
+        for pos in range(1, k + 1):
+            s = summary[(summary["metric"] == metric) & (summary["position"] == pos)].iloc[0]
+            row[position_label(pos)] = f"{_num(s['mean'])} \N{PLUS-MINUS SIGN} {_num(s['std'])}"
+        rows.append(row)
+    balance = result.tables["position_balance"].copy()
+    balance["condition"] = balance["condition"].map(_cond)
+    counts = balance.drop(columns="condition").to_numpy()
+    balanced = bool(counts.size) and counts.min() == counts.max()
+    verdict = ("Every condition ran equally often in every position, so a position effect adds variance but "
+               "does not bias the comparison of conditions." if balanced else
+               "<strong>The design is not balanced</strong> (the number of participants is not a multiple of the "
+               "Latin square's rows, or some withdrew): a position effect can bias the comparison of conditions.")
+    return (
+        "<h2>Order (position) effects</h2>"
+        "<p>The same metrics grouped by the run position instead of the condition (1st, 2nd, 3rd run of each "
+        "participant, from <code>participants.tsv</code> condition_order), with the within-subject Friedman test "
+        "across positions: learning or fatigue over the session, whatever the interface. " + verdict + "</p>"
+        + _table(balance.rename(columns={"condition": "runs per position"}))
+        + _table(pd.DataFrame(rows))
+        + _table(_friedman_table(result.position_friedman, labels))
+        + "<p>Tables: tables/position_summary.csv, position_friedman.csv, position_balance.csv.</p>"
+    )
+
+
+def _timelines_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
+    shots = [f for name, f in figures.items() if name.startswith("timelines/")]
+    if not shots:
+        return ""
+    body = "".join(f"<details><summary>{_e(f.name.removeprefix('timelines/'))}</summary>{_figure(f)}</details>"
+                   for f in shots)
+    return (
+        f"<h2>Per-run timelines</h2><details><summary>One figure per participant ({len(shots)}): speed, intents, "
+        "phases, e-stops and faults over time</summary><p>Each run in the participant's run order, two panels: "
+        "linear speed (m/s) and yaw rate (rad/s), commanded (what left the safety gate, blue) and measured "
+        "(odometry, orange). Along the top of the speed panel the emitted intents (tactile: coloured spans, turn "
+        "left blue, turn right orange, speed up green, stop vermilion; voice: a tick per recognised command); "
+        "phases dashed grey, e-stops and other safety stops red, faults dotted black. From each run's "
+        f"trajectory table and event log (figures/timelines/).</p>{body}</details>"
+    )
+
+
 def _paper_reference(method: str) -> str:
     from analysis.evaluation import PAPER_TABLE_I
 
@@ -353,14 +454,17 @@ def _classification_section(result: Analysis, figures: dict[str, FigureFile]) ->
         return "<h2>Intent classification</h2><p>No calibration reports in this study.</p>"
     per = c.per_participant.copy()
     extra = ""
-    if "calibration_cv_accuracy" in per:
-        cv = per["calibration_cv_accuracy"].dropna()
+    if "calibration_accuracy" in per:
+        cv = per["calibration_accuracy"].dropna()
         if cv.size:
+            split = result.study.protocol.get("calibration", {}).get("split", "nested-cv")
+            how = ("on the 20 % of windows held out of the paper's 80/20 split" if split == "paper"
+                   else "by cross-validation of the whole training")
             spread = float(cv.std(ddof=1)) if cv.size > 1 else float("nan")
-            extra = (f" At calibration time the study's own cross-validation gave "
+            extra = (f" At calibration time the study measured "
                      f"{_mean_std(float(cv.mean()), spread, int(cv.size), 4)} "
-                     "(calibration_cv_accuracy, from the calibration reports).")
-        per["calibration_cv_accuracy"] = per["calibration_cv_accuracy"].map(lambda v: _num(float(v), 4))
+                     f"{how} (calibration_accuracy, from the calibration reports).")
+        per["calibration_accuracy"] = per["calibration_accuracy"].map(lambda v: _num(float(v), 4))
     per["accuracy"] = per["accuracy"].map(lambda v: f"{v:.4f}")
     return (
         "<h2>Intent classification</h2>"
@@ -395,7 +499,8 @@ def _provenance(result: Analysis) -> str:
     return (
         "<h2>Provenance</h2>"
         f"<p>Read only from <code>{_e(result.study.root)}</code>: dataset_description.json, protocol.toml, "
-        "participants.tsv, each condition's events JSONL, bag and trajectory CSV and ratings TSV, and the "
+        "participants.tsv, each condition's events JSONL, bag and trajectory CSV, ratings TSV (and TLX comparisons), "
+        "and the "
         "calibration reports.</p>"
         f"<p>Tables written: {_e(files)}.</p>"
         f"<p>Python {_e(platform.python_version())}; {_e(', '.join(versions))}.</p>"
@@ -409,7 +514,9 @@ def render_report(result: Analysis, figures: Sequence[FigureFile]) -> str:
         _first_screen(result)
         + _ratings_section(result, by_name)
         + _task_section(result, by_name)
+        + _order_section(result)
         + _classification_section(result, by_name)
+        + _timelines_section(result, by_name)
         + _interviews(result)
         + _provenance(result)
         + "</main>"

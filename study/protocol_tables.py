@@ -32,8 +32,15 @@ from study.protocol_schema import (
 )
 
 __all__ = [
+    "OPTIONAL_TABLES",
+    "QUESTIONNAIRE_CONTROLS",
+    "QUESTIONNAIRE_TIMINGS",
+    "SPLITS",
     "TABLES",
+    "TLX_SUBSCALES",
     "CalibrationSpec",
+    "ParticipantField",
+    "ParticipantsSpec",
     "QuestionnaireItem",
     "QuestionnaireSpec",
     "RoomSpec",
@@ -44,6 +51,14 @@ __all__ = [
 
 _PHASES = ("start", "reached_table", "picked_bottle", "returned")
 _INTENTS = tuple(i.value for i in Intent)
+SPLITS = ("paper", "nested-cv")
+"""``[calibration].split``: the paper's 80/20 split, or nested cross-validation on all windows."""
+QUESTIONNAIRE_CONTROLS = ("buttons", "slider")
+"""``[questionnaire].control``: one button per rating, or a scale line."""
+QUESTIONNAIRE_TIMINGS = ("after_all", "after_each")
+"""``[questionnaire].when``: ratings after all trials (the paper) or after each."""
+TLX_SUBSCALES = ("mental", "physical", "temporal", "performance", "effort", "frustration")
+"""The NASA-TLX subscales' keys (the default of ``[questionnaire].tlx_items``)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -76,6 +91,12 @@ class CalibrationSpec(Table):
 
     ``window_samples`` (= round(window_s * sample_rate_hz), 45 in the pilot) is
     the resampled length of every window the classifier is trained on.
+    ``split`` is how the accuracy shown at calibration is measured and what
+    the session uses: ``"paper"`` (Section III-B: shuffle, train on 80 % of
+    the windows, 160 of 200, report the accuracy on the other 40; the model
+    trained on the 160 drives the trial) or ``"nested-cv"`` (train on all
+    windows; the accuracy is ``cv_folds``-fold cross-validation of the whole
+    training, search included).
     """
 
     intents: tuple[Intent, ...] = toml_key(_intents())
@@ -86,6 +107,7 @@ class CalibrationSpec(Table):
     rest_between_samples_s: float = toml_key(number(strict=False, maximum=60.0, unit="s"))
     method: str = toml_key(string())
     cv_folds: int = toml_key(integer(minimum=2, maximum=100), 5)
+    split: str = toml_key(string(choices=SPLITS), "paper")
 
     @property
     def window_samples(self) -> int:
@@ -100,6 +122,9 @@ class CalibrationSpec(Table):
             yield "cv_folds", self.cv_folds, f"at most samples_per_intent ({self.samples_per_intent})"
         if self.window_samples < 2:
             yield "window_s", self.window_s, "a window of at least 2 samples at sample_rate_hz"
+        if self.split == "paper" and self.samples_per_intent < 5:
+            yield ("samples_per_intent", self.samples_per_intent,
+                   "at least 5 with split = 'paper' (one test window per intent in the 20 %)")
 
 
 def _phase_key() -> Check:
@@ -162,14 +187,37 @@ def _raise(expected: str) -> Any:
     raise Invalid(expected)
 
 
+def _two_strings() -> Check:
+    expected = "two strings [low end, high end]"
+
+    def run(value: Any, ctx: Context, where: str) -> tuple[str, str]:
+        if not isinstance(value, list) or len(value) != 2 or not all(isinstance(a, str) for a in value):
+            raise Invalid(expected)
+        return (value[0], value[1])
+
+    return Check(expected, run)
+
+
+def _two_strings_or_none() -> Check:
+    pair = _two_strings()
+    return Check(pair.expected, lambda v, ctx, where: None if v is None else pair.convert(v, ctx, where))
+
+
 @dataclass(frozen=True, slots=True)
 class QuestionnaireItem(Table):
-    """One rating item: ``key`` in the data, ``label`` in plots, ``text`` shown."""
+    """One rating item: ``key`` in the data, ``label`` in plots, ``text`` shown.
+
+    ``anchors`` are the words at the ends of this item's scale (None: the
+    questionnaire's); ``definition`` is the longer explanation shown under the
+    question (the TLX rating scale definitions).
+    """
 
     key: str = toml_key(_identifier())
     label: str = toml_key(string())
     text: str = toml_key(string())
     inverted: bool = toml_key(boolean())
+    anchors: tuple[str, str] | None = toml_key(_two_strings_or_none(), None)
+    definition: str = toml_key(string(empty=True), "")
 
 
 def _scale() -> Check:
@@ -189,30 +237,44 @@ def _scale() -> Check:
     return Check(expected, run)
 
 
-def _two_strings() -> Check:
-    expected = "two strings [low end, high end]"
-
-    def run(value: Any, ctx: Context, where: str) -> tuple[str, str]:
-        if not isinstance(value, list) or len(value) != 2 or not all(isinstance(a, str) for a in value):
-            raise Invalid(expected)
-        return (value[0], value[1])
-
-    return Check(expected, run)
-
-
 @dataclass(frozen=True, slots=True, kw_only=True)
 class QuestionnaireSpec(Table):
-    """``[questionnaire]``: the items, the scale (inclusive) and the wording."""
+    """``[questionnaire]``: the items, the scale (inclusive) and its step, the wording, when and how it is asked.
+
+    ``when``: ``"after_all"`` (the paper: after all trials, one questionnaire
+    per condition in run order) or ``"after_each"``. ``control``: number
+    buttons or a scale line. ``tlx_items``: the items that are NASA-TLX
+    subscales (default: the items named as the standard ones,
+    :data:`TLX_SUBSCALES`); ``pairwise_weights``: after each condition's
+    ratings, the pairwise comparisons of those subscales (the weighted TLX).
+    """
 
     scale: tuple[int, int] = toml_key(_scale())
     items: tuple[QuestionnaireItem, ...] = toml_key(tables(QuestionnaireItem, what="{key, label, text, inverted} tables"))
     instructions: str = toml_key(string(), "Please rate the control method you just used.")
     anchors: tuple[str, str] = toml_key(_two_strings(), ("Very low", "Very high"))
+    step: int = toml_key(integer(minimum=1, maximum=1000), 1)
+    control: str = toml_key(string(choices=QUESTIONNAIRE_CONTROLS), "buttons")
+    when: str = toml_key(string(choices=QUESTIONNAIRE_TIMINGS), "after_all")
+    tlx_items: tuple[str, ...] | None = toml_key(strings(), None)
+    pairwise_weights: bool = toml_key(boolean(), False)
+
+    @property
+    def tlx_subscales(self) -> tuple[QuestionnaireItem, ...]:
+        """The items that are NASA-TLX subscales, in item order."""
+        names = TLX_SUBSCALES if self.tlx_items is None else self.tlx_items
+        return tuple(item for item in self.items if item.key in names)
 
     def cross_checks(self) -> Iterator[tuple[str, Any, str]]:
         keys = [item.key for item in self.items]
         if len(set(keys)) != len(keys):
             yield "items", keys, "distinct keys"
+        if (self.scale[1] - self.scale[0]) % self.step:
+            yield "step", self.step, f"a step dividing high - low = {self.scale[1] - self.scale[0]}"
+        if self.tlx_items is not None and not set(self.tlx_items) <= set(keys):
+            yield "tlx_items", list(self.tlx_items), f"a list of distinct item keys from {keys}"
+        if self.pairwise_weights and len(self.tlx_subscales) < 2:
+            yield "pairwise_weights", self.pairwise_weights, "false unless tlx_items names two or more items"
 
     def check(self, ratings: Mapping[str, int]) -> dict[str, int]:
         """Validate a full set of answers; return them as ``{key: int}`` in item order.
@@ -220,7 +282,7 @@ class QuestionnaireSpec(Table):
         Raises
         ------
         RatingError
-            If an item is missing, unknown, not an integer, or off the scale.
+            If an item is missing, unknown, not an integer, or off the scale or its step.
         """
         from study.errors import RatingError
 
@@ -229,15 +291,71 @@ class QuestionnaireSpec(Table):
         if unknown:
             raise RatingError(f"unknown questionnaire item(s) {unknown!r}: expected items {keys}")
         lo, hi = self.scale
+        expected = f"an integer {lo}..{hi}" + (f" in steps of {self.step}" if self.step > 1 else "")
         out: dict[str, int] = {}
         for k in keys:
             if k not in ratings:
-                raise RatingError(f"rating for {k!r} is missing: expected an integer {lo}..{hi}")
+                raise RatingError(f"rating for {k!r} is missing: expected {expected}")
             value = ratings[k]
-            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-                raise RatingError(f"rating {k}={value!r} is out of range: expected an integer {lo}..{hi}")
+            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi or (value - lo) % self.step:
+                raise RatingError(f"rating {k}={value!r} is out of range: expected {expected}")
             out[k] = int(value)
         return out
+
+
+_RESERVED = ("participant_id", "order_index", "condition_order", "simulated", "status", "withdrawn_wall")
+
+
+def _field_key() -> Check:
+    expected = f"a snake_case identifier other than {list(_RESERVED)}"
+    return Check(expected, lambda v, ctx, where: v if isinstance(v, str) and v.isidentifier() and v not in _RESERVED
+                 else _raise(expected))
+
+
+def _levels() -> Check:
+    expected = "a list of non-empty strings (empty list: free text)"
+
+    def run(value: Any, ctx: Context, where: str) -> tuple[str, ...]:
+        if not isinstance(value, list) or not all(isinstance(v, str) and v.strip() for v in value):
+            raise Invalid(expected)
+        return tuple(value)
+
+    return Check(expected, run)
+
+
+@dataclass(frozen=True, slots=True)
+class ParticipantField(Table):
+    """One field recorded about each participant at registration (``[participants].fields``).
+
+    ``levels`` are the allowed answers (empty: any one-line text); ``"n/a"``
+    (not given, or declined) is always allowed.
+    """
+
+    key: str = toml_key(_field_key())
+    description: str = toml_key(string())
+    levels: tuple[str, ...] = toml_key(_levels(), ())
+
+    def check(self, value: str) -> str:
+        """The value, stripped, if it is allowed; else a ParticipantError naming both."""
+        from study.errors import ParticipantError
+
+        text = str(value).strip()
+        if text == "n/a" or text in self.levels or (text and not self.levels and "\t" not in text and "\n" not in text):
+            return text
+        expected = f"one of {list(self.levels) + ['n/a']}" if self.levels else "one line of text, or n/a"
+        raise ParticipantError(f"participant field {self.key} = {value!r}: expected {expected}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ParticipantsSpec(Table):
+    """``[participants]`` (optional): the fields asked at registration (``participants.tsv`` columns)."""
+
+    fields: tuple[ParticipantField, ...] = toml_key(tables(ParticipantField, what="{key, description, levels} tables"), ())
+
+    def cross_checks(self) -> Iterator[tuple[str, Any, str]]:
+        keys = [f.key for f in self.fields]
+        if len(set(keys)) != len(keys):
+            yield "fields", keys, "distinct keys"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -284,4 +402,7 @@ TABLES: dict[str, type[Table]] = {
     "questionnaire": QuestionnaireSpec,
     "safety": SafetySpec,
     "room": RoomSpec,
+    "participants": ParticipantsSpec,
 }
+OPTIONAL_TABLES = ("participants",)
+"""Tables a protocol may leave out (every key has a default)."""

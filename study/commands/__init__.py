@@ -14,6 +14,8 @@ COMMANDS: dict[str, str] = {
     "fake-skin": "study.commands.fake_skin",
     "voice": "study.commands.voice",
     "bench": "study.commands.bench",
+    "participant": "study.commands.participant",
+    "status": "study.commands.status",
     "protocol": "study.commands.protocol",
     "check": "study.commands.check",
     "export": "study.commands.export",

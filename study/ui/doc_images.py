@@ -1,7 +1,8 @@
 """The screenshots in ``docs/img``, drawn from fixed scenes: ``python -m study.ui docs-images --out docs/img``.
 
 Each scene is made up and fixed (a tactile trial in the pilot room, a
-questionnaire part-answered), so an image changes only when its screen does.
+questionnaire part-answered, the NASA-TLX scale line and a pairwise comparison
+of ``protocols/nasa-tlx.toml``), so an image changes only when its screen does.
 The tests draw them under a temporary folder and compare them with the
 committed files; after changing a screen on purpose, regenerate them with the
 command above and look at them before committing.
@@ -91,11 +92,52 @@ def _questionnaire(protocol: Mapping[str, Any], path: Path, *, one_at_a_time: bo
         window.close()
 
 
+def _tlx_questionnaire() -> Any:
+    """The questionnaire of ``protocols/nasa-tlx.toml`` (the standard NASA-TLX, whatever the docs' protocol)."""
+    from study.protocol import PROTOCOLS_DIR, load_protocol
+
+    return load_protocol(PROTOCOLS_DIR / "nasa-tlx.toml").questionnaire
+
+
+def _tlx_scale(protocol: Mapping[str, Any], path: Path) -> Path:
+    """The TLX scale line after all trials: three subscales answered, Performance being answered 25."""
+    from study.ui.questionnaire import QuestionnaireWindow
+
+    window = QuestionnaireWindow.from_spec(_tlx_questionnaire(), subtitle="Condition: tactile (the first of the 3 "
+                                           "you used)", size=QUESTIONNAIRE_SIZE)
+    window.open()
+    try:
+        for key in ("4", "0", "enter", "1", "5", "enter", "3", "0", "enter", "2", "5"):
+            window.state.press(key)
+        window.draw()
+        return window.save_screenshot(path)
+    finally:
+        window.close()
+
+
+def _tlx_pairs(protocol: Mapping[str, Any], path: Path) -> Path:
+    """The third of the 15 pairwise comparisons (the first two answered with the left card)."""
+    from study.ui.pairwise import PairwiseWindow
+
+    window = PairwiseWindow(_tlx_questionnaire().tlx_subscales, subtitle="Condition: tactile",
+                            size=QUESTIONNAIRE_SIZE)
+    window.open()
+    try:
+        for key in ("1", "1"):
+            window.press(key)
+        window.draw()
+        return window.save_screenshot(path)
+    finally:
+        window.close()
+
+
 #: File name in docs/img -> function drawing it from a parsed protocol into a path.
 DOC_IMAGES: dict[str, Callable[[Mapping[str, Any], Path], Path]] = {
     "console.png": _console,
     "questionnaire.png": lambda protocol, path: _questionnaire(protocol, path, one_at_a_time=True),
     "questionnaire-all.png": lambda protocol, path: _questionnaire(protocol, path, one_at_a_time=False),
+    "questionnaire-tlx.png": _tlx_scale,
+    "tlx-pairs.png": _tlx_pairs,
 }
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from analysis.bags import read_bag
 from analysis.loading import StudyDataError, load_study, read_events
-from synthetic_study import DT, RUNS, simulate
+from synthetic_study import DT, RUNS, mark_withdrawn, simulate
 
 
 def test_loads_the_fixture(study_dir):
@@ -114,3 +114,23 @@ def test_not_a_bag(tmp_path):
     (tmp_path / "bag").mkdir()
     with pytest.raises(StudyDataError, match="not a readable ROS 2 bag"):
         read_bag(tmp_path / "bag")
+
+
+def test_withdrawn_participants_are_left_out_unless_asked_for(fresh_study):
+    mark_withdrawn(fresh_study, "sub-P02")
+    study = load_study(fresh_study)
+    assert study.participant_ids == ["sub-P01", "sub-P03", "sub-P04"]
+    assert set(study.ratings["participant_id"]) == {"sub-P01", "sub-P03", "sub-P04"}
+    assert {r.participant_id for r in study.runs} == {"sub-P01", "sub-P03", "sub-P04"}
+    assert study.withdrawn["participant_id"].tolist() == ["sub-P02"]
+    assert any("sub-P02 withdrew (2026-01-01T00:00:00Z): left out of the analysis" in n for n in study.notes)
+    everyone = load_study(fresh_study, include_withdrawn=True)
+    assert everyone.participant_ids == ["sub-P01", "sub-P02", "sub-P03", "sub-P04"] and everyone.withdrawn.empty
+
+
+def test_an_unknown_status_is_refused(fresh_study):
+    mark_withdrawn(fresh_study, "sub-P02")
+    path = fresh_study / "participants.tsv"
+    path.write_text(path.read_text().replace("withdrawn\t", "paused\t"))
+    with pytest.raises(StudyDataError, match=r"status 'paused' is not 'active' or 'withdrawn'"):
+        load_study(fresh_study)

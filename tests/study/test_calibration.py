@@ -71,20 +71,24 @@ def test_redo_one_intent_then_accept_and_save(spec, tmp_path: Path) -> None:  # 
     assert opened == [None, [Intent.STOP]]
     steps = [f["step"] for _, f in events]
     assert steps == ["captured", "trained", "redo", "trained", "accepted"]
-    assert [f["cv_accuracy"] for _, f in events if f["step"] == "trained"] == [acc for acc, _ in shown]
+    assert [f["accuracy"] for _, f in events if f["step"] == "trained"] == [acc for acc, _ in shown]
 
-    # The report is the accepted attempt's cross-validation, as shown, and adds up.
+    # The report is the accepted attempt's accuracy, as shown, and adds up.
     report = json.loads(paths["report"].read_text())
     assert report["redone_intents"] == ["stop"] and report["simulated"] is True
     confusion = np.asarray(report["confusion"])
-    assert report["cv_accuracy"] == shown[-1][0] and np.array_equal(confusion, shown[-1][1])
-    assert confusion.sum(axis=1).tolist() == [spec.samples_per_intent] * 5  # every window predicted once
-    assert report["cv_accuracy"] == pytest.approx(np.trace(confusion) / 40)
-    assert report["per_class_recall"] == pytest.approx((np.diag(confusion) / 8).tolist())
-    # Well above chance (0.2; 0.825 measured), and honestly held out: below the accepted model's
-    # accuracy on its own training windows (1.0 here), which a resubstitution estimate would report.
-    training = float(np.mean(result.model.predict(result.X) == result.y))
-    assert 0.6 < report["cv_accuracy"] < training
+    assert report["split"] == "paper" and report["accuracy"] == shown[-1][0] and np.array_equal(confusion, shown[-1][1])
+    # The paper's split: 32 windows trained, 8 held out (stratified); the accuracy is the 8's, as shown.
+    test = np.asarray(report["test_indices"])
+    assert report["n_train"] == 32 and len(test) == confusion.sum() == 8
+    assert confusion.sum(axis=1).tolist() == np.bincount(result.y[test], minlength=5).tolist()
+    assert report["accuracy"] == pytest.approx(np.trace(confusion) / 8)
+    rows = confusion.sum(axis=1)
+    assert report["per_class_recall"] == pytest.approx([d / n if n else None for d, n in zip(np.diag(confusion), rows)])
+    # Honestly held out: the accepted model's predictions on exactly those 8 windows give the confusion.
+    predicted = result.model.predict(result.X[test])
+    assert np.mean(predicted == result.y[test]) == pytest.approx(report["accuracy"])
+    assert report["accuracy"] > 0.2  # above chance
     assert report["grip_threshold"] > 0
 
     # The redo replaced the stop windows, and only those: their start times come from the redo's
@@ -113,3 +117,35 @@ def test_abort(spec, tmp_path: Path) -> None:  # noqa: ANN001
     with pytest.raises(CalibrationError, match="'abort' by the experimenter"):
         run_calibration(lambda i: person.calibration_source(spec, i), spec, ui, paths, simulated=True)
     assert not paths["report"].exists()
+
+
+@pytest.fixture(scope="module")
+def windows(spec):  # noqa: ANN001, ANN201
+    person = SimulatedParticipant(2, seed=5)
+    X, y, _ = capture_windows(person.calibration_source(spec, None), spec, HeadlessCalibrationUI())
+    return X, y
+
+
+def test_paper_split_trains_on_80_percent_and_scores_the_rest_as_evaluate_does(spec, windows) -> None:  # noqa: ANN001
+    from analysis.evaluation import evaluate_participants
+    from study.calibration import train_and_report
+
+    X, y = windows
+    model, report = train_and_report(X, y, spec, random_state=3)
+    test = np.asarray(report["test_indices"])
+    assert report["split"] == "paper" and report["n_train"] == 32 and len(test) == 8
+    assert sorted(np.bincount(y[test], minlength=5).tolist()) == [1, 1, 2, 2, 2]  # stratified: 8 x 20 % = 1.6 each
+    assert np.asarray(report["confusion"]).sum() == 8
+    assert report["accuracy"] == pytest.approx(float(np.mean(model.predict(X[test]) == y[test])))
+    # the same split and seed as `tacnav evaluate --seeds 1` would use for seed 3: the same accuracy
+    result = evaluate_participants({"sub-X": (X.astype(np.float64), y)}, ["ck-svm"], [3], dataset="d", kind="synthetic")
+    assert result.score("d", "ck-svm").per_participant[0] == pytest.approx(report["accuracy"])
+
+
+def test_nested_cv_fits_on_all_windows_and_cross_validates(spec, windows) -> None:  # noqa: ANN001
+    from study.calibration import train_and_report
+
+    X, y = windows
+    _, report = train_and_report(X, y, dataclasses.replace(spec, split="nested-cv"), random_state=0)
+    assert report["split"] == "nested-cv" and report["cv_folds"] == 4 and "test_indices" not in report
+    assert np.asarray(report["confusion"]).sum() == 40
