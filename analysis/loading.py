@@ -34,6 +34,7 @@ log = logging.getLogger(__name__)
 
 PARTICIPANT_COLUMNS = ("participant_id", "order_index", "condition_order", "simulated")
 RATING_COLUMNS = ("participant_id", "condition", "item", "value", "simulated")
+PAIR_COLUMNS = ("participant_id", "condition", "position", "first", "second", "chosen", "simulated")
 # "t_wall" (epoch s) came later: a folder from before has none, so it is not required.
 TRAJECTORY_COLUMNS = ("t", "x", "y", "yaw", "linear", "angular", "cmd_linear", "cmd_angular", "intent", "phase")
 _PARTICIPANT_ID = re.compile(r"^sub-[A-Za-z0-9]+$")
@@ -94,9 +95,15 @@ class Study:
     protocol_sha256 : str
         sha256 of the ``protocol.toml`` bytes, computed here.
     participants : DataFrame
-        ``participants.tsv`` (``simulated`` as bool).
+        ``participants.tsv`` (``simulated`` as bool; ``status`` "active" when
+        the file has no such column), the participants analysed: withdrawn
+        ones are left out unless ``include_withdrawn``.
     ratings : DataFrame
         All ratings, long: participant_id, condition, item, value (int, raw), simulated.
+    tlx_pairs : DataFrame
+        The NASA-TLX pairwise comparisons (``*_tlx-pairs.tsv``), one row per
+        comparison: participant_id, condition, position, first, second,
+        chosen, simulated; empty when the protocol asks for none.
     runs : list of ConditionRun
         One per condition folder found (unfinished ones included; see ``finished``).
     aborted : list of Path
@@ -105,6 +112,9 @@ class Study:
         Things the reader noticed and the report should show.
     interviews : dict of str to str
         Participant id -> the experimenter's interview notes (``sub-<ID>_interview.txt``).
+    withdrawn : DataFrame
+        The ``participants.tsv`` rows of withdrawn participants left out of
+        the analysis (none with ``include_withdrawn``: they are in ``participants``).
     sessions : dict of str to dict
         Participant id -> ``session.json`` (state, restarts, provenance); absent ones are left out.
     session_events : dict of str to list of dict
@@ -118,9 +128,11 @@ class Study:
     participants: pd.DataFrame
     ratings: pd.DataFrame
     runs: list[ConditionRun]
+    tlx_pairs: pd.DataFrame = field(default_factory=lambda: _empty(PAIR_COLUMNS))
     aborted: list[Path] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     interviews: dict[str, str] = field(default_factory=dict)
+    withdrawn: pd.DataFrame = field(default_factory=lambda: _empty(PARTICIPANT_COLUMNS))
     sessions: dict[str, dict[str, Any]] = field(default_factory=dict)
     session_events: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
 
@@ -167,13 +179,16 @@ class Study:
         return None
 
 
-def load_study(root: Path | str) -> Study:
+def load_study(root: Path | str, *, include_withdrawn: bool = False) -> Study:
     """Read and check a study folder.
 
     Parameters
     ----------
     root : path
         The study folder (holds ``dataset_description.json``).
+    include_withdrawn : bool
+        Analyse withdrawn participants too (``participants.tsv`` status
+        ``withdrawn``); by default they are left out, and a note says so.
 
     Returns
     -------
@@ -203,9 +218,17 @@ def load_study(root: Path | str) -> Study:
     notes: list[str] = []
 
     participants = _read_participants(root / "participants.tsv", conditions)
+    is_withdrawn = participants["status"] == "withdrawn"
+    withdrawn = participants[is_withdrawn].reset_index(drop=True)
+    for pid, when in zip(withdrawn["participant_id"], withdrawn["withdrawn_wall"], strict=True):
+        notes.append(f"{pid} withdrew ({when}): " + ("analysed as asked (--include-withdrawn)" if include_withdrawn
+                     else "left out of the analysis (their data is kept; --include-withdrawn analyses them)"))
+    if not include_withdrawn:
+        participants = participants[~is_withdrawn].reset_index(drop=True)
     runs: list[ConditionRun] = []
     aborted: list[Path] = []
     rating_frames: list[pd.DataFrame] = []
+    pair_frames: list[pd.DataFrame] = []
     interviews: dict[str, str] = {}
     sessions: dict[str, dict[str, Any]] = {}
     session_events: dict[str, list[dict[str, Any]]] = {}
@@ -233,12 +256,13 @@ def load_study(root: Path | str) -> Study:
                 rating_frames.append(_read_ratings(ratings_path, pid, condition, protocol))
             elif run.finished:
                 notes.append(f"{pid} {condition}: no ratings file {ratings_path.name}")
+            pairs_path = folder / f"{pid}_cond-{condition}_tlx-pairs.tsv"
+            if pairs_path.exists():
+                pair_frames.append(_read_pairs(pairs_path, pid, condition, protocol))
     for path in aborted:
         notes.append(f"restarted attempt kept at {path.relative_to(root)} (not analysed)")
-    if rating_frames:
-        ratings = pd.concat(rating_frames, ignore_index=True)
-    else:
-        ratings = pd.DataFrame({c: pd.Series(dtype=object) for c in RATING_COLUMNS})
+    ratings = pd.concat(rating_frames, ignore_index=True) if rating_frames else _empty(RATING_COLUMNS)
+    tlx_pairs = pd.concat(pair_frames, ignore_index=True) if pair_frames else _empty(PAIR_COLUMNS)
     study = Study(
         root=root,
         description=description,
@@ -247,9 +271,11 @@ def load_study(root: Path | str) -> Study:
         participants=participants,
         ratings=ratings,
         runs=runs,
+        tlx_pairs=tlx_pairs,
         aborted=aborted,
         notes=notes,
         interviews=interviews,
+        withdrawn=withdrawn.iloc[0:0] if include_withdrawn else withdrawn,
         sessions=sessions,
         session_events=session_events,
     )
@@ -296,6 +322,10 @@ def read_events(path: Path) -> list[dict[str, Any]]:
 
 
 # --- helpers -----------------------------------------------------------------
+
+
+def _empty(columns: Sequence[str]) -> pd.DataFrame:
+    return pd.DataFrame({c: pd.Series(dtype=object) for c in columns})
 
 
 def _is_number(value: object) -> bool:
@@ -365,12 +395,20 @@ def _read_participants(path: Path, conditions: Sequence[str]) -> pd.DataFrame:
     frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
     # dry_run: since the dry-run marking; an older folder has no such column (no dry runs)
     frame["dry_run"] = [_parse_bool(v, path) for v in frame["dry_run"]] if "dry_run" in frame else False
+    if "status" not in frame.columns:  # written before withdrawal existed
+        frame["status"] = "active"
+    if "withdrawn_wall" not in frame.columns:
+        frame["withdrawn_wall"] = ""
+    bad = sorted(set(frame["status"]) - {"active", "withdrawn"})
+    if bad:
+        raise StudyDataError(f"{path}: status {bad[0]!r} is not 'active' or 'withdrawn'")
     return frame
 
 
 def _read_ratings(path: Path, pid: str, condition: str, protocol: Mapping[str, Any]) -> pd.DataFrame:
     frame = _read_tsv(path, RATING_COLUMNS)
     low, high = protocol["questionnaire"]["scale"]
+    step = int(protocol["questionnaire"].get("step", 1))
     keys = {item["key"] for item in protocol["questionnaire"]["items"]}
     bad_ids = set(frame["participant_id"]) - {pid}
     if bad_ids:
@@ -382,14 +420,39 @@ def _read_ratings(path: Path, pid: str, condition: str, protocol: Mapping[str, A
     if unknown:
         raise StudyDataError(f"{path}: item {sorted(unknown)!r} is not in the protocol's {sorted(keys)!r}")
     values = pd.to_numeric(frame["value"], errors="coerce")
-    bad = frame["value"][values.isna() | (values % 1 != 0) | (values < low) | (values > high)].tolist()
+    off_step = (values - low) % step != 0
+    bad = frame["value"][values.isna() | (values % 1 != 0) | (values < low) | (values > high) | off_step].tolist()
     if bad:
-        raise StudyDataError(f"{path}: value {bad[0]!r} is not an integer in {low}..{high}")
+        steps = f" in steps of {step}" if step > 1 else ""
+        raise StudyDataError(f"{path}: value {bad[0]!r} is not an integer in {low}..{high}{steps}")
     if frame["item"].duplicated().any():
         raise StudyDataError(f"{path}: item {frame['item'][frame['item'].duplicated()].iloc[0]!r} rated twice")
     frame["value"] = values.astype(int)
     frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
     return frame[list(RATING_COLUMNS)]
+
+
+def _read_pairs(path: Path, pid: str, condition: str, protocol: Mapping[str, Any]) -> pd.DataFrame:
+    frame = _read_tsv(path, PAIR_COLUMNS)
+    keys = {item["key"] for item in protocol["questionnaire"]["items"]}
+    if set(frame["participant_id"]) - {pid} or set(frame["condition"]) - {condition}:
+        raise StudyDataError(f"{path}: rows for another participant or condition; expected {pid!r} {condition!r}")
+    for column in ("first", "second", "chosen"):
+        unknown = sorted(set(frame[column]) - keys)
+        if unknown:
+            raise StudyDataError(f"{path}: {column} {unknown[0]!r} is not an item of the protocol's {sorted(keys)!r}")
+    bad = frame[(frame["chosen"] != frame["first"]) & (frame["chosen"] != frame["second"])]
+    if len(bad):
+        row = bad.iloc[0]
+        raise StudyDataError(
+            f"{path}: chosen {row['chosen']!r} is neither {row['first']!r} nor {row['second']!r} of its pair"
+        )
+    frame["position"] = pd.to_numeric(frame["position"], errors="coerce")
+    if frame["position"].isna().any():
+        raise StudyDataError(f"{path}: column 'position' has a missing or non-numeric value")
+    frame["position"] = frame["position"].astype(int)
+    frame["simulated"] = [_parse_bool(v, path) for v in frame["simulated"]]
+    return frame[list(PAIR_COLUMNS)]
 
 
 def _read_session(sub: Path, pid: str, sessions: dict[str, dict[str, Any]],

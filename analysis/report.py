@@ -22,9 +22,12 @@ from analysis import plots
 from analysis.classification import ClassificationSummary, summarize_classification
 from analysis.integrity import integrity_table
 from analysis.loading import Study, load_study
-from analysis.ratings import oriented_ratings, rating_items, raw_tlx, summarize_ratings
+from analysis.order_effects import position_balance, position_effects
+from analysis.ratings import oriented_ratings, rating_items, summarize_ratings
 from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
 from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
+from analysis.timelines import Timeline, run_timeline, timeline_plot
+from analysis.tlx import raw_tlx, weighted_tlx
 from analysis.wide import ratings_wide, wide_by_condition
 
 __all__ = ["Analysis", "FigureFile", "analyze", "build_report", "default_out_dir"]
@@ -55,6 +58,10 @@ class Analysis:
     classification : ClassificationSummary or None
     n_complete : int
         Participants with ratings in every condition (the n of the rating tests).
+    position_friedman : list of FriedmanResult
+        Order (position) effect per metric: run position as the factor.
+    timelines : dict
+        (participant, condition) -> :class:`~analysis.timelines.Timeline`.
     """
 
     study: Study
@@ -65,6 +72,8 @@ class Analysis:
     traces: dict[tuple[str, str], Trace]
     classification: ClassificationSummary | None
     n_complete: int
+    position_friedman: list[FriedmanResult] = field(default_factory=list)
+    timelines: dict[tuple[str, str], Timeline] = field(default_factory=dict)
     room: object = None
     generated: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
@@ -107,18 +116,26 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         ["participant_id", "condition", "item", "label", "value", "inverted", "score", "simulated"]
     ]
     tables["ratings_summary"] = summarize_ratings(study.ratings, study.protocol, conditions)
-    tlx = raw_tlx(study.ratings, conditions)
+    tlx = raw_tlx(study.ratings, study.protocol, conditions)
     tables["raw_tlx_per_participant"] = tlx
+    scores = [tlx.assign(metric="raw_tlx").rename(columns={"raw_tlx": "value"})]
+    weighted = None
+    if not study.tlx_pairs.empty:
+        weighted = weighted_tlx(study.ratings, study.tlx_pairs, study.protocol, conditions)
+        tables["weighted_tlx_per_participant"] = weighted
+        scores.append(weighted.assign(metric="weighted_tlx").rename(columns={"weighted_tlx": "value"}))
     items = [item.key for item in rating_items(study.protocol)]
-    tables["ratings_wide"] = ratings_wide(study.ratings, tlx, study.participants, items=items, conditions=conditions)
+    tables["ratings_wide"] = ratings_wide(study.ratings, tlx, study.participants, items=items, conditions=conditions,
+                                          weighted_tlx=weighted)
     tests_long = pd.concat(
         [
             scored[["participant_id", "condition", "item", "score"]].rename(columns={"item": "metric", "score": "value"}),
-            tlx.assign(metric="raw_tlx").rename(columns={"raw_tlx": "value"})[["participant_id", "condition", "metric", "value"]],
+            *(s[["participant_id", "condition", "metric", "value"]] for s in scores),
         ],
         ignore_index=True,
     )
-    rating_metrics = [i.key for i in rating_items(study.protocol)] + ["raw_tlx"]
+    rating_metrics = [i.key for i in rating_items(study.protocol)] + ["raw_tlx"] + (
+        ["weighted_tlx"] if "weighted_tlx_per_participant" in tables else [])
     f_ratings, w_ratings = within_subject_tests(tests_long, value="value", metric="metric", conditions=conditions,
                                                 metrics=rating_metrics)
     tables["ratings_friedman"] = _results_frame(f_ratings)
@@ -152,13 +169,23 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     tables["task_friedman"] = _results_frame(f_task)
     tables["task_wilcoxon"] = _results_frame(w_task)
 
+    # order (position) effects: the same metrics by run position
+    positions_long = pd.concat([tests_long, task_long], ignore_index=True)
+    positions, f_positions = position_effects(positions_long, study.participants, len(conditions),
+                                              metrics=[*rating_metrics, *PLOTTED_METRICS])
+    tables["position_summary"] = positions
+    tables["position_friedman"] = _results_frame(f_positions)
+    tables["position_balance"] = position_balance(study.participants, conditions).reset_index()
+    timelines = {(r.participant_id, r.condition): run_timeline(r, traces.get((r.participant_id, r.condition)))
+                 for r in study.runs}
+
     # classification
     classification = summarize_classification(study, evaluate=evaluate)
     if classification is not None:
         tables["classification_per_participant"] = classification.per_participant
         tables["classification_confusion"] = classification.confusion_frame().reset_index()
 
-    tables["participants"] = study.participants
+    tables["participants"] = pd.concat([study.participants, study.withdrawn], ignore_index=True)  # as read
     tables["data_integrity"] = integrity_table(study)
     return Analysis(
         study=study,
@@ -169,6 +196,8 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         traces=traces,
         classification=classification,
         n_complete=n_complete,
+        position_friedman=f_positions,
+        timelines=timelines,
         room=room,
     )
 
@@ -176,14 +205,64 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
 # --- figures ------------------------------------------------------------------
 
 
-def _save(fig: Figure, name: str, title: str, out: Path) -> FigureFile:
+def _save(fig: Figure, name: str, title: str, out: Path, *, svg: bool = True, dpi: int = 150,
+          tight: bool = True) -> FigureFile:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=150, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight" if tight else None)
     png = buf.getvalue()
-    paths = (out / f"{name}.png", out / f"{name}.svg")
+    paths = (out / f"{name}.png", out / f"{name}.svg") if svg else (out / f"{name}.png",)
+    paths[0].parent.mkdir(parents=True, exist_ok=True)
     paths[0].write_bytes(png)
-    fig.savefig(paths[1], format="svg", bbox_inches="tight")
+    if svg:
+        fig.savefig(paths[1], format="svg", bbox_inches="tight")
     return FigureFile(name, title, png, paths)
+
+
+def _ratings_participants_figure(result: Analysis, out: Path) -> FigureFile:
+    study, conditions = result.study, result.conditions
+    scored = result.tables["ratings_per_participant"]
+    labels = dict(zip(scored["item"], scored["label"], strict=False))
+    items = list(dict.fromkeys(result.tables["ratings_summary"]["item"]))
+    cols = min(4, max(1, len(items)))
+    rows = -(-len(items) // cols)
+    fig = Figure(figsize=(2.5 * cols + 0.6, 2.3 * rows + 0.3), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    colors = plots.participant_colors(study.participant_ids)
+    scale = tuple(study.protocol["questionnaire"]["scale"])
+    for ax, item in zip(axes, items, strict=False):
+        plots.ratings_paired_plot(ax, scored[scored["item"] == item], conditions=conditions, colors=colors,
+                                  scale=scale, title=labels.get(item, item))
+    for ax in axes[len(items):]:
+        ax.set_visible(False)
+    handles = [Line2D([], [], color=colors[pid], marker="o", markersize=4, label=pid.removeprefix("sub-"))
+               for pid in study.participant_ids]
+    fig.legend(handles=handles, loc="outside right upper", fontsize=7, title="participant", title_fontsize=7)
+    fig.supylabel("score (higher is better)", fontsize=8)
+    return _save(fig, "ratings_participants", "Every participant's scores, joined across conditions "
+                 "(black bar: mean; \u2020 inverted)", out)
+
+
+def _timeline_figures(result: Analysis, out: Path) -> list[FigureFile]:
+    """One PNG per participant: their runs in run order, two panels each (figures/timelines/)."""
+    protocol = result.study.protocol
+    figures = []
+    orders = dict(zip(result.study.participants["participant_id"], result.study.participants["condition_order"],
+                      strict=True))
+    for pid in result.study.participant_ids:
+        order = [c.strip() for c in str(orders[pid]).split(",")]
+        runs = [(c, result.timelines[(pid, c)]) for c in order if (pid, c) in result.timelines]
+        if not runs:
+            continue
+        height = 2.3 * len(runs) + 0.2
+        fig = Figure(figsize=(9.0, height))  # fixed margins: a layout engine would triple the drawing time
+        axes = fig.subplots(2 * len(runs), 1, gridspec_kw={"height_ratios": [1.3, 1.0] * len(runs)})
+        fig.subplots_adjust(left=0.07, right=0.99, top=1 - 0.3 / height, bottom=0.45 / height, hspace=0.6)
+        for k, (condition, timeline) in enumerate(runs):
+            cond = protocol.get("conditions", {}).get(condition, {})
+            timeline_plot(axes[2 * k : 2 * k + 2], timeline, limits=cond, xlabel=k == len(runs) - 1,
+                          title=f"{k + 1}. {plots.CONDITION_LABELS.get(condition, condition)}")
+        figures.append(_save(fig, f"timelines/{pid}", f"{pid}: runs in run order", out, svg=False, dpi=90, tight=False))
+    return figures
 
 
 def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
@@ -196,6 +275,8 @@ def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
     plots.ratings_bar_chart(fig.subplots(), result.tables["ratings_summary"], conditions=conditions,
                             scale=tuple(study.protocol["questionnaire"]["scale"]))
     figures.append(_save(fig, "ratings", "Questionnaire ratings (mean and standard deviation; \u2020 inverted)", out))
+    if not result.tables["ratings_per_participant"].empty:
+        figures.append(_ratings_participants_figure(result, out))
 
     fig = Figure(figsize=(10.0, 5.6), layout="constrained")
     axes = fig.subplots(2, 3).ravel()
@@ -223,10 +304,13 @@ def make_figures(result: Analysis, out: Path) -> list[FigureFile]:
                                     title=f"{c.method}, summed over {len(c.per_participant)} participant"
                                     + ("" if len(c.per_participant) == 1 else "s"))
         figures.append(_save(fig, "confusion", "Aggregated confusion matrix", out))
+    figures += _timeline_figures(result, out)
     return figures
 
 
-def build_report(data_dir: Path | str, out_dir: Path | str | None = None, *, evaluate: bool = True) -> Path:
+def build_report(
+    data_dir: Path | str, out_dir: Path | str | None = None, *, evaluate: bool = True, include_withdrawn: bool = False
+) -> Path:
     """Analyse the study in ``data_dir`` and write the report.
 
     Parameters
@@ -240,6 +324,8 @@ def build_report(data_dir: Path | str, out_dir: Path | str | None = None, *, eva
         Re-evaluate the recorded calibration windows offline (default), or only
         read the calibration reports (see
         :func:`analysis.classification.summarize_classification`).
+    include_withdrawn : bool
+        Analyse withdrawn participants too (by default they are left out).
 
     Returns
     -------
@@ -248,7 +334,7 @@ def build_report(data_dir: Path | str, out_dir: Path | str | None = None, *, eva
     """
     from analysis.html import render_report
 
-    study = load_study(data_dir)
+    study = load_study(data_dir, include_withdrawn=include_withdrawn)
     out = Path(out_dir) if out_dir is not None else default_out_dir(data_dir)
     (out / "tables").mkdir(parents=True, exist_ok=True)
     result = analyze(study, evaluate=evaluate)

@@ -6,9 +6,13 @@ The flow (``[calibration]`` of the protocol gives every number)::
         "ready" countdown (countdown_s)
         samples_per_intent x ( "recording" window_s, then "rest" rest_between_samples_s )
     train what the tactile decoder reads ([conditions.tactile].model):
-        "paper": make_intent_classifier(method) on the windows (its own hyperparameter search),
-                 cross-validated as a whole (cv_folds stratified folds, search inside each fold)
-        "responsive": ResponsiveIntentModel on the same windows and their lead-ins
+        "paper": make_intent_classifier(method) (its own hyperparameter search inside), by split:
+            split = "paper" (Section III-B): shuffle, train on 80 % (160 of 200, stratified by
+                intent), score the other 40
+            split = "nested-cv": train on all windows; cross-validate the whole training
+                (cv_folds stratified folds, search inside each fold)
+        "responsive": ResponsiveIntentModel on all windows and their lead-ins (split not read);
+            scored by its hold classifier's grouped 5-fold out-of-fold predictions
     show accuracy + per-class confusion -> accept, redo one intent's samples, or abort
 
 Capture (the prompt timeline, the windows, their lead-ins and the raw stream)
@@ -65,6 +69,13 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+#: What the calibration screen calls the accuracy, by the report's ``split``.
+_ACCURACY_LABELS = {
+    "paper": "Accuracy on the held-out 20 %",
+    "nested-cv": "Cross-validated accuracy",
+    "grouped-cv": "Cross-validated accuracy (hold classifier)",
+}
+
 
 class _Decision(NamedTuple):
     action: str
@@ -78,7 +89,7 @@ class HeadlessCalibrationUI:
     Parameters
     ----------
     decide : callable, optional
-        ``decide(cv_accuracy, confusion, labels, attempt) -> (action, intent)``;
+        ``decide(accuracy, confusion, labels, attempt) -> (action, intent)``;
         default: accept.
     """
 
@@ -94,12 +105,14 @@ class HeadlessCalibrationUI:
             log.debug("calibration prompt: %s %s %d/%d", *key, total)
         return []
 
-    def ask_accept(self, cv_accuracy: float, confusion: Any, *, labels: Sequence[str] | None = None) -> _Decision:
+    def ask_accept(self, accuracy: float, confusion: Any, *, labels: Sequence[str] | None = None,
+                   what: str = "Accuracy") -> _Decision:
         self.attempt += 1
         names = list(labels) if labels is not None else [i.value for i in INTENT_LABELS]
+        log.debug("calibration result: %s %.3f", what, accuracy)
         if self.decide is None:
             return _Decision("accept")
-        action, intent = self.decide(cv_accuracy, np.asarray(confusion), names, self.attempt)
+        action, intent = self.decide(accuracy, np.asarray(confusion), names, self.attempt)
         return _Decision(action, intent)
 
 
@@ -127,57 +140,101 @@ def train_and_report(
     """Train what the tactile decoder reads on the windows, with an honest accuracy.
 
     ``spec.tactile_model`` (the protocol's ``[conditions.tactile].model``)
-    picks the model:
+    picks the model, and for the paper's model ``spec.split`` how it is
+    trained and scored:
 
-    * ``"paper"``: ``make_intent_classifier(spec.method)`` fitted on all
-      windows; the cross-validation refits it (its hyperparameter search
-      included) inside each of ``spec.cv_folds`` stratified folds;
-    * ``"responsive"``: :class:`~interfaces.tactile.responsive.ResponsiveIntentModel`
-      on the windows and ``lead_in`` (the frames before each prompt; without
-      them it uses each window's first frames). Its accuracy is the hold
-      classifier's grouped 5-fold out-of-fold accuracy on its sub-windows
-      (all sub-windows of one recording in one fold), with the
-      hyperparameters its search chose on all of them.
+    * ``"paper"``, ``split = "paper"``: the windows are shuffled and split
+      80 / 20, stratified by intent (``train_test_split(..., test_size=0.2,
+      stratify=y, random_state=random_state)``, the split ``tacnav evaluate``
+      makes for seed ``random_state``); ``make_intent_classifier(spec.method)``
+      (its hyperparameter search inside ``fit``) is trained on the 80 % and is
+      the model the session uses; the accuracy and confusion are those of the
+      20 % it never saw.
+    * ``"paper"``, ``split = "nested-cv"``: fitted on all windows; the accuracy
+      is ``spec.cv_folds``-fold stratified cross-validation of the whole
+      training (search refitted inside each fold).
+    * ``"responsive"`` (``split`` is not read):
+      :class:`~interfaces.tactile.responsive.ResponsiveIntentModel` on all
+      windows and ``lead_in`` (the frames before each prompt; without them it
+      uses each window's first frames). Its accuracy is the hold classifier's
+      grouped 5-fold out-of-fold accuracy on its sub-windows (all sub-windows
+      of one recording in one fold), with the hyperparameters its search chose
+      on all of them; the report's ``split`` is ``"grouped-cv"``.
 
     Returns
     -------
     model : estimator
-        Fitted on all windows; ``TactileController(config, model,
-        grip_threshold=report["grip_threshold"])`` runs it.
+        The fitted model (on the 80 %, or on all windows);
+        ``TactileController(config, model, grip_threshold=report["grip_threshold"])``
+        runs it.
     report : dict
-        ``cv_accuracy``, ``confusion`` (5 x 5, rows true, cols predicted),
-        ``per_class_recall``, ``hyperparameters``, ``grip_threshold``,
-        ``method``, ``tactile_model``, ``cv_folds``, ``n_windows``, ``fit_s``
-        (the final fit), ``train_s`` (with the cross-validation);
-        for the responsive model also ``cv_scope``, ``n_hold_windows``,
-        ``change_cv_accuracy``, ``n_change_windows``, ``temperatures``.
+        ``accuracy``, ``split`` (``"paper"``, ``"nested-cv"`` or
+        ``"grouped-cv"``), ``accuracy_source`` (in words), ``confusion``
+        (5 x 5, rows true, cols predicted), ``per_class_recall``,
+        ``hyperparameters``, ``grip_threshold``, ``method``, ``tactile_model``,
+        ``n_windows``, ``fit_s`` (the final fit), ``train_s`` (with the
+        scoring); split ``"paper"`` also ``n_train``, ``test_indices`` (into
+        the saved windows); ``"nested-cv"`` and the responsive model also
+        ``cv_folds``; the responsive model also ``cv_scope``,
+        ``n_hold_windows``, ``change_cv_accuracy``, ``n_change_windows``,
+        ``temperatures``, ``lead_in``.
     """
     from interfaces.tactile.controller import grip_threshold_from_calibration
 
     t = time.perf_counter()
     if spec.tactile_model == "responsive":
-        model, report = _train_responsive(X, y, random_state, lead_in)
+        model, parts = _train_responsive(X, y, random_state, lead_in)
+    elif spec.split == "paper":
+        model, parts = _train_paper_split(X, y, spec, random_state)
     else:
-        model, report = _train_paper(X, y, spec, random_state)
-    confusion = np.asarray(report.pop("confusion_array"))
+        model, parts = _train_nested_cv(X, y, spec, random_state)
+    confusion = np.asarray(parts.pop("confusion_array"))
     totals = confusion.sum(axis=1)
-    report.update(
-        cv_accuracy=float(np.trace(confusion) / confusion.sum()),
-        confusion=confusion.tolist(),
-        labels=[i.value for i in INTENT_LABELS],
-        per_class_recall=[float(confusion[k, k] / totals[k]) if totals[k] else None for k in range(len(totals))],
-        grip_threshold=float(grip_threshold_from_calibration(X)),
-        method=spec.method,
-        tactile_model=spec.tactile_model,
-        n_windows=int(len(y)),
-        train_s=time.perf_counter() - t,
-    )
+    report = {
+        "accuracy": float(np.trace(confusion) / confusion.sum()),
+        "split": parts.pop("split"),
+        "accuracy_source": parts.pop("accuracy_source"),
+        "confusion": confusion.tolist(),
+        "labels": [i.value for i in INTENT_LABELS],
+        "per_class_recall": [float(confusion[k, k] / totals[k]) if totals[k] else None for k in range(len(totals))],
+        "grip_threshold": float(grip_threshold_from_calibration(X)),
+        "method": spec.method,
+        "tactile_model": spec.tactile_model,
+        "n_windows": int(len(y)),
+        **parts,
+        "train_s": time.perf_counter() - t,
+    }
     return model, report
 
 
-def _train_paper(
+def _train_paper_split(
     X: NDArray[np.floating], y: NDArray[np.int64], spec: CalibrationSpec, random_state: int | None  # noqa: N803
 ) -> tuple[Any, dict[str, Any]]:
+    """The paper's 80/20 split: train on the 80 %, score the 20 %."""
+    from sklearn.model_selection import train_test_split
+
+    from interfaces.tactile import make_intent_classifier
+
+    train, test = train_test_split(np.arange(len(y)), test_size=0.2, stratify=y, random_state=random_state)
+    t = time.perf_counter()
+    model = make_intent_classifier(spec.method, random_state=random_state).fit(X[train], y[train])
+    fit_s = time.perf_counter() - t
+    pred = np.asarray(model.predict(X[test]), dtype=np.int64)
+    return model, {
+        "split": "paper",
+        "accuracy_source": f"test set of the paper's 80/20 split ({len(test)} windows the model never saw)",
+        "confusion_array": _confusion(y[test], pred),
+        "hyperparameters": _hyperparameters(model),
+        "fit_s": fit_s,
+        "n_train": int(len(train)),
+        "test_indices": sorted(int(i) for i in test),
+    }
+
+
+def _train_nested_cv(
+    X: NDArray[np.floating], y: NDArray[np.int64], spec: CalibrationSpec, random_state: int | None  # noqa: N803
+) -> tuple[Any, dict[str, Any]]:
+    """Train on all windows; cross-validate the whole training (search inside each fold)."""
     from sklearn.model_selection import StratifiedKFold, cross_val_predict
 
     from interfaces.tactile import make_intent_classifier
@@ -188,10 +245,12 @@ def _train_paper(
     folds = StratifiedKFold(spec.cv_folds, shuffle=True, random_state=random_state)
     pred = cross_val_predict(make_intent_classifier(spec.method, random_state=random_state), X, y, cv=folds)
     return model, {
+        "split": "nested-cv",
+        "accuracy_source": f"{spec.cv_folds}-fold cross-validation of the whole training (search inside each fold)",
         "confusion_array": _confusion(y, np.asarray(pred, dtype=np.int64)),
         "hyperparameters": _hyperparameters(model),
-        "cv_folds": spec.cv_folds,
         "fit_s": fit_s,
+        "cv_folds": spec.cv_folds,
     }
 
 
@@ -204,6 +263,9 @@ def _train_responsive(
     t = time.perf_counter()
     model = ResponsiveIntentModel(random_state=random_state).fit(X, y, lead_in=lead_in)
     return model, {
+        "split": "grouped-cv",
+        "accuracy_source": ("the responsive model's hold classifier, grouped 5-fold out-of-fold on its "
+                            f"{model.n_hold_windows_} sub-windows (each recording's in one fold)"),
         "fit_s": time.perf_counter() - t,
         "confusion_array": model.confusion_,
         "hyperparameters": {
@@ -344,9 +406,10 @@ def run_calibration(
     redos: list[str] = []
     for attempt in range(1, max_attempts + 1):
         model, report = train_and_report(X, y, spec, random_state=random_state, lead_in=lead_in)
-        sink("calibration", step="trained", attempt=attempt, cv_accuracy=report["cv_accuracy"])
-        log.info("calibration attempt %d: CV accuracy %.3f", attempt, report["cv_accuracy"])
-        decision = ui.ask_accept(report["cv_accuracy"], np.asarray(report["confusion"]), labels=report["labels"])
+        sink("calibration", step="trained", attempt=attempt, accuracy=report["accuracy"], split=report["split"])
+        log.info("calibration attempt %d: accuracy %.3f (%s)", attempt, report["accuracy"], report["accuracy_source"])
+        decision = ui.ask_accept(report["accuracy"], np.asarray(report["confusion"]), labels=report["labels"],
+                                 what=_ACCURACY_LABELS[report["split"]])
         action, which = decision[0], decision[1]
         if action == "accept":
             break
@@ -375,5 +438,5 @@ def run_calibration(
     _save_windows(paths["windows"], X, y, t_start, lead_in, window_capture, streams)
     save_model(model, paths["model"])
     atomic_write(paths["report"], json.dumps(report, indent=2) + "\n")
-    sink("calibration", step="accepted", cv_accuracy=report["cv_accuracy"], redone=redos)
+    sink("calibration", step="accepted", accuracy=report["accuracy"], redone=redos)
     return CalibrationResult(X, y, t_start, model, report, dict(paths))

@@ -12,6 +12,7 @@ __all__ = [
     "PreflightError",
     "ParticipantError",
     "ParticipantExistsError",
+    "ParticipantWithdrawnError",
     "ProtocolError",
     "RatingError",
     "SessionStateError",
@@ -61,6 +62,10 @@ class DataRefusalError(StorageError):
 
 class ParticipantExistsError(ParticipantError, DataRefusalError):
     """The participant (or their calibration) is already recorded: it is never overwritten."""
+
+
+class ParticipantWithdrawnError(ParticipantError, DataRefusalError):
+    """The participant withdrew: their data is kept and their session is not continued."""
 
 
 class PreflightError(DeviceError):

@@ -37,8 +37,15 @@ from interfaces.stretch.kinematics import BaseParams
 from study.errors import ProtocolError
 from study.protocol_schema import Context, Resolved, resolve
 from study.protocol_tables import (
+    OPTIONAL_TABLES,
+    QUESTIONNAIRE_CONTROLS,
+    QUESTIONNAIRE_TIMINGS,
+    SPLITS,
     TABLES,
+    TLX_SUBSCALES,
     CalibrationSpec,
+    ParticipantField,
+    ParticipantsSpec,
     QuestionnaireItem,
     QuestionnaireSpec,
     RoomSpec,
@@ -49,8 +56,14 @@ from study.protocol_tables import (
 
 __all__ = [
     "CONTROLLERS",
+    "QUESTIONNAIRE_CONTROLS",
+    "QUESTIONNAIRE_TIMINGS",
+    "SPLITS",
     "TABLES",
+    "TLX_SUBSCALES",
     "CalibrationSpec",
+    "ParticipantField",
+    "ParticipantsSpec",
     "Protocol",
     "ProtocolReport",
     "QuestionnaireItem",
@@ -108,6 +121,12 @@ class Protocol:
     safety: SafetySpec
     room: RoomSpec
     robot: BaseParams
+    participants: ParticipantsSpec
+
+    @property
+    def participant_fields(self) -> tuple[ParticipantField, ...]:
+        """``[participants].fields``: what is recorded about each participant at registration."""
+        return self.participants.fields
 
     def section(self, name: str) -> Mapping[str, Any]:
         """A top-level table (``"room"``, ``"robot"``, ``"safety"``) as a mapping."""
@@ -264,10 +283,10 @@ def inspect_protocol(path: str | Path, *, check_controllers: bool = True) -> Pro
         ctx.unknown_key("", name, [*TABLES, *_OTHER_TABLES])
     specs: dict[str, Any] = {}
     for name, cls in TABLES.items():
-        if name not in raw:
+        if name not in raw and name not in OPTIONAL_TABLES:
             ctx.problem(f"[{name}] is missing (expected a [{name}] table)")
             continue
-        specs[name] = resolve(cls, raw[name], name, ctx)
+        specs[name] = resolve(cls, raw.get(name, {}), name, ctx)
     study: StudySpec | None = specs.get("study")
     configs = _conditions(raw, study.conditions, ctx, check_controllers) if study is not None else {}
     robot = _robot(raw, ctx)

@@ -12,10 +12,13 @@ from interfaces.voice.controller import (
     microphone_capture,
     offline_recognizer,
 )
+from interfaces.voice.audio import condition_pcm
+from interfaces.voice.decision import Scores, TemplateMatch, Thresholds, decide
 from interfaces.voice.microphone import MicrophoneLevel, microphone_level, pcm16_dbfs
 from interfaces.voice.enrolment import (
     EnrolmentSample,
     VoiceEnrolment,
+    enrol_pcm,
     fit_enrolment,
     record_enrolment,
 )
@@ -33,10 +36,16 @@ __all__ = [
     "EnrolmentSample",
     "OnlineRecognizer",
     "Recognition",
+    "Scores",
     "SphinxCommandRecognizer",
+    "TemplateMatch",
+    "Thresholds",
     "VoiceConfig",
     "VoiceController",
     "VoiceEnrolment",
+    "condition_pcm",
+    "decide",
+    "enrol_pcm",
     "fit_enrolment",
     "MicrophoneLevel",
     "microphone_capture",

@@ -7,7 +7,10 @@ For each hand model (:mod:`study.bench.hands`) and simulated participant:
    :func:`study.calibration.capture_calibration` records the windows and their
    lead-ins, and :func:`study.calibration.train_and_report` trains each
    decoder's model from that one capture (the paper's CK-SVM for
-   ``pilot.toml``, the responsive model for ``pilot-responsive.toml``);
+   ``pilot.toml``, the responsive model for ``pilot-responsive.toml``), both
+   on all the windows: the paper's model with ``split = "nested-cv"`` (the
+   pilot's 160/40 split would train it on 160 of the 200 the responsive
+   model gets; its reported accuracy is then the nested CV's);
 2. **one long stream** (``stream_s``) at 50 Hz (clock drift +-2 %, 2 ms
    jitter): the hand holds random intents for 2 to 6 s each (each different
    from the one before); every 20 to 40 s it lets go for 0.5 to 1 s and takes
@@ -29,11 +32,12 @@ second); the share of steps emitting an unsupported motion command.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,6 +45,9 @@ from interfaces.tactile.controller import TactileController
 from interfaces.tactile.sim_source import SimulatedTactileSource, intent_at
 from interfaces.types import INTENT_LABELS, Intent, TactileFrame
 from study.bench.hands import HANDS, TUNED_ON, participant
+
+if TYPE_CHECKING:
+    from study.protocol import Protocol
 
 __all__ = ["DECODERS", "Steps", "bench_schedule", "drive", "run", "score_stream", "summarise"]
 
@@ -205,6 +212,12 @@ def _targets(ours: dict[str, Any], paper: dict[str, Any]) -> dict[str, bool]:
     }
 
 
+def _on_all_windows(protocol: Protocol) -> Protocol:
+    """The protocol with the paper's model trained on every window (``split = "nested-cv"``)."""
+    calibration = dataclasses.replace(protocol.calibration, split="nested-cv")
+    return dataclasses.replace(protocol, calibration=calibration)
+
+
 def _participant_run(hand: str, index: int, stream_s: float, protocols: dict[str, Any]) -> dict[str, Any]:
     """Calibrate one simulated participant once, train both decoders, drive both on one stream."""
     from study.calibration import HeadlessCalibrationUI, capture_calibration, train_and_report
@@ -225,7 +238,7 @@ def _participant_run(hand: str, index: int, stream_s: float, protocols: dict[str
             protocol.controller_config("tactile"), model, grip_threshold=report["grip_threshold"]
         )
         steps = drive(controller, frames)
-        out[name] = {"score": score_stream(steps, schedule, regrips, stream_s), "cv": report["cv_accuracy"]}
+        out[name] = {"score": score_stream(steps, schedule, regrips, stream_s), "cv": report["accuracy"]}
     return out
 
 
@@ -243,7 +256,7 @@ def run(
 
     n = participants if participants is not None else (1 if quick else 4)
     duration = stream_s if stream_s is not None else (60.0 if quick else 480.0)
-    protocols = {name: load_protocol(path) for name, path in DECODERS.items()}
+    protocols = {name: _on_all_windows(load_protocol(path)) for name, path in DECODERS.items()}
     out: dict[str, Any] = {
         "load_average_1min_at_start": os.getloadavg()[0],
         "participants_per_hand": n,

@@ -26,7 +26,9 @@ def test_ratings_wide_holds_every_raw_rating(tables) -> None:
     row = wide.set_index("participant_id").loc["sub-P02"]
     for item, values in RATINGS["sub-P02"].items():  # raw, as rated (no inversion)
         assert [row[f"{item}_{c}"] for c in CONDITIONS] == list(values)
-    tlx = [sum(RATINGS["sub-P02"][k][i] for k in ITEMS[:5]) / 5 for i in range(3)]
+    workload = {k: RATINGS["sub-P02"][k] for k in ITEMS[:5]}  # raw TLX: higher = more load on every subscale
+    workload["performance"] = tuple(11 - v for v in workload["performance"])  # "how successful", 1..10: reversed
+    tlx = [sum(values[i] for values in workload.values()) / 5 for i in range(3)]
     assert [row[f"raw_tlx_{c}"] for c in CONDITIONS] == pytest.approx(tlx)
     long = pd.read_csv(tables / "ratings_per_participant.csv")
     assert len(long) == wide.shape[0] * len(ITEMS) * 3  # the same numbers, reshaped
