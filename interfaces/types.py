@@ -25,7 +25,9 @@ __all__ = [
     "Pose2D",
     "RobotLink",
     "RunstopLink",
+    "SimulatedLink",
     "TactileFrame",
+    "TactileInput",
     "TactileSource",
     "Velocity",
 ]
@@ -172,6 +174,29 @@ class Controller(Protocol):
 
 
 @runtime_checkable
+class TactileInput(Protocol):
+    """A controller that takes tactile frames (the tactile controller).
+
+    The trial loop hands it every frame its feed delivers, oldest first, and
+    shows the decoder's state on the experimenter console.
+    """
+
+    def feed(self, frame: TactileFrame) -> object:
+        """Take one frame (stamped on the trial's clock); what it returns is not used by the loop."""
+        ...
+
+    @property
+    def last_raw(self) -> Intent | None:
+        """The classifier's latest prediction before the output filter, or None before the first."""
+        ...
+
+    @property
+    def buffer(self) -> tuple[Intent, ...]:
+        """The output filter's buffer of raw predictions, oldest first."""
+        ...
+
+
+@runtime_checkable
 class RunstopLink(Protocol):
     """A link that can press (and release) the robot's own runstop (``/runstop`` on a Stretch)."""
 
@@ -184,7 +209,11 @@ class RunstopLink(Protocol):
 class RobotLink(Protocol):
     """A connection to a (real, stand-in or simulated) Stretch base.
 
-    Every link sends through the shared safety gate.
+    Every link sends through the shared safety gate; besides sending and
+    odometry it exposes what left the gate, the gate's emergency-stop latch
+    and the study's telemetry topics. This is everything the trial loop uses
+    (``study.trial``); :class:`SimulatedLink` adds stepping simulated time and
+    :class:`RunstopLink` the robot's own runstop.
     """
 
     def send(self, velocity: Velocity) -> None:
@@ -193,6 +222,32 @@ class RobotLink(Protocol):
 
     def latest_odometry(self) -> OdometrySample | None:
         """The most recent odometry sample, or None before the first one."""
+        ...
+
+    @property
+    def output(self) -> Velocity:
+        """The velocity that last left the safety gate (m/s, rad/s); zero before the first."""
+        ...
+
+    @property
+    def estopped(self) -> bool:
+        """True while the gate's emergency stop is latched (the console's, or the robot's runstop)."""
+        ...
+
+    def estop(self, reason: str = "estop") -> None:
+        """Latch the gate's emergency stop: zero now and until :meth:`clear_estop`."""
+        ...
+
+    def clear_estop(self) -> None:
+        """Release a latched emergency stop; the base stays still until a new command."""
+        ...
+
+    def publish_intent(self, intent: Intent) -> None:
+        """Publish the emitted intent for lab tools (``/tacnav/intent``; a no-op where no one listens)."""
+        ...
+
+    def publish_tactile(self, frame: TactileFrame) -> None:
+        """Publish a tactile frame for lab tools (``/tacnav/tactile``; a no-op where no one listens)."""
         ...
 
     def close(self) -> None:
@@ -207,6 +262,15 @@ class RobotLink(Protocol):
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None: ...
+
+
+@runtime_checkable
+class SimulatedLink(RobotLink, Protocol):
+    """A robot link on simulated time (``sim``): the trial loop advances it."""
+
+    def step(self, dt: float) -> None:
+        """Advance the link's (manual) clock by ``dt`` s and simulate up to it."""
+        ...
 
 
 @runtime_checkable

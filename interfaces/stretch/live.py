@@ -263,6 +263,16 @@ class LiveLink:
         """Enforce new safety limits (e.g. at a new condition)."""
         self.gate.set_limits(limits)
 
+    @property
+    def output(self) -> Velocity:
+        """The velocity that last left the safety gate (``gate.output``)."""
+        return self.gate.output
+
+    @property
+    def estopped(self) -> bool:
+        """True while the gate's emergency stop is latched."""
+        return self.gate.estopped
+
     def estop(self, reason: str = "estop") -> None:
         """Latch an emergency stop (see :meth:`SafetyGate.estop`)."""
         self.gate.estop(reason)

@@ -157,7 +157,7 @@ class SimLink:
     ) -> None:
         self.close()
 
-    # -- optional link API ---------------------------------------------------
+    # -- the rest of RobotLink (what the trial loop uses) ---------------------
 
     def publish_intent(self, intent: Intent) -> None:
         """No-op: there is no one listening to a simulation."""
@@ -169,6 +169,16 @@ class SimLink:
         """Enforce new safety limits (e.g. at a new condition)."""
         self._limits = limits
         self.gate.set_limits(limits)
+
+    @property
+    def output(self) -> Velocity:
+        """The velocity that last left the safety gate (``gate.output``)."""
+        return self.gate.output
+
+    @property
+    def estopped(self) -> bool:
+        """True while the gate's emergency stop is latched."""
+        return self.gate.estopped
 
     def estop(self, reason: str = "estop") -> None:
         """Latch an emergency stop (see :meth:`SafetyGate.estop`)."""
