@@ -1,20 +1,24 @@
-"""The live view of a running trial, handed to the experimenter console.
+"""What the trial loop and the experimenter console hand each other.
 
 The trial loop builds one :class:`LiveSnapshot` per control tick (20 Hz) and
 passes it to whatever draws it (``study.ui.console.Console.update``). The
 snapshot is a frozen value: the console never reaches back into live objects.
+The console answers with :class:`ConsoleEvent` values, the experimenter's keys.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from interfaces.compat import StrEnum
 from interfaces.types import Intent, OdometrySample, Pose2D, Velocity
 
-__all__ = ["LiveSnapshot"]
+__all__ = ["ConsoleAction", "ConsoleEvent", "LiveSnapshot", "LiveView"]
 
 
 def _empty_taxels() -> NDArray[np.float64]:
@@ -78,3 +82,54 @@ class LiveSnapshot:
         taxels = taxels.copy()
         taxels.setflags(write=False)
         object.__setattr__(self, "taxels", taxels)
+
+
+class ConsoleAction(StrEnum):
+    """What an experimenter's key asks of the trial."""
+
+    ESTOP = "estop"  # latch the emergency stop (and press the robot's runstop where the link can)
+    PHASE = "phase"  # mark a task phase
+    ABORT = "abort"  # end the trial now
+
+
+@dataclass(frozen=True, slots=True)
+class ConsoleEvent:
+    """An experimenter action from the console.
+
+    Attributes
+    ----------
+    kind : ConsoleAction
+        ``"estop"``, ``"phase"`` or ``"abort"`` (a plain string is converted).
+    value : str or None
+        The phase name for ``"phase"`` events, else None.
+    key : str
+        The pygame key name pressed (``"space"``, ``"t"``), or ``"window"`` when the window closed.
+
+    Raises
+    ------
+    ValueError
+        For an unknown kind, or a ``"phase"`` event without a phase name.
+    """
+
+    kind: ConsoleAction
+    value: str | None = None
+    key: str = ""
+
+    def __post_init__(self) -> None:
+        try:
+            kind = ConsoleAction(self.kind)
+        except ValueError:
+            raise ValueError(
+                f"console event kind {self.kind!r} is unknown; expected one of {[a.value for a in ConsoleAction]}"
+            ) from None
+        if kind is ConsoleAction.PHASE and not self.value:
+            raise ValueError(f"a console phase event needs a phase name, got {self.value!r}")
+        object.__setattr__(self, "kind", kind)
+
+
+class LiveView(Protocol):
+    """Whatever shows the trial live and returns the experimenter's keys (``study.ui.console.Console``)."""
+
+    def update(self, snapshot: LiveSnapshot) -> Sequence[ConsoleEvent]:
+        """Show ``snapshot``; return the console events since the last call, in the order they happened."""
+        ...

@@ -1,12 +1,23 @@
 """The trial loop: one condition's navigation task at a fixed control rate (20 Hz).
 
-Each tick, in this order: the experimenter's console keys (or the simulated
-participant) act; new tactile frames reach the controller and the bag; the
-controller is polled and its velocity sent through the robot link's safety
-gate; odometry is read; phases are marked (keys, or the simulated room); the
-command, odometry, intent and every event are recorded. The trial ends when
-the robot is back at the start after the bottle (``returned``), at the
-protocol's timeout, on an abort key, or on a fault it cannot continue after.
+:func:`run_trial` calls one function per step each tick, in this order, on a
+:class:`TrialState` it carries from tick to tick:
+
+1. :func:`act`: the simulated participant acts (and marks the phases it reaches);
+2. :func:`take_frames`: new tactile frames reach the controller, the bag and the link's telemetry;
+3. :func:`drive`: the controller is polled, its velocity sent through the link's safety gate, odometry read;
+4. :func:`show_decoder`: the decoder's state for the console, a new intent to the telemetry;
+5. :func:`record`: the command, odometry and the trajectory row;
+6. :func:`room_phases`: the simulated room marks ``reached_table`` and ``returned``;
+7. :func:`console`: the experimenter console shows the tick and its keys act (e-stop, phases, abort);
+8. :func:`end_or_flush`, :func:`advance`: timeout, a periodic flush to disk, the next tick.
+
+The trial ends when the robot is back at the start after the bottle
+(``returned``), at the protocol's timeout, on an abort key, or on a fault it
+cannot continue after. What the loop uses of the link, the controller and the
+console is declared as Protocols: :class:`~interfaces.types.RobotLink`
+(:class:`~interfaces.types.SimulatedLink`, :class:`~interfaces.types.RunstopLink`),
+:class:`~interfaces.types.TactileInput`, :class:`~study.live.LiveView`.
 
 A tactile sensor that is unplugged (``SensorError`` from the frame feed) stops
 the robot at once (zero through the gate while it is away), is logged as a
@@ -36,9 +47,21 @@ from numpy.typing import NDArray
 
 from interfaces.clock import Clock, ManualClock
 from interfaces.errors import DeviceError, RobotLinkError, SensorError
-from interfaces.types import Controller, Intent, OdometrySample, Pose2D, RobotLink, RunstopLink, TactileFrame, Velocity
+from interfaces.stretch.room import Room
+from interfaces.types import (
+    Controller,
+    Intent,
+    OdometrySample,
+    Pose2D,
+    RobotLink,
+    RunstopLink,
+    SimulatedLink,
+    TactileFrame,
+    TactileInput,
+    Velocity,
+)
 from study.bag import BagRecorder
-from study.live import LiveSnapshot
+from study.live import ConsoleAction, LiveSnapshot, LiveView
 from study.storage import EventLog, TsvAppender
 from study.timebase import TimeBase
 
@@ -50,9 +73,22 @@ __all__ = [
     "TrialOutcome",
     "TrialRecorder",
     "TrialSetup",
+    "TrialState",
     "TrialStream",
+    "act",
+    "advance",
+    "begin_trial",
+    "console",
+    "drive",
+    "end_or_flush",
+    "finish_trial",
+    "mark_phase",
     "open_trajectory",
+    "record",
+    "room_phases",
     "run_trial",
+    "show_decoder",
+    "take_frames",
 ]
 
 log = logging.getLogger(__name__)
@@ -120,10 +156,6 @@ class TrialStream(Protocol):
 StreamFactory = Callable[[str, str, Clock], TrialStream]
 
 
-class ConsoleLike(Protocol):
-    def update(self, snapshot: LiveSnapshot) -> Sequence[Any]: ...
-
-
 @dataclass
 class TrialSetup:
     """Everything one trial needs.
@@ -132,20 +164,22 @@ class TrialSetup:
     ----------
     participant_id, condition : str
     controller : Controller
-        Polled every tick; started and stopped by :func:`run_trial`.
+        Polled every tick; started and stopped by :func:`run_trial`. With a
+        ``feed`` it must also be a :class:`~interfaces.types.TactileInput`.
     link : RobotLink
-        Velocities go out through its safety gate (``link.gate`` when it has one).
+        Velocities go out through its safety gate.
     clock : Clock
         The trial clock. A :class:`ManualClock` is advanced by the loop
-        (``link.step(dt)`` when the link has it), otherwise real time is used.
+        (``link.step(dt)`` on a :class:`~interfaces.types.SimulatedLink`),
+        otherwise real time is used.
     phases : sequence of str
         The protocol's ``[task].phases``.
     timeout_s : float
         Trial timeout, s.
     rate_hz : float
         Control rate, Hz.
-    room : object, optional
-        ``interfaces.stretch.room.Room``: maps odometry to the room and marks
+    room : Room, optional
+        Maps odometry to the room and marks
         ``reached_table`` / ``returned`` itself when ``auto_phases``.
     odom_origin : Pose2D, optional
         The odometry pose while the robot stood at the room's start; default:
@@ -153,11 +187,11 @@ class TrialSetup:
     auto_phases : bool
         Let the room mark phases (simulated robot); otherwise keys only.
     feed : FrameFeed, optional
-        Tactile frames (tactile condition).
+        Tactile frames (tactile condition), handed to the controller's ``feed``.
     actor : TrialActor, optional
         The simulated participant.
-    console : ConsoleLike, optional
-        The experimenter console (``update(snapshot) -> events``).
+    console : LiveView, optional
+        The experimenter console (``update(snapshot) -> console events``).
     pace : float or None
         With a ManualClock: None runs as fast as possible, ``k`` sleeps so the
         trial runs ``k`` times faster than real time.
@@ -165,9 +199,6 @@ class TrialSetup:
         Marks the data as simulated.
     dry_run : bool
         Marks the trial as part of a dry run (``tacnav session --dry-run``).
-    feed_frame : callable, optional
-        How a frame reaches the controller (default: ``controller.feed``,
-        ``controller.push`` or ``controller.on_frame``, whichever exists).
     """
 
     participant_id: str
@@ -178,16 +209,15 @@ class TrialSetup:
     phases: Sequence[str] = ("start", "reached_table", "picked_bottle", "returned")
     timeout_s: float = 300.0
     rate_hz: float = 20.0
-    room: Any = None
+    room: Room | None = None
     odom_origin: Pose2D | None = None
     auto_phases: bool = False
     feed: FrameFeed | None = None
     actor: TrialActor | None = None
-    console: ConsoleLike | None = None
+    console: LiveView | None = None
     pace: float | None = None
     simulated: bool = False
     dry_run: bool = False
-    feed_frame: Callable[[TactileFrame], Any] | None = None
 
 
 @dataclass
@@ -316,244 +346,315 @@ class TrialRecorder:
             self.events.close()
 
 
-def _frame_sink(controller: Any) -> Callable[[TactileFrame], Any]:
-    for name in ("feed", "push", "on_frame"):
-        method = getattr(controller, name, None)
-        if callable(method):
-            return method
-    raise TypeError(f"controller {controller!r} takes no tactile frames (no feed/push/on_frame method)")
+@dataclass
+class TrialState:
+    """What the trial loop carries from one tick to the next.
 
+    Attributes
+    ----------
+    t0 : float
+        Trial clock at the start, s.
+    wall_start : float
+        ``time.monotonic()`` at the start: the real-time grid (and a replay's pace) count from it, s.
+    phase : str
+        The last phase marked.
+    phase_times : dict of str to float
+        Phase -> time since the start it was marked, s.
+    outcome : TrialOutcome
+        Counts so far (``n_commands``, ``faults``, ``path_m``); completed by :func:`run_trial`.
+    reason : str or None
+        Why the trial ends ("returned", "timeout", "aborted", "fault"); None while it runs.
+    """
 
-def _gate_output(link: Any, sent: Velocity) -> Velocity:
-    gate = getattr(link, "gate", None)
-    out = getattr(gate, "output", None)
-    return out if isinstance(out, Velocity) else sent
-
-
-def _latched(link: Any) -> bool:
-    """True while the link's gate holds an emergency stop (the console's, or the robot's runstop)."""
-    return bool(getattr(getattr(link, "gate", None), "estopped", False))
-
-
-def _decoder_state(controller: Any, rec: TrialRecorder) -> None:
-    """Pick up the raw prediction and the output filter's buffer from a tactile controller."""
-    raw = getattr(controller, "last_raw", None)
-    if isinstance(raw, Intent):
-        rec.raw = raw
-    buffer = getattr(controller, "buffer", None)
-    if isinstance(buffer, tuple):
-        rec.buffer = buffer
+    t0: float
+    wall_start: float
+    phase: str
+    phase_times: dict[str, float]
+    outcome: TrialOutcome = field(default_factory=lambda: TrialOutcome(reason="", duration_s=0.0))
+    reason: str | None = None
+    origin: Pose2D | None = None  # odometry pose at the room's start
+    odom: OdometrySample | None = None  # latest odometry read (kept while the link is down)
+    last_odom_t: float | None = None
+    pose: Pose2D | None = None  # room pose (odometry pose without a room)
+    trail: deque[Pose2D] = field(default_factory=lambda: deque(maxlen=_TRAIL))
+    taxels: NDArray[np.floating] = field(default_factory=lambda: np.zeros((11, 5)))
+    last_cmd: Velocity | None = None  # last command logged as an event
+    published_intent: Intent | None = None  # last intent sent to the link's telemetry
+    sensor_down_since: float | None = None
+    next_reconnect: float = 0.0
+    link_down: bool = False
+    next_flush: float = 0.0
+    estop: bool = False  # the console's emergency stop was pressed
+    runstop_calls: list[threading.Thread] = field(default_factory=list)  # the robot's /runstop, pressed by it
 
 
 def run_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialOutcome:
     """Run one trial to its end; every record goes through ``rec``.
 
+    Each tick calls the steps below in this order; a :class:`DeviceError` the
+    steps do not handle ends the trial with reason "fault". On any exit the
+    controller is stopped and zero is sent.
+
     Returns
     -------
     TrialOutcome
         ``reason`` in {"returned", "timeout", "aborted", "fault"}.
+
+    Raises
+    ------
+    TypeError
+        With a frame feed but a controller that takes no frames (not a :class:`TactileInput`).
     """
-    s = setup
-    clock = s.clock
-    dt = 1.0 / s.rate_hz
-    manual = isinstance(clock, ManualClock)
-    feed_frame = s.feed_frame or (_frame_sink(s.controller) if s.feed is not None else None)
-    t0 = clock.now()
-    wall_start = time.monotonic()  # with t0: the loop paces itself from here (see _advance)
-    time_base = rec.begin(clock)
-    rec("trial_start", condition=s.condition, participant_id=s.participant_id, simulated=s.simulated or s.dry_run,
-        dry_run=s.dry_run, **time_base.record())
-    rec("phase", name=s.phases[0], source="trial")
-    rec.boundary()  # schemas and channels on disk from the first moment
-    phase_times = {s.phases[0]: 0.0}
-    phase = s.phases[0]
-    trail: deque[Pose2D] = deque(maxlen=_TRAIL)
-    last_cmd: Velocity | None = None
-    last_odom_t: float | None = None
-    odom: OdometrySample | None = None
-    pose: Pose2D | None = None
-    origin = s.odom_origin
-    prev_pose: Pose2D | None = None
-    taxels = np.zeros((11, 5))
-    sensor_down_since: float | None = None
-    next_reconnect = 0.0
-    link_down = False
-    next_flush = t0 + _FLUSH_EVERY_S
-    estop = False
-    runstop_calls: list[threading.Thread] = []  # the robot's /runstop, pressed by the console e-stop
-    reason: str | None = None
-    outcome = TrialOutcome(reason="", duration_s=0.0)
-    publish_intent = getattr(s.link, "publish_intent", None)
-    publish_tactile = getattr(s.link, "publish_tactile", None)
-    published_intent: Intent | None = None
-    s.controller.start()
-
-    def mark(name: str, source: str) -> None:
-        nonlocal phase
-        if name in phase_times or name not in s.phases:
-            return
-        phase = name
-        phase_times[name] = clock.now() - t0
-        rec("phase", name=name, source=source)
-        rec.bag.boundary()
-        rec.trajectory.sync()
-
+    tactile = _tactile_input(setup)
+    state = begin_trial(setup, rec)
+    setup.controller.start()
     try:
-        while reason is None:
-            now = clock.now()
-            elapsed = now - t0
-            # 1. who acts: the simulated participant, the experimenter's keys
-            if s.actor is not None:
-                for name in s.actor.act(now, pose, phase):
-                    mark(name, "participant")
-            # 2. tactile frames
-            if s.feed is not None and feed_frame is not None:
-                if sensor_down_since is None:
-                    try:
-                        for frame in s.feed.frames(now):
-                            feed_frame(frame)
-                            rec.tactile(frame)
-                            if publish_tactile is not None:
-                                publish_tactile(frame)
-                            taxels = frame.taxels
-                    except SensorError as exc:
-                        sensor_down_since = now
-                        next_reconnect = now + _RECONNECT_EVERY_S
-                        outcome.faults += 1
-                        rec("fault", reason="sensor_disconnected", detail=str(exc))
-                        log.warning("tactile sensor lost: %s (robot stopped; retrying)", exc)
-                elif now >= next_reconnect:
-                    next_reconnect = now + _RECONNECT_EVERY_S
-                    if s.feed.reconnect(now):
-                        rec("fault", reason="sensor_reconnected", detail=f"after {now - sensor_down_since:.1f} s")
-                        sensor_down_since = None
-            # 3. poll and send through the gate
-            wanted = s.controller.poll(now)
-            if sensor_down_since is not None:
-                wanted = Velocity.ZERO
-            try:
-                s.link.send(wanted)
-                odom = s.link.latest_odometry()
-                if link_down:
-                    link_down = False
-                    rec("fault", reason="link_restored", detail="")
-            except RobotLinkError as exc:
-                if not link_down:
-                    link_down = True
-                    outcome.faults += 1
-                    rec("fault", reason="link_lost", detail=str(exc))
-                    log.warning("robot link lost: %s", exc)
-            sent = _gate_output(s.link, wanted)
-            _decoder_state(s.controller, rec)
-            if rec.intent is not published_intent and publish_intent is not None:
-                published_intent = rec.intent
-                if rec.intent is not None:
-                    publish_intent(rec.intent)  # lab tools can watch /tacnav/intent live
-            # 4. record command and odometry
-            rec.command(now, sent)
-            if last_cmd is None or (sent.linear, sent.angular) != (last_cmd.linear, last_cmd.angular):
-                rec("command", linear=sent.linear, angular=sent.angular, source=s.condition)
-                outcome.n_commands += 1
-                last_cmd = sent
-            if odom is not None and odom.t != last_odom_t:
-                last_odom_t = odom.t
-                rec.odometry(now, odom)
-                if origin is None:
-                    origin = odom.pose
-                pose = s.room.locate(odom.pose, origin) if s.room is not None else odom.pose
-                if prev_pose is not None:
-                    outcome.path_m += math.hypot(pose.x - prev_pose.x, pose.y - prev_pose.y)
-                prev_pose = pose
-                trail.append(pose)
-            rec.append_trajectory(
-                {
-                    "t": now,
-                    "x": None if pose is None else pose.x,
-                    "y": None if pose is None else pose.y,
-                    "yaw": None if pose is None else pose.yaw,
-                    "linear": None if odom is None else odom.linear,
-                    "angular": None if odom is None else odom.angular,
-                    "cmd_linear": sent.linear,
-                    "cmd_angular": sent.angular,
-                    "intent": None if rec.intent is None else rec.intent.value,
-                    "phase": phase,
-                }
-            )
-            # 5. phases from the room (simulated robot)
-            if s.auto_phases and s.room is not None and pose is not None:
-                if "reached_table" not in phase_times and s.room.at_table(pose):
-                    mark("reached_table", "room")
-                elif "picked_bottle" in phase_times and s.room.in_start(pose):
-                    mark("returned", "room")
-            if "returned" in phase_times:
-                reason = "returned"
-            # 6. the console: draw, and act on the experimenter's keys
-            if s.console is not None:
-                snapshot = LiveSnapshot(
-                    elapsed_s=elapsed,
-                    phase=phase,
-                    condition=s.condition,
-                    participant_id=s.participant_id,
-                    taxels=taxels,
-                    raw_intent=rec.raw,
-                    emitted_intent=rec.intent,
-                    buffer=rec.buffer,
-                    commanded=sent,
-                    measured=odom,
-                    trail=tuple(trail),
-                    estop=estop or _latched(s.link),
-                    simulated=s.simulated,
-                )
-                for event in s.console.update(snapshot):
-                    kind, value = event[0], event[1]
-                    if kind == "estop":
-                        estop = True
-                        runstop_calls += _estop(s.link, rec)
-                    elif kind == "phase" and value:
-                        mark(value, "key")
-                        if value == "returned":
-                            reason = "returned"
-                    elif kind == "abort":
-                        reason = "aborted"
-            if reason is None and elapsed >= s.timeout_s:
-                reason = "timeout"
-            if now >= next_flush:
-                next_flush = now + _FLUSH_EVERY_S
-                rec.boundary()
-            # 7. next tick
-            if reason is None:
-                _advance(s, clock, dt, manual, wall_start, elapsed)
+        while state.reason is None:
+            now = setup.clock.now()
+            act(setup, state, rec, now)
+            take_frames(setup, state, rec, tactile, now)
+            sent = drive(setup, state, rec, now)
+            show_decoder(setup, state, rec, tactile)
+            record(setup, state, rec, now, sent)
+            room_phases(setup, state, rec)
+            console(setup, state, rec, now, sent)
+            end_or_flush(setup, state, rec, now)
+            if state.reason is None:
+                advance(setup, state, now - state.t0)
     except DeviceError as exc:
-        outcome.faults += 1
+        state.outcome.faults += 1
         rec("fault", reason=type(exc).__name__, detail=str(exc))
-        reason = "fault"
+        state.reason = "fault"
+    finally:
+        _halt(setup)
+    return finish_trial(setup, state, rec)
+
+
+def _tactile_input(setup: TrialSetup) -> TactileInput | None:
+    """The controller as the frames' destination, when the trial has a frame feed."""
+    if setup.feed is None:
+        return None
+    if not isinstance(setup.controller, TactileInput):
+        raise TypeError(
+            f"controller {setup.controller!r} takes no tactile frames; with a frame feed the trial needs a "
+            "TactileInput (feed, last_raw, buffer), e.g. interfaces.tactile.controller.TactileController"
+        )
+    return setup.controller
+
+
+def begin_trial(setup: TrialSetup, rec: TrialRecorder) -> TrialState:
+    """Fix the time base, log ``trial_start`` and the first phase, and return the loop's state."""
+    t0 = setup.clock.now()
+    wall_start = time.monotonic()  # with t0: the loop paces itself from here (see advance)
+    time_base = rec.begin(setup.clock)
+    rec("trial_start", condition=setup.condition, participant_id=setup.participant_id,
+        simulated=setup.simulated or setup.dry_run, dry_run=setup.dry_run, **time_base.record())
+    first = setup.phases[0]
+    rec("phase", name=first, source="trial")
+    rec.boundary()  # schemas and channels on disk from the first moment
+    return TrialState(t0=t0, wall_start=wall_start, phase=first, phase_times={first: 0.0},
+                      origin=setup.odom_origin, next_flush=t0 + _FLUSH_EVERY_S)
+
+
+def mark_phase(setup: TrialSetup, state: TrialState, rec: TrialRecorder, name: str, source: str) -> None:
+    """Mark phase ``name`` (from ``source``: "participant", "room", "key"), once, if the protocol has it."""
+    if name in state.phase_times or name not in setup.phases:
+        return
+    state.phase = name
+    state.phase_times[name] = setup.clock.now() - state.t0
+    rec("phase", name=name, source=source)
+    rec.bag.boundary()
+    rec.trajectory.sync()
+
+
+def act(setup: TrialSetup, state: TrialState, rec: TrialRecorder, now: float) -> None:
+    """The simulated participant acts and marks the phases it reaches itself."""
+    if setup.actor is not None:
+        for name in setup.actor.act(now, state.pose, state.phase):
+            mark_phase(setup, state, rec, name, "participant")
+
+
+def take_frames(
+    setup: TrialSetup, state: TrialState, rec: TrialRecorder, tactile: TactileInput | None, now: float
+) -> None:
+    """New tactile frames to the controller, the recorder and the link; an unplug stops the robot.
+
+    While the sensor is away (``SensorError``), :func:`drive` sends zero and
+    the feed is asked to reconnect every :data:`_RECONNECT_EVERY_S`.
+    """
+    if setup.feed is None or tactile is None:
+        return
+    if state.sensor_down_since is None:
+        try:
+            for frame in setup.feed.frames(now):
+                tactile.feed(frame)
+                rec.tactile(frame)
+                setup.link.publish_tactile(frame)
+                state.taxels = frame.taxels
+        except SensorError as exc:
+            state.sensor_down_since = now
+            state.next_reconnect = now + _RECONNECT_EVERY_S
+            state.outcome.faults += 1
+            rec("fault", reason="sensor_disconnected", detail=str(exc))
+            log.warning("tactile sensor lost: %s (robot stopped; retrying)", exc)
+    elif now >= state.next_reconnect:
+        state.next_reconnect = now + _RECONNECT_EVERY_S
+        if setup.feed.reconnect(now):
+            rec("fault", reason="sensor_reconnected", detail=f"after {now - state.sensor_down_since:.1f} s")
+            state.sensor_down_since = None
+
+
+def drive(setup: TrialSetup, state: TrialState, rec: TrialRecorder, now: float) -> Velocity:
+    """Poll the controller, send through the link's gate, read odometry; return what left the gate.
+
+    Zero is sent while the tactile sensor is away. A lost link
+    (``RobotLinkError``) is one ``fault`` event ``link_lost`` and one more
+    ``link_restored`` once sending works again; the trial goes on meanwhile.
+    """
+    wanted = setup.controller.poll(now)
+    if state.sensor_down_since is not None:
+        wanted = Velocity.ZERO
+    try:
+        setup.link.send(wanted)
+        state.odom = setup.link.latest_odometry()
+        if state.link_down:
+            state.link_down = False
+            rec("fault", reason="link_restored", detail="")
+    except RobotLinkError as exc:
+        if not state.link_down:
+            state.link_down = True
+            state.outcome.faults += 1
+            rec("fault", reason="link_lost", detail=str(exc))
+            log.warning("robot link lost: %s", exc)
+    return setup.link.output
+
+
+def show_decoder(setup: TrialSetup, state: TrialState, rec: TrialRecorder, tactile: TactileInput | None) -> None:
+    """The decoder's raw prediction and buffer for the console; a newly emitted intent to the link's telemetry."""
+    if tactile is not None:
+        if tactile.last_raw is not None:
+            rec.raw = tactile.last_raw
+        rec.buffer = tactile.buffer
+    if rec.intent is not state.published_intent:
+        state.published_intent = rec.intent
+        if rec.intent is not None:
+            setup.link.publish_intent(rec.intent)  # lab tools can watch /tacnav/intent live
+
+
+def record(setup: TrialSetup, state: TrialState, rec: TrialRecorder, now: float, sent: Velocity) -> None:
+    """The command (bag; an event when it changed), new odometry (bag, room pose, path) and the trajectory row."""
+    rec.command(now, sent)
+    if state.last_cmd is None or (sent.linear, sent.angular) != (state.last_cmd.linear, state.last_cmd.angular):
+        rec("command", linear=sent.linear, angular=sent.angular, source=setup.condition)
+        state.outcome.n_commands += 1
+        state.last_cmd = sent
+    odom = state.odom
+    if odom is not None and odom.t != state.last_odom_t:
+        state.last_odom_t = odom.t
+        rec.odometry(now, odom)
+        if state.origin is None:
+            state.origin = odom.pose
+        pose = setup.room.locate(odom.pose, state.origin) if setup.room is not None else odom.pose
+        if state.pose is not None:
+            state.outcome.path_m += math.hypot(pose.x - state.pose.x, pose.y - state.pose.y)
+        state.pose = pose
+        state.trail.append(pose)
+    pose = state.pose
+    rec.append_trajectory({
+        "t": now,
+        "x": None if pose is None else pose.x,
+        "y": None if pose is None else pose.y,
+        "yaw": None if pose is None else pose.yaw,
+        "linear": None if odom is None else odom.linear,
+        "angular": None if odom is None else odom.angular,
+        "cmd_linear": sent.linear,
+        "cmd_angular": sent.angular,
+        "intent": None if rec.intent is None else rec.intent.value,
+        "phase": state.phase,
+    })
+
+
+def room_phases(setup: TrialSetup, state: TrialState, rec: TrialRecorder) -> None:
+    """With ``auto_phases``, the room marks ``reached_table`` and ``returned``; ``returned`` ends the trial."""
+    room, pose = setup.room, state.pose
+    if setup.auto_phases and room is not None and pose is not None:
+        if "reached_table" not in state.phase_times and room.at_table(pose):
+            mark_phase(setup, state, rec, "reached_table", "room")
+        elif "picked_bottle" in state.phase_times and room.in_start(pose):
+            mark_phase(setup, state, rec, "returned", "room")
+    if "returned" in state.phase_times:
+        state.reason = "returned"
+
+
+def console(setup: TrialSetup, state: TrialState, rec: TrialRecorder, now: float, sent: Velocity) -> None:
+    """Show this tick on the console and act on the experimenter's keys (e-stop, phase, abort)."""
+    if setup.console is None:
+        return
+    snapshot = LiveSnapshot(
+        elapsed_s=now - state.t0,
+        phase=state.phase,
+        condition=setup.condition,
+        participant_id=setup.participant_id,
+        taxels=state.taxels,
+        raw_intent=rec.raw,
+        emitted_intent=rec.intent,
+        buffer=rec.buffer,
+        commanded=sent,
+        measured=state.odom,
+        trail=tuple(state.trail),
+        estop=state.estop or setup.link.estopped,
+        simulated=setup.simulated,
+    )
+    for event in setup.console.update(snapshot):
+        if event.kind is ConsoleAction.ESTOP:
+            state.estop = True
+            state.runstop_calls += _estop(setup.link, rec)
+        elif event.kind is ConsoleAction.PHASE and event.value:
+            mark_phase(setup, state, rec, event.value, "key")
+            if event.value == "returned":
+                state.reason = "returned"
+        elif event.kind is ConsoleAction.ABORT:
+            state.reason = "aborted"
+
+
+def end_or_flush(setup: TrialSetup, state: TrialState, rec: TrialRecorder, now: float) -> None:
+    """End the trial at its timeout; put everything on disk every :data:`_FLUSH_EVERY_S` of trial time."""
+    if state.reason is None and now - state.t0 >= setup.timeout_s:
+        state.reason = "timeout"
+    if now >= state.next_flush:
+        state.next_flush = now + _FLUSH_EVERY_S
+        rec.boundary()
+
+
+def _halt(setup: TrialSetup) -> None:
+    """Stop the controller and send zero, whatever happened."""
+    try:
+        setup.controller.stop()
     finally:
         try:
-            s.controller.stop()
-        finally:
-            try:
-                s.link.send(Velocity.ZERO)
-            except DeviceError:
-                pass
-    outcome.reason = reason or "aborted"
-    outcome.duration_s = clock.now() - t0
-    outcome.phases = phase_times
+            setup.link.send(Velocity.ZERO)
+        except DeviceError:
+            pass
+
+
+def finish_trial(setup: TrialSetup, state: TrialState, rec: TrialRecorder) -> TrialOutcome:
+    """Complete the outcome, wait for the runstop answers, log ``trial_end`` and put it all on disk."""
+    outcome = state.outcome
+    outcome.reason = state.reason or "aborted"
+    outcome.duration_s = setup.clock.now() - state.t0
+    outcome.phases = state.phase_times
     outcome.collisions = rec.counts.get("collision", 0)
     outcome.near_misses = rec.counts.get("near_miss", 0)
-    for call in runstop_calls:  # their answers belong to this trial's log
+    for call in state.runstop_calls:  # their answers belong to this trial's log
         call.join(timeout=2 * _RUNSTOP_TIMEOUT_S)
     rec("trial_end", reason=outcome.reason, duration_s=outcome.duration_s)
     rec.boundary()
     return outcome
 
 
-def _estop(link: Any, rec: TrialRecorder) -> list[threading.Thread]:
-    stop = getattr(link, "estop", None) or getattr(getattr(link, "gate", None), "estop", None)
-    if callable(stop):
-        stop("console")
-    else:  # a link without a latch: zero now, and the loop keeps sending the gate's zero
-        link.send(Velocity.ZERO)
-        rec("safety", reason="estop", detail="console (link has no latch)")
+def _estop(link: RobotLink, rec: TrialRecorder) -> list[threading.Thread]:
+    """Latch the link's gate; on a :class:`RunstopLink` also press the robot's runstop (off this thread)."""
+    link.estop("console")
     if not isinstance(link, RunstopLink):
         return []
     # The robot's own runstop too, off the loop's thread (the gate already sends zero); the answer is logged.
@@ -569,21 +670,26 @@ def _press_runstop(link: RunstopLink, rec: TrialRecorder) -> None:
     rec("safety", reason="runstop_requested", success=success, detail=message)
 
 
-def _advance(s: TrialSetup, clock: Clock, dt: float, manual: bool, wall_start: float, elapsed: float) -> None:
-    if manual:
-        step = getattr(s.link, "step", None)
-        if callable(step):
-            step(dt)
+def advance(setup: TrialSetup, state: TrialState, elapsed: float) -> None:
+    """Wait for the next tick: step simulated time (a replay's ``pace`` too), or keep to the real-time grid.
+
+    ``elapsed`` is this tick's time since the start, s.
+    """
+    dt = 1.0 / setup.rate_hz
+    clock = setup.clock
+    if isinstance(clock, ManualClock):
+        if isinstance(setup.link, SimulatedLink):
+            setup.link.step(dt)
         else:
-            clock.advance(dt)  # type: ignore[attr-defined]
-        if s.pace:
-            lag = (elapsed + dt) / s.pace - (time.monotonic() - wall_start)
+            clock.advance(dt)
+        if setup.pace:
+            lag = (elapsed + dt) / setup.pace - (time.monotonic() - state.wall_start)
             if lag > 0:
                 time.sleep(lag)  # pacing a faster-than-real-time replay, not waiting on an event
     else:
         # The next point of the grid wall_start + k * dt: a late wake-up shortens the next wait
         # instead of delaying every later tick; a tick more than a period late skips a point.
         ticks = math.floor(elapsed / dt + 1e-9) + 1
-        remaining = wall_start + ticks * dt - time.monotonic()
+        remaining = state.wall_start + ticks * dt - time.monotonic()
         if remaining > 0:
             time.sleep(remaining)  # the control rate's period

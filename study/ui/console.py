@@ -24,13 +24,13 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from interfaces.sdl_events import get_events
-from study.live import LiveSnapshot
+from study.live import ConsoleEvent, LiveSnapshot
 from study.ui import draw
 from study.ui.room_map import MapTransform, footprint_corners, room_view
 from study.ui.window import Window
@@ -50,24 +50,6 @@ _KEY_HELP = {
 }
 
 _SHORT = {"turn_left": "L", "turn_right": "R", "speed_up": "UP", "stop": "S", "neutral": "N"}
-
-
-class ConsoleEvent(NamedTuple):
-    """An experimenter action from the console.
-
-    Attributes
-    ----------
-    kind : str
-        "estop", "phase" or "abort".
-    value : str or None
-        The phase name for "phase" events, else None.
-    key : str
-        The pygame key name pressed ("space", "t"), or "window" when closed.
-    """
-
-    kind: str
-    value: str | None = None
-    key: str = ""
 
 
 def _colormap(name: str = "viridis") -> NDArray[np.uint8]:

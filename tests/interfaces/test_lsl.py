@@ -75,6 +75,9 @@ print(json.dumps({"streams": out, "expected": expected}), flush=True)
 class Script:
     """A controller asking for a fixed velocity, taking tactile frames (the `scripted` controller)."""
 
+    last_raw = None  # a TactileInput without a decoder
+    buffer = ()
+
     def __init__(self, velocity: Velocity) -> None:
         self.velocity, self.running, self.frames = velocity, False, 0
 

@@ -11,6 +11,7 @@ from interfaces.errors import SensorDisconnectedError
 from interfaces.stretch import open_robot_link
 from interfaces.types import TactileFrame, Velocity
 from study.bag import BagRecorder, read_bag
+from study.live import ConsoleEvent, LiveSnapshot
 from study.protocol import load_protocol
 from study.storage import EventLog, TsvAppender, read_events
 from study.trial import TRAJECTORY_COLUMNS, TrialRecorder, TrialSetup, run_trial
@@ -20,6 +21,9 @@ PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
 
 class Scripted:
     """A controller that asks for a fixed velocity (the architecture's `scripted` controller)."""
+
+    last_raw = None  # a TactileInput without a decoder
+    buffer = ()
 
     def __init__(self, velocity: Velocity) -> None:
         self.velocity = velocity
@@ -45,10 +49,10 @@ class KeyConsole:
     def __init__(self, clock: ManualClock, presses: dict[float, tuple[str, str | None]]) -> None:
         self.clock, self.presses, self.snapshots = clock, dict(presses), []
 
-    def update(self, snapshot):  # noqa: ANN001, ANN201
+    def update(self, snapshot: LiveSnapshot) -> list[ConsoleEvent]:
         self.snapshots.append(snapshot)
         due = [t for t in self.presses if t <= self.clock.now() + 1e-9]
-        return [self.presses.pop(t) for t in sorted(due)]
+        return [ConsoleEvent(*self.presses.pop(t)) for t in sorted(due)]
 
 
 class UnpluggableFeed:

@@ -18,6 +18,7 @@ from interfaces.clock import MonotonicClock  # noqa: E402
 from interfaces.stretch import open_robot_link  # noqa: E402
 from interfaces.types import Velocity  # noqa: E402
 from study.bag import BagRecorder  # noqa: E402
+from study.live import ConsoleEvent  # noqa: E402
 from study.protocol import load_protocol  # noqa: E402
 from study.storage import EventLog, read_events  # noqa: E402
 from study.trial import TrialRecorder, TrialSetup, open_trajectory, run_trial  # noqa: E402
@@ -45,7 +46,7 @@ class EstopAt:
     def update(self, snapshot):  # noqa: ANN001, ANN201
         if self.at is not None and snapshot.elapsed_s >= self.at:
             self.at = None
-            return [("estop", None)]
+            return [ConsoleEvent("estop", None, "space")]
         return []
 
 
