@@ -179,3 +179,10 @@ def test_simulated_skin_source() -> None:
             skin.close()
     assert len(frames) == 10
     assert list(skin) == []
+
+
+def test_the_skin_module_re_exports_both_generators_from_their_own_modules() -> None:
+    from interfaces.tactile import skin, skin_grip, skin_paper, skin_params
+
+    assert skin.GripModel is skin_grip.GripModel and skin.paper_dataset is skin_paper.paper_dataset
+    assert skin.SkinParams is skin_params.SkinParams and sorted(skin.__all__) == skin.__all__
