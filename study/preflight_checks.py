@@ -1,7 +1,7 @@
 """The preflight checks, one function per device (see :mod:`study.preflight`).
 
 Each opens the device the way a session does, measures for about a second,
-closes it and returns a :class:`~study.preflight.CheckResult`. Thresholds:
+closes it and returns a :class:`~study.preflight_report.CheckResult`. Thresholds:
 
 - robot link: odometry at no less than half ``[robot].odometry_rate_hz``,
   navigation mode confirmed by the driver, runstop released (a runstop state
@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from study.preflight import FAIL, PASS, WARN, CheckResult
+from study.preflight_report import FAIL, PASS, WARN, CheckResult
 
 __all__ = [
     "MIN_FREE_BYTES",
