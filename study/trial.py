@@ -377,7 +377,7 @@ class TrialState:
     last_odom_t: float | None = None
     pose: Pose2D | None = None  # room pose (odometry pose without a room)
     trail: deque[Pose2D] = field(default_factory=lambda: deque(maxlen=_TRAIL))
-    taxels: NDArray[np.floating] = field(default_factory=lambda: np.zeros((11, 5)))
+    taxels: NDArray[np.float64] = field(default_factory=lambda: np.zeros((11, 5)))
     last_cmd: Velocity | None = None  # last command logged as an event
     published_intent: Intent | None = None  # last intent sent to the link's telemetry
     sensor_down_since: float | None = None
@@ -490,7 +490,7 @@ def take_frames(
                 tactile.feed(frame)
                 rec.tactile(frame)
                 setup.link.publish_tactile(frame)
-                state.taxels = frame.taxels
+                state.taxels = np.asarray(frame.taxels, dtype=np.float64)
         except SensorError as exc:
             state.sensor_down_since = now
             state.next_reconnect = now + _RECONNECT_EVERY_S
@@ -559,12 +559,12 @@ def record(setup: TrialSetup, state: TrialState, rec: TrialRecorder, now: float,
             state.outcome.path_m += math.hypot(pose.x - state.pose.x, pose.y - state.pose.y)
         state.pose = pose
         state.trail.append(pose)
-    pose = state.pose
+    at = state.pose
     rec.append_trajectory({
         "t": now,
-        "x": None if pose is None else pose.x,
-        "y": None if pose is None else pose.y,
-        "yaw": None if pose is None else pose.yaw,
+        "x": None if at is None else at.x,
+        "y": None if at is None else at.y,
+        "yaw": None if at is None else at.yaw,
         "linear": None if odom is None else odom.linear,
         "angular": None if odom is None else odom.angular,
         "cmd_linear": sent.linear,

@@ -157,7 +157,8 @@ class GripModel:
         x = x * (1.0 + rng.normal(0.0, p.tremor_std, size=x.shape[:-2] + (1, 1)))
         ghost = p.crosstalk * (x.mean(axis=-1, keepdims=True) + x.mean(axis=-2, keepdims=True))
         x = x + ghost + rng.normal(0.0, p.noise_std, size=x.shape)
-        return np.maximum(x, 0.0)
+        floored: NDArray[np.float64] = np.maximum(x, 0.0)
+        return floored
 
     # -- frames, windows, streams -------------------------------------------
 

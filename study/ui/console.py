@@ -30,8 +30,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from interfaces.sdl_events import get_events
-from study.live import ConsoleEvent, LiveSnapshot
+from study.live import ConsoleAction, ConsoleEvent, LiveSnapshot
 from study.ui import draw
+from study.ui.draw import Colour, Rect  # by name: the method Console.draw hides the module in annotations
 from study.ui.room_map import MapTransform, footprint_corners, room_view
 from study.ui.window import Window
 
@@ -39,7 +40,8 @@ __all__ = ["DEFAULT_PHASE_KEYS", "Console", "ConsoleEvent"]
 
 #: phase -> pygame key name, as in the pilot protocol's ``[task].phase_keys``.
 DEFAULT_PHASE_KEYS: dict[str, str] = {"reached_table": "t", "picked_bottle": "b", "returned": "r"}
-_FIXED_KEYS: dict[str, tuple[str, str | None]] = {"space": ("estop", None), "escape": ("abort", None)}
+_FIXED_KEYS: dict[str, tuple[ConsoleAction, str | None]] = {
+    "space": (ConsoleAction.ESTOP, None), "escape": (ConsoleAction.ABORT, None)}
 
 _KEY_HELP = {
     "estop": "emergency stop",
@@ -112,7 +114,7 @@ class Console(Window):
                     f"phase key {key!r} for {phase!r} is taken ({self.key_map[name][0]}); "
                     f"expected a key other than {sorted(self.key_map)}"
                 )
-            self.key_map[name] = ("phase", phase)
+            self.key_map[name] = (ConsoleAction.PHASE, phase)
         self.on_event = on_event
         self.taxel_max = taxel_max
         self.size = size
@@ -145,7 +147,8 @@ class Console(Window):
         events: list[ConsoleEvent] = []
         for event in get_events():
             if event.type == pygame.QUIT:
-                events += [ConsoleEvent("estop", None, "window"), ConsoleEvent("abort", None, "window")]
+                events += [ConsoleEvent(ConsoleAction.ESTOP, None, "window"),
+                           ConsoleEvent(ConsoleAction.ABORT, None, "window")]
             elif event.type == pygame.KEYDOWN:
                 name = pygame.key.name(event.key)
                 if name in self.key_map:
@@ -209,7 +212,7 @@ class Console(Window):
                        anchor="midright")
         return bar_h
 
-    def _draw_skin(self, surface: Any, taxels: NDArray[np.float64], rect: draw.Rect, unit: int) -> None:
+    def _draw_skin(self, surface: Any, taxels: NDArray[np.float64], rect: Rect, unit: int) -> None:
         import pygame
 
         rows, cols = taxels.shape
@@ -241,10 +244,10 @@ class Console(Window):
         draw.draw_text(surface, f"{top:.2g}", (bar.x + bar.w + 3, bar.y), small, draw.MUTED)
         draw.draw_text(surface, "0", (bar.x + bar.w + 3, bar.y + bar.h), small, draw.MUTED, anchor="bottomleft")
         note_y = y0 + rows * cell + small + 6
-        draw.draw_text(surface, f"rows around (wrap 10-0), cols along axis; max {peak:.2f}, sum {float(np.sum(taxels)):.2f}",
-                       (rect.x + unit, note_y), small, draw.MUTED, width=rect.w - 2 * unit)
+        note = f"rows around (wrap 10-0), cols along axis; max {peak:.2f}, sum {float(np.sum(taxels)):.2f}"
+        draw.draw_text(surface, note, (rect.x + unit, note_y), small, draw.MUTED, width=rect.w - 2 * unit)
 
-    def _draw_intents(self, surface: Any, snapshot: LiveSnapshot, rect: draw.Rect, unit: int) -> int:
+    def _draw_intents(self, surface: Any, snapshot: LiveSnapshot, rect: Rect, unit: int) -> int:
         import pygame
 
         x = rect.x + unit
@@ -272,7 +275,7 @@ class Console(Window):
         legend = "  ".join(f"{short}={name.replace('_', ' ')}" for name, short in _SHORT.items())
         return draw.draw_text(surface, legend, (x, y), int(unit * 0.7), draw.MUTED, width=rect.w - 2 * unit) + unit
 
-    def _draw_velocity(self, surface: Any, snapshot: LiveSnapshot, rect: draw.Rect, unit: int) -> int:
+    def _draw_velocity(self, surface: Any, snapshot: LiveSnapshot, rect: Rect, unit: int) -> int:
         x = rect.x + unit
         y = draw.draw_text(surface, "Velocity: commanded / measured", (x, rect.y), unit)
         measured = snapshot.measured
@@ -292,7 +295,7 @@ class Console(Window):
         return draw.draw_text(surface, "yellow = commanded, green = measured; centre = 0, ends = condition limit",
                               (x, y + unit // 2), int(unit * 0.7), draw.MUTED, width=bar_w) + unit
 
-    def _draw_phases(self, surface: Any, phase: str, rect: draw.Rect, unit: int) -> None:
+    def _draw_phases(self, surface: Any, phase: str, rect: Rect, unit: int) -> None:
         keys = {value: name.upper() for name, (kind, value) in self.key_map.items() if kind == "phase"}
         reached = self.phases.index(phase) if phase in self.phases else -1
         y = draw.draw_text(surface, "Task phases", (rect.x + unit, rect.y), unit)
@@ -305,7 +308,7 @@ class Console(Window):
                                int(unit * 0.95), colour)
 
     @staticmethod
-    def _gauge(surface: Any, rect: draw.Rect, value: float | None, full: float, colour: draw.Colour) -> int:
+    def _gauge(surface: Any, rect: Rect, value: float | None, full: float, colour: Colour) -> int:
         import pygame
 
         pygame.draw.rect(surface, draw.BUTTON, pygame.Rect(rect))
@@ -317,7 +320,7 @@ class Console(Window):
         pygame.draw.line(surface, draw.TEXT, (mid, rect.y - 2), (mid, rect.y + rect.h + 1))
         return rect.y + rect.h
 
-    def _draw_map(self, surface: Any, snapshot: LiveSnapshot, rect: draw.Rect, unit: int) -> None:
+    def _draw_map(self, surface: Any, snapshot: LiveSnapshot, rect: Rect, unit: int) -> None:
         import pygame
 
         room = self.room
@@ -343,10 +346,11 @@ class Console(Window):
         points = [to_px(p.x, p.y) for p in snapshot.trail]
         if len(points) >= 2:
             pygame.draw.lines(surface, draw.ACCENT, False, points, width=3)
-        pose = snapshot.measured.pose if snapshot.measured is not None else (snapshot.trail[-1] if snapshot.trail else None)
+        last = snapshot.trail[-1] if snapshot.trail else None
+        pose = snapshot.measured.pose if snapshot.measured is not None else last
         text = "pose: -"
         if pose is not None:
-            corners = [to_px(*c) for c in footprint_corners(tuple(pose), room.footprint)]
+            corners = [to_px(*c) for c in footprint_corners((pose[0], pose[1], pose[2]), room.footprint)]
             pygame.draw.polygon(surface, draw.TEXT, corners)
             nose = to_px(pose[0] + 0.3 * math.cos(pose[2]), pose[1] + 0.3 * math.sin(pose[2]))
             pygame.draw.line(surface, draw.BAD, to_px(pose[0], pose[1]), nose, width=3)
@@ -361,7 +365,8 @@ class Console(Window):
     def _draw_footer(self, surface: Any, y: int, unit: int) -> None:
         width = surface.get_width()
         keys = "   ".join(
-            f"{name.upper()} {_KEY_HELP.get(value or kind, value or kind)}" for name, (kind, value) in self.key_map.items()
+            f"{name.upper()} {_KEY_HELP.get(value or kind, value or kind)}"
+            for name, (kind, value) in self.key_map.items()
         )
         draw.draw_text(surface, keys, (unit, y), int(unit * 0.9), draw.MUTED)
         if self.last_event is not None:

@@ -276,7 +276,8 @@ def test_record_logs_a_command_when_it_changes_and_follows_the_odometry(rig: Rig
     odom = rig.link.latest_odometry()
     assert odom is not None and rig.state.origin == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)  # the first: the start
     assert rig.state.outcome.path_m == pytest.approx(odom.x, abs=1e-3)  # straight ahead
-    assert rig.state.pose == rig.setup.room.locate(odom.pose, rig.state.origin) and rig.state.trail[-1] == rig.state.pose
+    assert rig.setup.room is not None and rig.state.trail[-1] == rig.state.pose
+    assert rig.state.pose == rig.setup.room.locate(odom.pose, rig.state.origin)
     rows = (rig.path / "t.csv").read_text().splitlines()
     assert len(rows) == 1 + 21 and rows[-1].endswith(",0.1,0,,start")  # cmd_linear, cmd_angular, intent, phase
 
