@@ -19,6 +19,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import logging
+from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
 
@@ -189,7 +190,7 @@ class VirtualJoystick:
             raise ValueError(f"button {button!r} must be an integer in 0..{self.n_buttons - 1}")
         self._call(self._lib.SDL_JoystickSetVirtualButton, button, 1 if pressed else 0, what=f"set button {button}")
 
-    def _call(self, fn: ctypes._CFuncPtr, index: int, value: int, *, what: str) -> None:
+    def _call(self, fn: Callable[[object, int, int], int], index: int, value: int, *, what: str) -> None:
         if self._handle is None:
             raise DeviceError(f"virtual joystick is detached: cannot {what}")
         if fn(self._handle, index, value) < 0:

@@ -36,7 +36,7 @@ import os
 import struct
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,7 +67,7 @@ TOPICS: dict[str, str] = {
 }
 #: Written once and offered transient-local (latched), as tf2 and RViz/Foxglove expect of them.
 LATCHED = frozenset({"/tf_static", "/tacnav/room"})
-BAG_VERSION = 8  # rosbag2 metadata version: read by Humble and Jazzy (see the module docstring)
+BAG_VERSION: Literal[8] = 8  # rosbag2 metadata version: read by Humble and Jazzy (see the module docstring)
 
 
 def _typestore() -> Any:

@@ -119,7 +119,8 @@ class Protocol:
         """The ``[conditions.<name>]`` table."""
         if name not in self.study.conditions:
             raise ProtocolError(f"{self.path}: condition {name!r} is not one of {list(self.study.conditions)}")
-        return self.raw["conditions"][name]
+        table: Mapping[str, Any] = self.raw["conditions"][name]
+        return table
 
     def controller_config(self, condition: str) -> Any:
         """The device layer's config dataclass for ``condition`` (``XConfig.from_mapping``).

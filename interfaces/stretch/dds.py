@@ -316,7 +316,9 @@ def tactile_message(taxels: ArrayLike, msg: ModuleType | None = None) -> Any:
     import numpy as np
 
     if msg is None:
-        from interfaces.stretch import dds_messages as msg
+        from interfaces.stretch import dds_messages
+
+        msg = dds_messages
     array = np.asarray(taxels, dtype=np.float32)
     if array.ndim != 2:
         raise ValueError(f"tactile frame of shape {array.shape!r}: expected (rows, cols)")

@@ -60,7 +60,7 @@ def _reply_topic(service: str) -> str:
     return f"rr/{service.strip('/')}Reply"
 
 
-def wait_matched(participant: DomainParticipant, entity: DataWriter | DataReader, timeout: float) -> bool:
+def wait_matched(participant: DomainParticipant, entity: DataWriter[Any] | DataReader[Any], timeout: float) -> bool:
     """Block until ``entity`` has matched at least one remote endpoint, at most ``timeout`` s."""
 
     def matched() -> bool:
@@ -95,12 +95,14 @@ class ServiceClient:
         The service's request and reply (:mod:`~interfaces.stretch.dds_messages`).
     """
 
-    def __init__(self, participant: DomainParticipant, service: str, request_type: type, response_type: type) -> None:
+    def __init__(self, participant: DomainParticipant, service: str, request_type: type[Any], response_type: type[Any]) -> None:
         self.service = service
         self._participant = participant
         self._request_type, self._response_type = request_type, response_type
-        self._writer = DataWriter(participant, Topic(participant, _request_topic(service), request_type), SERVICE_QOS)
-        self._reader = DataReader(participant, Topic(participant, _reply_topic(service), response_type), SERVICE_QOS)
+        request_topic = Topic(participant, _request_topic(service), request_type)
+        self._writer: DataWriter[Any] = DataWriter(participant, request_topic, SERVICE_QOS)
+        self._reader: DataReader[Any] = DataReader(participant, Topic(participant, _reply_topic(service), response_type),
+                                                   SERVICE_QOS)
         self._client_id = self._writer.get_instance_handle() & 0xFFFF_FFFF_FFFF_FFFF
 
     def call(self, timeout: float = 2.0, **request: Any) -> tuple[bool, str]:
@@ -144,16 +146,18 @@ class ServiceServer:
         self,
         participant: DomainParticipant,
         service: str,
-        request_type: type,
-        response_type: type,
+        request_type: type[Any],
+        response_type: type[Any],
         handler: Callable[[Any], tuple[bool, str]],
     ) -> None:
         self.service = service
         self._participant = participant
         self._handler = handler
         self._request_type, self._response_type = request_type, response_type
-        self._reader = DataReader(participant, Topic(participant, _request_topic(service), request_type), SERVICE_QOS)
-        self._writer = DataWriter(participant, Topic(participant, _reply_topic(service), response_type), SERVICE_QOS)
+        request_topic = Topic(participant, _request_topic(service), request_type)
+        self._reader: DataReader[Any] = DataReader(participant, request_topic, SERVICE_QOS)
+        self._writer: DataWriter[Any] = DataWriter(participant, Topic(participant, _reply_topic(service), response_type),
+                                                   SERVICE_QOS)
 
     def poll(self) -> int:
         """Answer the waiting requests; return how many."""

@@ -177,7 +177,8 @@ class Room:
         half_l, half_w = self.footprint[0] / 2, self.footprint[1] / 2
         local = np.array([[-half_l, -half_w], [half_l, -half_w], [half_l, half_w], [-half_l, half_w]])
         c, s = math.cos(yaw), math.sin(yaw)
-        return local @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+        corners: NDArray[np.float64] = local @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+        return corners
 
     def clearance(self, pose: Pose2D | Sequence[float]) -> float:
         """Smallest distance from the footprint to a wall or obstacle, m.

@@ -19,6 +19,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +31,7 @@ from study.protocol import DEFAULT_PROTOCOL
 _PROTOCOL = DEFAULT_PROTOCOL
 
 
-def _preview_console(protocol: dict, args: argparse.Namespace) -> None:
+def _preview_console(protocol: dict[str, Any], args: argparse.Namespace) -> None:
     import pygame
 
     from study.ui.console import Console
@@ -40,7 +41,8 @@ def _preview_console(protocol: dict, args: argparse.Namespace) -> None:
     console = Console(protocol["room"], footprint=protocol["robot"]["footprint"],
                       phase_keys=protocol["task"]["phase_keys"], phases=protocol["task"]["phases"],
                       fullscreen=args.fullscreen)
-    clock, trail, times, phase, estop = pygame.time.Clock(), [], [], "start", False
+    clock, times, phase, estop = pygame.time.Clock(), [], "start", False
+    trail: list[Pose2D] = []
     frame = 0
     while args.frames is None or frame < args.frames:
         t = frame / 20.0

@@ -128,4 +128,5 @@ def footprint_corners(pose: tuple[float, float, float], footprint: tuple[float, 
     half_l, half_w = footprint[0] / 2, footprint[1] / 2
     local = np.array([[half_l, half_w], [half_l, -half_w], [-half_l, -half_w], [-half_l, half_w]])
     c, s = math.cos(yaw), math.sin(yaw)
-    return local @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+    corners: NDArray[np.float64] = local @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+    return corners
