@@ -19,9 +19,10 @@ import sys
 __all__ = ["Self", "StrEnum", "tomllib"]
 
 if sys.version_info >= (3, 11):
-    import tomllib
     from enum import StrEnum
     from typing import Self
+
+    import tomllib
 else:  # pragma: no cover - exercised by the Python 3.10 run of the suite
     import tomli as tomllib
     from typing_extensions import Self

@@ -91,25 +91,30 @@ class JoystickConfig:
         check_table_keys(d, cls, "joystick config")
         for key, value in d.items():
             if key in ("forward_speed", "turn_rate", "max_linear", "max_angular"):
-                _check(key, value, isinstance(value, int | float) and math.isfinite(value) and value > 0, "a number > 0")
+                positive = isinstance(value, int | float) and math.isfinite(value) and value > 0
+                _check(key, value, positive, "a number > 0")
             elif key in ("axis_linear", "axis_angular"):
                 _check(key, value, isinstance(value, int) and 0 <= value < 64, "an SDL axis number 0..63")
             elif key in ("invert_linear", "invert_angular"):
                 _check(key, value, isinstance(value, bool), "true or false", allow_bool=True)
             elif key == "dead_zone":
-                _check(key, value, isinstance(value, int | float) and 0 <= value < 1, "a fraction in 0..1 (excluding 1)")
+                fraction = isinstance(value, int | float) and 0 <= value < 1
+                _check(key, value, fraction, "a fraction in 0..1 (excluding 1)")
             elif key == "response":
                 _check(key, value, value in RESPONSES, f"one of {list(RESPONSES)}")
             elif key == "device":
-                ok = value is None or (isinstance(value, int) and value >= 0) or (isinstance(value, str) and value.strip())
+                index = isinstance(value, int) and value >= 0
+                ok = value is None or index or (isinstance(value, str) and value.strip())
                 _check(key, value, bool(ok), "a device index >= 0 or part of the joystick's name")
             elif key == "controller":
                 _check(key, value, value == "joystick", "'joystick'")
-        config = cls(**{k: float(v) if k in _FLOATS else v for k, v in d.items()})  # numbers checked above
+        values: dict[str, Any] = {k: float(v) if k in _FLOATS else v for k, v in d.items()}  # numbers checked above
+        config = cls(**values)
         if config.axis_linear == config.axis_angular:
             raise ValueError(f"axis_linear = axis_angular = {config.axis_linear!r}: expected two different axes")
         if config.forward_speed > config.max_linear:
-            raise ValueError(f"forward_speed = {config.forward_speed!r}: expected at most max_linear = {config.max_linear!r}")
+            raise ValueError(
+                f"forward_speed = {config.forward_speed!r}: expected at most max_linear = {config.max_linear!r}")
         if config.turn_rate > config.max_angular:
             raise ValueError(f"turn_rate = {config.turn_rate!r}: expected at most max_angular = {config.max_angular!r}")
         return config
@@ -308,7 +313,7 @@ class JoystickController:
             return Velocity.ZERO
         cfg = self.config
         axes = (self._stick.get_axis(cfg.axis_linear), self._stick.get_axis(cfg.axis_angular))
-        if self._last_axes is None or max(abs(a - b) for a, b in zip(axes, self._last_axes)) >= 0.01:
+        if self._last_axes is None or max(abs(a - b) for a, b in zip(axes, self._last_axes, strict=True)) >= 0.01:
             self._last_axes = axes
             self.events("input", axes=[round(a, 3) for a in axes], source="joystick")
         velocity = axes_to_velocity(axes[0], axes[1], cfg)

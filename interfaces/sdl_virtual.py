@@ -227,5 +227,6 @@ class VirtualJoystick:
 
     def __repr__(self) -> str:
         state = "attached" if self.attached else "detached"
-        return f"VirtualJoystick(n_axes={self.n_axes}, n_buttons={self.n_buttons}, instance_id={self.instance_id}, {state})"
+        return (f"VirtualJoystick(n_axes={self.n_axes}, n_buttons={self.n_buttons}, "
+                f"instance_id={self.instance_id}, {state})")
 

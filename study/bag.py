@@ -134,7 +134,8 @@ class BagRecorder:
         self._scene, self._room, self._anchored = SceneBuilder(self._ts), room, False
         t = self._ts.types
         self._Twist, self._Vector3 = t["geometry_msgs/msg/Twist"], t["geometry_msgs/msg/Vector3"]
-        self._Odometry, self._Header, self._Time = t["nav_msgs/msg/Odometry"], t["std_msgs/msg/Header"], t["builtin_interfaces/msg/Time"]
+        self._Odometry, self._Header = t["nav_msgs/msg/Odometry"], t["std_msgs/msg/Header"]
+        self._Time = t["builtin_interfaces/msg/Time"]
         self._PoseCov, self._Pose = t["geometry_msgs/msg/PoseWithCovariance"], t["geometry_msgs/msg/Pose"]
         self._Point, self._Quat = t["geometry_msgs/msg/Point"], t["geometry_msgs/msg/Quaternion"]
         self._TwistCov = t["geometry_msgs/msg/TwistWithCovariance"]

@@ -125,7 +125,8 @@ def check_sensor(protocol: Any, url: str) -> CheckResult:
     gap = max((b - a for a, b in zip(stamps, stamps[1:], strict=False)), default=0.0)
     bad = stats.crc_errors + stats.length_errors + stats.malformed
     figures.update(frame_hz=round(rate, 2), longest_gap_s=round(gap, 3), frames=stats.frames,
-                   crc_errors=stats.crc_errors, length_errors=stats.length_errors, malformed=stats.malformed, seq_gaps=stats.seq_gaps,
+                   crc_errors=stats.crc_errors, length_errors=stats.length_errors, malformed=stats.malformed,
+                   seq_gaps=stats.seq_gaps,
                    frames_lost=stats.frames_lost, dead_taxels=[list(d) for d in dead])
     facts = (f"{url}: {rate:.1f} Hz (longest gap {1000 * gap:.0f} ms), {stats.crc_errors} CRC errors, "
              f"{stats.seq_gaps} gaps ({stats.frames_lost} frames lost) in {stats.frames} frames; dead taxels "

@@ -199,7 +199,8 @@ def _conditions(raw: Mapping[str, Any], names: tuple[str, ...], ctx: Context, ch
             continue
         kind = cond.get("controller")
         if kind not in CONTROLLERS:
-            ctx.bad_value(where, "controller", kind, f"one of {list(CONTROLLERS)}{did_you_mean(str(kind), CONTROLLERS)}")
+            expected = f"one of {list(CONTROLLERS)}{did_you_mean(str(kind), CONTROLLERS)}"
+            ctx.bad_value(where, "controller", kind, expected)
             continue
         missing = [k for k in ("max_linear", "max_angular") if k not in cond]
         for k in missing:

@@ -13,9 +13,9 @@ import queue
 import re
 import selectors
 import signal
-import threading
 import subprocess
 import sys
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 

@@ -177,7 +177,9 @@ class DdsLink(LiveLink):
                 Policy.History.KeepLast(1),
                 plain,
             )
-            odom_qos = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(10), plain)
+            odom_qos = Qos(
+                Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(10), plain
+            )
             self._cmd = DataWriter(dp, Topic(dp, dds_topic(CMD_VEL_TOPIC), msg.Twist), cmd_qos)
             self._intent = DataWriter(
                 dp,

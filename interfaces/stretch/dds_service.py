@@ -95,14 +95,16 @@ class ServiceClient:
         The service's request and reply (:mod:`~interfaces.stretch.dds_messages`).
     """
 
-    def __init__(self, participant: DomainParticipant, service: str, request_type: type[Any], response_type: type[Any]) -> None:
+    def __init__(
+        self, participant: DomainParticipant, service: str, request_type: type[Any], response_type: type[Any]
+    ) -> None:
         self.service = service
         self._participant = participant
         self._request_type, self._response_type = request_type, response_type
         request_topic = Topic(participant, _request_topic(service), request_type)
         self._writer: DataWriter[Any] = DataWriter(participant, request_topic, SERVICE_QOS)
-        self._reader: DataReader[Any] = DataReader(participant, Topic(participant, _reply_topic(service), response_type),
-                                                   SERVICE_QOS)
+        reply_topic = Topic(participant, _reply_topic(service), response_type)
+        self._reader: DataReader[Any] = DataReader(participant, reply_topic, SERVICE_QOS)
         self._client_id = self._writer.get_instance_handle() & 0xFFFF_FFFF_FFFF_FFFF
 
     def call(self, timeout: float = 2.0, **request: Any) -> tuple[bool, str]:
@@ -156,8 +158,8 @@ class ServiceServer:
         self._request_type, self._response_type = request_type, response_type
         request_topic = Topic(participant, _request_topic(service), request_type)
         self._reader: DataReader[Any] = DataReader(participant, request_topic, SERVICE_QOS)
-        self._writer: DataWriter[Any] = DataWriter(participant, Topic(participant, _reply_topic(service), response_type),
-                                                   SERVICE_QOS)
+        reply_topic = Topic(participant, _reply_topic(service), response_type)
+        self._writer: DataWriter[Any] = DataWriter(participant, reply_topic, SERVICE_QOS)
 
     def poll(self) -> int:
         """Answer the waiting requests; return how many."""
@@ -204,5 +206,10 @@ class SetBoolClient(ServiceClient):
 class SetBoolServer(ServiceServer):
     """A server of a ``std_srvs/srv/SetBool`` service: ``handler(data)`` answers."""
 
-    def __init__(self, participant: DomainParticipant, service: str, handler: Callable[[bool], tuple[bool, str]]) -> None:
-        super().__init__(participant, service, SetBoolRequest, SetBoolResponse, lambda request: handler(bool(request.data)))
+    def __init__(
+        self, participant: DomainParticipant, service: str, handler: Callable[[bool], tuple[bool, str]]
+    ) -> None:
+        def answer(request: Any) -> tuple[bool, str]:
+            return handler(bool(request.data))
+
+        super().__init__(participant, service, SetBoolRequest, SetBoolResponse, answer)

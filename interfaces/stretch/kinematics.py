@@ -36,6 +36,8 @@ __all__ = [
     "wrap_angle",
 ]
 
+_ORIGIN = Pose2D(0.0, 0.0, 0.0)
+
 
 def wrap_angle(angle: float) -> float:
     """``angle`` wrapped to [-pi, pi), rad."""
@@ -239,7 +241,7 @@ class DiffDriveBase:
         ``params.velocity_noise > 0``).
     """
 
-    def __init__(self, params: BaseParams, pose: Pose2D = Pose2D(0.0, 0.0, 0.0), t0: float = 0.0, seed: int | None = None) -> None:
+    def __init__(self, params: BaseParams, pose: Pose2D = _ORIGIN, t0: float = 0.0, seed: int | None = None) -> None:
         self.params = params
         self.pose = Pose2D(*pose)
         self.velocity = Velocity.ZERO  # actual speed, after the acceleration limits

@@ -128,7 +128,7 @@ class LiveLink:
     def _renavigate(self) -> None:
         try:
             self.switch_to_navigation_mode()
-        except Exception as exc:  # the link may be closing under us
+        except Exception as exc:  # noqa: BLE001 - the link may be closing under us
             log.warning("could not ask for navigation mode again: %s", exc)
 
     def _begin(self) -> None:
@@ -171,7 +171,7 @@ class LiveLink:
     def _safe_write(self, velocity: Velocity) -> None:
         try:
             self._write_twist(velocity)
-        except Exception as exc:  # a middleware error must not kill the gate
+        except Exception as exc:  # noqa: BLE001 - a middleware error must not kill the gate
             if not self._write_failed:
                 self._write_failed = True
                 log.error("could not publish a Twist: %s", exc)
@@ -249,14 +249,14 @@ class LiveLink:
         """Publish the emitted intent for lab tools (never raises)."""
         try:
             self._write_intent(intent)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - telemetry for lab tools never stops the trial
             log.warning("could not publish intent %r: %s", intent, exc)
 
     def publish_tactile(self, frame: TactileFrame) -> None:
         """Publish a tactile frame for lab tools (never raises)."""
         try:
             self._write_tactile(frame)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - telemetry for lab tools never stops the trial
             log.warning("could not publish a tactile frame: %s", exc)
 
     def set_limits(self, limits: SafetyLimits) -> None:

@@ -27,6 +27,8 @@ from interfaces.types import Pose2D
 
 __all__ = ["Rect", "Room", "Waypoint"]
 
+_ORIGIN = Pose2D(0.0, 0.0, 0.0)
+
 
 class Rect(NamedTuple):
     """An axis-aligned rectangle, m."""
@@ -206,7 +208,7 @@ class Room:
         """True when the footprint touches or overlaps a wall or obstacle."""
         return self.clearance(pose) <= 0.0
 
-    def locate(self, odom_pose: Pose2D, origin: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> Pose2D:
+    def locate(self, odom_pose: Pose2D, origin: Pose2D = _ORIGIN) -> Pose2D:
         """The robot's pose in the room from its odometry.
 
         Parameters

@@ -66,11 +66,11 @@ def test_collisions_and_near_misses_from_the_room(metrics):
 def test_odometry_frame_is_anchored_at_the_start(fresh_study):
     # Rewrite one bag in an odometry frame that starts at (0, 0, 0), as the sim link's does;
     # the analysis must put it back in the room.
-    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
     import math
     import shutil
+
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
     bag = fresh_study / "sub-P04" / "cond-tactile" / "sub-P04_cond-tactile_bag"

@@ -185,7 +185,7 @@ def test_four_streams_reach_a_second_process(tmp_path: Path) -> None:
     shape = {name: (s["type"], s["channel_count"], s["nominal_srate"]) for name, s in streams.items()}
     assert shape == {"TacNav-Markers": ("Markers", 1, 0.0), "TacNav-Tactile": ("Tactile", 55, 50.0),
                      "TacNav-Command": ("Control", 2, 20.0), "TacNav-Odometry": ("Mocap", 5, 30.0)}
-    for name, s in streams.items():
+    for s in streams.values():
         assert s["source_id"].startswith(f"tacnav/tacnav-pilot/sub-{pid}/tactile/")
         assert (s["participant"], s["condition"], s["simulated"]) == (f"sub-{pid}", "tactile", "true")
     tactile = streams["TacNav-Tactile"]

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import os
 import threading
-import time
 import tty
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -123,7 +122,9 @@ def test_a_sensor_with_errors_or_gaps_fails(skin, capsys: pytest.CaptureFixture[
     assert code == 4 and sensor["status"] == "fail" and message in sensor["summary"], sensor
 
 
-def test_a_silent_or_missing_sensor_and_missing_devices_fail(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_silent_or_missing_sensor_and_missing_devices_fail(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     code, report = _check(capsys, "--robot", "sim", "--sensor", str(tmp_path / "ttyNONE"), "--joystick", "--microphone")
     assert code == 4
     assert "cannot open tactile sensor port" in _row(report, "sensor")["summary"]
@@ -186,7 +187,8 @@ def test_a_failed_session_preflight_registers_nothing(
                  str(dds_domain), "--sensor", str(tmp_path / "ttyNONE"), "--out", str(tmp_path / "new")])
     captured = capsys.readouterr()
     assert code == 4 and not (tmp_path / "new").exists()
-    assert captured.err.startswith("tacnav session: error: preflight failed, nothing was registered: robot: no odometry")
+    assert captured.err.startswith(
+        "tacnav session: error: preflight failed, nothing was registered: robot: no odometry")
     assert "preflight FAILED: robot, sensor" in captured.out
     # an existing study: no row, no folder, no Latin-square row spent
     study = StudyFolder.open_or_create(tmp_path / "s", load_protocol(PILOT), simulated=False)

@@ -84,8 +84,8 @@ def test_a_dry_run_is_marked_dry_run_and_simulated_everywhere(tmp_path: Path) ->
     starts = [e for f in out.glob("sub-DRY01/cond-*/*_events.jsonl") for e in read_events(f) if e["kind"] == "trial_start"]
     assert starts and all(e["dry_run"] is True and e["simulated"] is True for e in starts)
     from analysis.html import render_report
-    from analysis.report import analyze
     from analysis.loading import load_study
+    from analysis.report import analyze
 
     study = load_study(out)
     assert study.dry_run_ids == ["sub-DRY01"]

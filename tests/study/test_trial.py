@@ -82,7 +82,8 @@ class UnpluggableFeed:
 
 def _recorder(tmp_path: Path, clock: ManualClock) -> TrialRecorder:
     return TrialRecorder(
-        EventLog(tmp_path / "e.jsonl", clock), BagRecorder(tmp_path / "bag"), TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS)
+        EventLog(tmp_path / "e.jsonl", clock), BagRecorder(tmp_path / "bag"),
+        TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS),
     )
 
 
@@ -97,7 +98,8 @@ def _setup(tmp_path: Path, velocity: Velocity, **kw):  # noqa: ANN003, ANN202
 
 def test_keys_mark_phases_and_end_the_trial(tmp_path: Path) -> None:
     setup, rec, link, clock = _setup(tmp_path, Velocity(0.05, 0.0))
-    setup.console = KeyConsole(clock, {2.0: ("phase", "reached_table"), 3.0: ("phase", "picked_bottle"), 4.0: ("phase", "returned")})
+    setup.console = KeyConsole(clock, {2.0: ("phase", "reached_table"), 3.0: ("phase", "picked_bottle"),
+                                       4.0: ("phase", "returned")})
     out = run_trial(setup, rec)
     rec.close()
     assert out.reason == "returned" and out.duration_s == pytest.approx(4.0)
@@ -192,7 +194,9 @@ class LateTime:
         self.t += seconds + self.oversleep_s
 
 
-def test_real_time_loop_keeps_its_20_hz_grid_when_wake_ups_are_late(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_real_time_loop_keeps_its_20_hz_grid_when_wake_ups_are_late(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     import study.trial
     from study.trial import open_trajectory
 

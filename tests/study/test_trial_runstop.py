@@ -140,8 +140,10 @@ def test_the_console_estop_logs_a_runstop_that_failed(tmp_path: Path, dds_domain
     link = DdsLink(SafetyLimits(0.1, 0.5), domain=dds_domain, clock=clock, events=rec, switch_to_navigation=False,
                    wait=False, startup_s=30.0)
     with link:
-        run_trial(TrialSetup("P01", "joystick", Forward(), link, clock, timeout_s=1.5, console=EstopAt(clock, 0.2)), rec)
+        setup = TrialSetup("P01", "joystick", Forward(), link, clock, timeout_s=1.5, console=EstopAt(clock, 0.2))
+        run_trial(setup, rec)
     rec.close()
-    asked = [e for e in read_events(tmp_path / "e.jsonl") if e["kind"] == "safety" and e["reason"] == "runstop_requested"]
+    events = read_events(tmp_path / "e.jsonl")
+    asked = [e for e in events if e["kind"] == "safety" and e["reason"] == "runstop_requested"]
     assert [e["success"] for e in asked] == [False] and "no server for service '/runstop'" in asked[0]["detail"]
     assert link.gate.estopped

@@ -27,7 +27,7 @@ def brute_force_gap(room: Room, pose: Pose2D, rect: Rect, n: int = 400) -> float
     """Distance from densely sampled footprint outline points to ``rect`` (0 inside)."""
     corners = room.footprint_corners(pose)
     pts = []
-    for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+    for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True):
         s = np.linspace(0.0, 1.0, n)[:, None]
         pts.append(a + s * (b - a))
     p = np.concatenate(pts)

@@ -15,7 +15,6 @@ from study.ui.calibration_screen import (
     prompt_layout,
 )
 
-
 SIZE = (1024, 768)
 LABELS = ["turn_left", "turn_right", "speed_up", "stop", "neutral"]
 CONFUSION = np.array([[36, 2, 1, 0, 1], [1, 37, 1, 0, 1], [2, 2, 31, 3, 2], [0, 0, 2, 38, 0], [1, 1, 3, 0, 35]])

@@ -6,13 +6,12 @@ import numpy as np
 import pygame
 import pytest
 
-from interfaces.types import Intent, Velocity
+from interfaces.types import Velocity
 from study.live import LiveSnapshot
 from study.ui import draw
 from study.ui.console import Console, ConsoleEvent
 from study.ui.doc_images import example_snapshot
 from study.ui.questionnaire import QuestionnaireWindow
-
 
 SIZE = (1280, 800)
 
