@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -70,7 +71,7 @@ def read_bag(path: Path, clock_offset_ns: int = 0) -> BagStreams:
             wanted = [c for c in reader.connections if c.topic in (TOPIC_CMD, TOPIC_ODOM, TOPIC_INTENT)]
             for conn, stamp, raw in reader.messages(connections=wanted):
                 t = (stamp - clock_offset_ns) * 1e-9  # integers: exact before the float
-                msg = typestore.deserialize_cdr(raw, conn.msgtype)
+                msg: Any = typestore.deserialize_cdr(raw, conn.msgtype)  # the message type depends on the topic
                 if conn.topic == TOPIC_ODOM:
                     q = msg.pose.pose.orientation
                     yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
@@ -88,7 +89,8 @@ def read_bag(path: Path, clock_offset_ns: int = 0) -> BagStreams:
     if not odom:
         raise StudyDataError(f"{path}: bag has no {TOPIC_ODOM} messages")
     return BagStreams(
-        odom=pd.DataFrame(odom, columns=["t", "x", "y", "yaw", "linear", "angular"]).sort_values("t", ignore_index=True),
+        odom=pd.DataFrame(odom, columns=["t", "x", "y", "yaw", "linear", "angular"]).sort_values(
+            "t", ignore_index=True),
         cmd=pd.DataFrame(cmd, columns=["t", "linear", "angular"]).sort_values("t", ignore_index=True),
         intents=pd.DataFrame(intents, columns=["t", "intent"]),
     )

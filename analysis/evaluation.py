@@ -116,7 +116,8 @@ class MethodScore:
     @property
     def per_participant(self) -> NDArray[np.float64]:
         """Each participant's accuracy, mean over seeds, shape (n_participants,)."""
-        return self.accuracies.mean(axis=1)
+        means: NDArray[np.float64] = self.accuracies.mean(axis=1)
+        return means
 
     @property
     def mean(self) -> float:

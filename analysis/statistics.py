@@ -228,7 +228,7 @@ def _exact_friedman_p(data: np.ndarray) -> float | None:
         counts = step
     total = math.factorial(data.shape[1]) ** data.shape[0]
     extreme = sum(count for sums, count in counts.items() if sum(r * r for r in sums) >= observed)
-    return extreme / total
+    return float(extreme / total)
 
 
 def _monte_carlo_friedman_p(data: np.ndarray) -> float:
@@ -236,7 +236,8 @@ def _monte_carlo_friedman_p(data: np.ndarray) -> float:
 
     def statistic(*s: np.ndarray, axis: int = -1) -> np.ndarray:
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.nan_to_num(stats.friedmanchisquare(*s, axis=axis).statistic, nan=0.0)
+            chi2: np.ndarray = np.nan_to_num(stats.friedmanchisquare(*s, axis=axis).statistic, nan=0.0)
+            return chi2
 
     perm = stats.permutation_test(
         tuple(data.T),

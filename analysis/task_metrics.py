@@ -183,7 +183,8 @@ def _motion_class(linear: NDArray[np.floating], angular: NDArray[np.floating]) -
     """0 for zero; otherwise a code per (sign of linear, sign of angular)."""
     sl = np.where(np.abs(linear) > _COMMAND_EPS, np.sign(linear), 0).astype(int)
     sa = np.where(np.abs(angular) > _COMMAND_EPS, np.sign(angular), 0).astype(int)
-    return (sl + 1) * 3 + (sa + 1) - 4  # (0, 0) -> 0
+    codes: NDArray[np.signedinteger] = (sl + 1) * 3 + (sa + 1) - 4  # (0, 0) -> 0
+    return codes
 
 
 def count_commands(linear: Sequence[float], angular: Sequence[float]) -> tuple[int, int]:
