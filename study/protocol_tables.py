@@ -121,7 +121,7 @@ def _phases() -> Check:
 
     def run(value: Any, ctx: Context, where: str) -> tuple[str, ...]:
         try:
-            got = names.convert(value, ctx, where)
+            got: tuple[str, ...] = names.convert(value, ctx, where)
         except Invalid:
             raise Invalid(expected) from None
         if got != _PHASES:

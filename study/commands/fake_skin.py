@@ -20,7 +20,7 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 if TYPE_CHECKING:
     from interfaces.tactile.fake_board import BoardFaults, FramePort
@@ -185,8 +185,9 @@ def run(args: argparse.Namespace) -> int:
     start = time.monotonic()
     hand, hand_text = _hand(args, start, keys_wanted)
     # One stream each, so the hand's placements do not change with the faults or the jitter asked for.
-    noise_rng, hold_rng, board_rng, timing_rng = (np.random.default_rng([args.seed, k]) for k in (0x6E, 0x68, 0x62, 0x74))
-    fmt = "text" if args.text else "binary"
+    noise_rng, hold_rng, board_rng, timing_rng = (
+        np.random.default_rng([args.seed, k]) for k in (0x6E, 0x68, 0x62, 0x74))
+    fmt: Literal["text", "binary"] = "text" if args.text else "binary"
     board = FakeBoard(fmt, faults, board_rng)
     stop = threading.Event()
 

@@ -78,7 +78,8 @@ def font(size: int) -> pygame.font.Font:
     size = int(size)
     if size not in _FONTS:
         _FONTS[size] = pygame.font.Font(None, size)
-    return _FONTS[size]
+    loaded: pygame.font.Font = _FONTS[size]
+    return loaded
 
 
 def wrap_text(text: str, width: int, size: int) -> list[str]:
