@@ -6,10 +6,10 @@ import json
 import shutil
 
 import pytest
-from synthetic_study import DT, RUNS, simulate
 
 from analysis.bags import read_bag
 from analysis.loading import StudyDataError, load_study, read_events
+from synthetic_study import DT, RUNS, simulate
 
 
 def test_loads_the_fixture(study_dir):

@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from analysis.loading import load_study
-from analysis.ratings import DAGGER, oriented_ratings, rating_items, raw_tlx, summarize_ratings
+from analysis.ratings import DAGGER, oriented_ratings, raw_tlx, rating_items, summarize_ratings
 
 CONDITIONS = ["voice", "joystick", "tactile"]
 
