@@ -4,8 +4,9 @@ The report's tables are long (one row per participant, condition and metric).
 A repeated-measures ANOVA or Friedman test in JASP or SPSS wants the other
 shape: one row per participant and one column per metric and condition, named
 ``<metric>_<condition>`` (``mental_voice``, ``time_total_s_tactile``). Every
-participant of ``participants.tsv`` has a row; a value that was not recorded
-(an unfinished run, a missing rating) is an empty cell.
+analysed participant of ``participants.tsv`` (withdrawn ones are left out
+unless asked for) has a row; a value that was not recorded (an unfinished run,
+a missing rating) is an empty cell.
 """
 
 from __future__ import annotations
@@ -79,6 +80,7 @@ def ratings_wide(
     *,
     items: Sequence[str],
     conditions: Sequence[str],
+    weighted_tlx: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """The raw ratings (as rated, no inversion) and the raw TLX, one row per participant.
 
@@ -87,22 +89,30 @@ def ratings_wide(
     ratings : DataFrame
         Long ratings: participant_id, condition, item, value (integer, raw).
     raw_tlx : DataFrame
-        :func:`analysis.ratings.raw_tlx`: participant_id, condition, raw_tlx.
+        :func:`analysis.tlx.raw_tlx`: participant_id, condition, raw_tlx.
     participants : DataFrame
         ``participants.tsv`` as loaded.
     items : sequence of str
         The protocol's item keys, in protocol order.
     conditions : sequence of str
+    weighted_tlx : DataFrame, optional
+        :func:`analysis.tlx.weighted_tlx` (participant_id, condition,
+        weighted_tlx) when the study has pairwise comparisons.
 
     Returns
     -------
     DataFrame
         :data:`ID_COLUMNS`, ``<item>_<condition>`` for every item (integers on
-        the protocol's scale, empty where not rated), then ``raw_tlx_<condition>``.
+        the protocol's scale, empty where not rated), then ``raw_tlx_<condition>``
+        (and ``weighted_tlx_<condition>`` with ``weighted_tlx``).
     """
     per_run = ratings.pivot(index=["participant_id", "condition"], columns="item", values="value")
     per_run = per_run.reindex(columns=list(items)).reset_index()
     for item in items:
         per_run[item] = per_run[item].astype("Int64")
     per_run = per_run.merge(raw_tlx[["participant_id", "condition", "raw_tlx"]], how="left")
-    return wide_by_condition(per_run, participants, metrics=[*items, "raw_tlx"], conditions=conditions)
+    scores = ["raw_tlx"]
+    if weighted_tlx is not None:
+        per_run = per_run.merge(weighted_tlx[["participant_id", "condition", "weighted_tlx"]], how="left")
+        scores.append("weighted_tlx")
+    return wide_by_condition(per_run, participants, metrics=[*items, *scores], conditions=conditions)

@@ -14,6 +14,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from study.commands.registration import add_info_argument
+
 HELP = "run one participant's session: calibration, the conditions in counterbalanced order, questionnaires"
 
 
@@ -50,6 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --simulate-participant: run K times faster than real time (0 = as fast as possible)")
     parser.add_argument("--seed", type=int, default=0, help="with --simulate-participant: its seed")
     parser.add_argument("--domain", type=domain_option, default=None, help="DDS domain id for --robot dds")
+    add_info_argument(parser)
     parser.add_argument("--fullscreen", action="store_true", help="participant screens fill the display")
     parser.add_argument("--lsl", action="store_true",
                         help="stream every trial to LabStreamingLayer (needs tacnav[lsl]; liblsl's own config: "
@@ -98,13 +101,13 @@ def _scripted_parts(args: argparse.Namespace, mode: Any) -> dict[str, Any]:
     return {"experimenter": experimenter, "cues": args.prompt_cues}
 
 
-def _register(study: Any, pid: str, protocol: Any, mode: Any) -> Any:
-    """Register the participant (a Latin-square row is spent) and say which order it got."""
+def _register(study: Any, pid: str, protocol: Any, mode: Any, *, info: dict[str, str]) -> Any:
+    """Register the participant with their fields (a Latin-square row is spent) and say which order it got."""
     import sys
 
     from study.counterbalance import participant_count_warning
 
-    row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run)
+    row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run, info=info)
     n = len(study.participants())
     dry = " (DRY RUN: marked dry-run and simulated)" if mode.dry_run else ""
     print(f"participant {pid}: order {', '.join(row.condition_order)} (participant #{n} of this study){dry}")
@@ -138,8 +141,10 @@ def _environment(args: argparse.Namespace, protocol: Any, mode: Any, order_index
 
 def run(args: argparse.Namespace) -> int:
     import logging
+    import sys
 
-    from study.errors import ParticipantError, ParticipantExistsError, UsageError
+    from study.commands.registration import participant_info
+    from study.errors import ParticipantError, ParticipantExistsError, ParticipantWithdrawnError, UsageError
     from study.protocol import load_protocol
     from study.provenance import collect_provenance
     from study.registry import StudyFolder
@@ -170,16 +175,24 @@ def run(args: argparse.Namespace) -> int:
     if args.resume:
         if row is None or existing is None:
             raise ParticipantError(f"participant {pid!r} has no session in {str(out)!r} to resume")
+        if not row.active:
+            raise ParticipantWithdrawnError(
+                f"participant {pid!r} withdrew ({row.withdrawn_wall}): their data is kept and their session is "
+                "not continued"
+            )
         model = SessionModel.read(existing.layout.session_json(pid))
         remaining, calibrated = model.remaining, model.calibrated
     elif row is not None:
         raise ParticipantExistsError(
             f"participant {pid!r} already exists in {str(out)!r}: use --resume to continue, or a new ID"
         )
+    else:
+        participant_info(protocol.participant_fields, args.info, ask=None)  # a bad --info fails before the preflight
     report = _preflight(args, protocol, mode, out, remaining, calibrated, screens=not sim_env)
     study = existing or StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
     if row is None:
-        row = _register(study, pid, protocol, mode)
+        row = _register(study, pid, protocol, mode, info=participant_info(
+            protocol.participant_fields, args.info, ask=None if mode.simulated or not sys.stdin.isatty() else input))
 
     def on_stage(stage: str, condition: str | None) -> None:
         line = f"stage: {stage}" + (f" {condition}" if condition else "")

@@ -84,7 +84,8 @@ def check_report(path: Path, n_participants: int) -> None:
     assert f"<strong>{n_participants}</strong> in participants.tsv" in text
     figures = {p.stem for p in (path.parent / "figures").glob("*.png")}
     assert {"ratings", "task_metrics", "trajectories"} <= figures
-    assert text.count("data:image/png;base64,") == len(figures)
+    timelines = list((path.parent / "figures" / "timelines").glob("*.png"))  # one per participant with a run
+    assert text.count("data:image/png;base64,") == len(figures) + len(timelines)
     test_tables = 0
     for table in document.iter("table"):
         header, rows = _cells(table)
@@ -99,9 +100,10 @@ def check_report(path: Path, n_participants: int) -> None:
         elif header[1:4] == ["Voice", "Joystick", "Tac-Nav"] and len(header) == 4:  # mean +- SD
             for row in rows:
                 assert all(_MEAN_SD.fullmatch(v) for v in row[1:]), row
-    assert test_tables == 4  # Friedman and Wilcoxon, for the ratings and the task metrics
+    assert test_tables == 5  # Friedman and Wilcoxon, for the ratings and the task metrics; Friedman by run position
     out = path.parent / "tables"
-    for name, rows in (("ratings_friedman", 7), ("ratings_wilcoxon", 21), ("task_friedman", 6), ("task_wilcoxon", 18)):
+    for name, rows in (("ratings_friedman", 7), ("ratings_wilcoxon", 21), ("task_friedman", 6), ("task_wilcoxon", 18),
+                       ("position_friedman", 13)):
         tests = pd.read_csv(out / f"{name}.csv", dtype={"note": "string"})
         assert len(tests) == rows, name
         numeric = tests.drop(columns=["n", "k", "df", "n_nonzero"], errors="ignore").select_dtypes("number")
