@@ -17,15 +17,18 @@ PACKAGES = ("interfaces", "study", "analysis")
 #: package -> packages of ours it must not import
 FORBIDDEN = {"interfaces": ("study", "analysis"), "analysis": ("study",), "study": ()}
 
-#: Cycles not yet broken, each with why. Issue 15 breaks them once the branches now changing these
-#: files have landed (breaking them meanwhile would collide with that work); the test below fails as
+#: Cycles not yet broken, each with why: they sit in files other branches were changing while issue 15
+#: was worked (breaking them meanwhile would have collided with that work). The test below fails as
 #: soon as one is gone, so an entry cannot outlive its cycle.
 KNOWN_CYCLES: tuple[frozenset[str], ...] = (
-    # issue 18 is rewriting interfaces/voice/: the recogniser imports the enrolment's margin at run time
+    # issue 18's interfaces/voice/ (landed late): the recogniser imports the enrolment's types and
+    # functions at run time; fix: the enrolment carries its own margin, shared types move down
     frozenset({"interfaces.voice.enrolment", "interfaces.voice.recognizer"}),
-    # issue 14 is rewriting analysis/html.py and report.py: the report's result types live in report.py
+    # issue 14's analysis/html.py and report.py (landed late): html needs Analysis and FigureFile, which
+    # live in report.py; fix: move them to analysis/results.py
     frozenset({"analysis.html", "analysis.report"}),
-    # issues 13 and 14 are changing these: the actors and ratings import the participant they drive
+    # issue 13 is still changing study/participant_sim.py: the actors and ratings import the participant
+    # they drive; fix: a study/sim/ package for the navigator and the actors
     frozenset({"study.participant_sim", "study.sim_actors", "study.sim_ratings"}),
 )
 
