@@ -36,7 +36,7 @@ import os
 import struct
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,7 +67,7 @@ TOPICS: dict[str, str] = {
 }
 #: Written once and offered transient-local (latched), as tf2 and RViz/Foxglove expect of them.
 LATCHED = frozenset({"/tf_static", "/tacnav/room"})
-BAG_VERSION = 8  # rosbag2 metadata version: read by Humble and Jazzy (see the module docstring)
+BAG_VERSION: Literal[8] = 8  # rosbag2 metadata version: read by Humble and Jazzy (see the module docstring)
 
 
 def _typestore() -> Any:
@@ -134,7 +134,8 @@ class BagRecorder:
         self._scene, self._room, self._anchored = SceneBuilder(self._ts), room, False
         t = self._ts.types
         self._Twist, self._Vector3 = t["geometry_msgs/msg/Twist"], t["geometry_msgs/msg/Vector3"]
-        self._Odometry, self._Header, self._Time = t["nav_msgs/msg/Odometry"], t["std_msgs/msg/Header"], t["builtin_interfaces/msg/Time"]
+        self._Odometry, self._Header = t["nav_msgs/msg/Odometry"], t["std_msgs/msg/Header"]
+        self._Time = t["builtin_interfaces/msg/Time"]
         self._PoseCov, self._Pose = t["geometry_msgs/msg/PoseWithCovariance"], t["geometry_msgs/msg/Pose"]
         self._Point, self._Quat = t["geometry_msgs/msg/Point"], t["geometry_msgs/msg/Quaternion"]
         self._TwistCov = t["geometry_msgs/msg/TwistWithCovariance"]

@@ -272,7 +272,8 @@ def _train_responsive(
             "hold": _hyperparameters(model.hold_), "change": _hyperparameters(model.change_),
         },
         "cv_folds": 5,
-        "cv_scope": "hold classifier, grouped 5-fold out-of-fold on its sub-windows, hyperparameters from the search on all",
+        "cv_scope": ("hold classifier, grouped 5-fold out-of-fold on its sub-windows, "
+                     "hyperparameters from the search on all"),
         "n_hold_windows": model.n_hold_windows_,
         "change_cv_accuracy": model.change_cv_accuracy_,
         "n_change_windows": model.n_change_windows_,

@@ -1,7 +1,7 @@
 """The preflight checks, one function per device (see :mod:`study.preflight`).
 
 Each opens the device the way a session does, measures for about a second,
-closes it and returns a :class:`~study.preflight.CheckResult`. Thresholds:
+closes it and returns a :class:`~study.preflight_report.CheckResult`. Thresholds:
 
 - robot link: odometry at no less than half ``[robot].odometry_rate_hz``,
   navigation mode confirmed by the driver, runstop released (a runstop state
@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from study.preflight import FAIL, PASS, WARN, CheckResult
+from study.preflight_report import FAIL, PASS, WARN, CheckResult
 
 __all__ = [
     "MIN_FREE_BYTES",
@@ -124,8 +124,9 @@ def check_sensor(protocol: Any, url: str) -> CheckResult:
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 1 and stamps[-1] > stamps[0] else 0.0
     gap = max((b - a for a, b in zip(stamps, stamps[1:], strict=False)), default=0.0)
     bad = stats.crc_errors + stats.length_errors + stats.malformed
-    figures.update(frame_hz=round(rate, 2), longest_gap_s=round(gap, 3), frames=stats.frames, crc_errors=stats.crc_errors,
-                   length_errors=stats.length_errors, malformed=stats.malformed, seq_gaps=stats.seq_gaps,
+    figures.update(frame_hz=round(rate, 2), longest_gap_s=round(gap, 3), frames=stats.frames,
+                   crc_errors=stats.crc_errors, length_errors=stats.length_errors, malformed=stats.malformed,
+                   seq_gaps=stats.seq_gaps,
                    frames_lost=stats.frames_lost, dead_taxels=[list(d) for d in dead])
     facts = (f"{url}: {rate:.1f} Hz (longest gap {1000 * gap:.0f} ms), {stats.crc_errors} CRC errors, "
              f"{stats.seq_gaps} gaps ({stats.frames_lost} frames lost) in {stats.frames} frames; dead taxels "

@@ -139,7 +139,8 @@ class Protocol:
         """The ``[conditions.<name>]`` table."""
         if name not in self.study.conditions:
             raise ProtocolError(f"{self.path}: condition {name!r} is not one of {list(self.study.conditions)}")
-        return self.raw["conditions"][name]
+        table: Mapping[str, Any] = self.raw["conditions"][name]
+        return table
 
     def controller_config(self, condition: str) -> Any:
         """The device layer's config dataclass for ``condition`` (``XConfig.from_mapping``).
@@ -218,7 +219,8 @@ def _conditions(raw: Mapping[str, Any], names: tuple[str, ...], ctx: Context, ch
             continue
         kind = cond.get("controller")
         if kind not in CONTROLLERS:
-            ctx.bad_value(where, "controller", kind, f"one of {list(CONTROLLERS)}{did_you_mean(str(kind), CONTROLLERS)}")
+            expected = f"one of {list(CONTROLLERS)}{did_you_mean(str(kind), CONTROLLERS)}"
+            ctx.bad_value(where, "controller", kind, expected)
             continue
         missing = [k for k in ("max_linear", "max_angular") if k not in cond]
         for k in missing:

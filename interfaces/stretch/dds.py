@@ -177,7 +177,9 @@ class DdsLink(LiveLink):
                 Policy.History.KeepLast(1),
                 plain,
             )
-            odom_qos = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(10), plain)
+            odom_qos = Qos(
+                Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(10), plain
+            )
             self._cmd = DataWriter(dp, Topic(dp, dds_topic(CMD_VEL_TOPIC), msg.Twist), cmd_qos)
             self._intent = DataWriter(
                 dp,
@@ -316,7 +318,9 @@ def tactile_message(taxels: ArrayLike, msg: ModuleType | None = None) -> Any:
     import numpy as np
 
     if msg is None:
-        from interfaces.stretch import dds_messages as msg
+        from interfaces.stretch import dds_messages
+
+        msg = dds_messages
     array = np.asarray(taxels, dtype=np.float32)
     if array.ndim != 2:
         raise ValueError(f"tactile frame of shape {array.shape!r}: expected (rows, cols)")

@@ -27,6 +27,8 @@ from interfaces.types import Pose2D
 
 __all__ = ["Rect", "Room", "Waypoint"]
 
+_ORIGIN = Pose2D(0.0, 0.0, 0.0)
+
 
 class Rect(NamedTuple):
     """An axis-aligned rectangle, m."""
@@ -177,7 +179,8 @@ class Room:
         half_l, half_w = self.footprint[0] / 2, self.footprint[1] / 2
         local = np.array([[-half_l, -half_w], [half_l, -half_w], [half_l, half_w], [-half_l, half_w]])
         c, s = math.cos(yaw), math.sin(yaw)
-        return local @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+        corners: NDArray[np.float64] = local @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+        return corners
 
     def clearance(self, pose: Pose2D | Sequence[float]) -> float:
         """Smallest distance from the footprint to a wall or obstacle, m.
@@ -205,7 +208,7 @@ class Room:
         """True when the footprint touches or overlaps a wall or obstacle."""
         return self.clearance(pose) <= 0.0
 
-    def locate(self, odom_pose: Pose2D, origin: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> Pose2D:
+    def locate(self, odom_pose: Pose2D, origin: Pose2D = _ORIGIN) -> Pose2D:
         """The robot's pose in the room from its odometry.
 
         Parameters

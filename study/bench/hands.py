@@ -37,7 +37,8 @@ import dataclasses
 
 import numpy as np
 
-from interfaces.tactile.skin import DEFAULT_SKIN, GripModel, SkinParams, _Patch
+from interfaces.tactile.skin import DEFAULT_SKIN, GripModel, SkinParams
+from interfaces.tactile.skin_params import Patch
 from interfaces.types import INTENT_LABELS, Intent
 from study.participant_sim import ParticipantModel, SimulatedParticipant
 
@@ -60,20 +61,20 @@ _OTHER_SKIN = dataclasses.replace(
 )
 
 
-def _other_layout() -> dict[Intent, tuple[_Patch, ...]]:
+def _other_layout() -> dict[Intent, tuple[Patch, ...]]:
     """Contacts per intent relative to the grip row; the first three are the constant hold."""
     hold = (
-        _Patch(0.0, 1.5, 0.6, 1.2, 1.0),  # palm
-        _Patch(3.0, 2.5, 0.3, 1.0, 1.4),  # fingers
-        _Patch(-2.0, 2.0, 0.3, 0.6, 0.6),  # thumb
+        Patch(0.0, 1.5, 0.6, 1.2, 1.0),  # palm
+        Patch(3.0, 2.5, 0.3, 1.0, 1.4),  # fingers
+        Patch(-2.0, 2.0, 0.3, 0.6, 0.6),  # thumb
     )
     f = 0.5
     return {
         Intent.NEUTRAL: hold,
-        Intent.SPEED_UP: (*hold, _Patch(-2.2, 2.6, f, 0.7, 0.8)),  # thumb pushes forward
-        Intent.STOP: (*hold, _Patch(2.5, 1.2, f, 0.9, 1.0), _Patch(0.6, 0.6, f, 0.9, 0.9)),  # squeeze
-        Intent.TURN_LEFT: (*hold, _Patch(4.2, 0.3, f, 0.7, 0.6)),  # fingertips, near end
-        Intent.TURN_RIGHT: (*hold, _Patch(-1.3, 3.9, f, 0.7, 0.6)),  # thumb side, far end
+        Intent.SPEED_UP: (*hold, Patch(-2.2, 2.6, f, 0.7, 0.8)),  # thumb pushes forward
+        Intent.STOP: (*hold, Patch(2.5, 1.2, f, 0.9, 1.0), Patch(0.6, 0.6, f, 0.9, 0.9)),  # squeeze
+        Intent.TURN_LEFT: (*hold, Patch(4.2, 0.3, f, 0.7, 0.6)),  # fingertips, near end
+        Intent.TURN_RIGHT: (*hold, Patch(-1.3, 3.9, f, 0.7, 0.6)),  # thumb side, far end
     }
 
 
@@ -82,11 +83,11 @@ def other_hand(seed: int | np.random.Generator) -> GripModel:
     return _drawn(np.random.default_rng(seed), _OTHER_SKIN, _other_layout())
 
 
-def _drawn(rng: np.random.Generator, p: SkinParams, layout: dict[Intent, tuple[_Patch, ...]]) -> GripModel:
+def _drawn(rng: np.random.Generator, p: SkinParams, layout: dict[Intent, tuple[Patch, ...]]) -> GripModel:
     """A participant of a hand layout: own grip angle, patch placement and forces (as GripModel.for_participant)."""
 
-    def own(patch: _Patch) -> _Patch:
-        return _Patch(
+    def own(patch: Patch) -> Patch:
+        return Patch(
             patch.row + rng.normal(0.0, p.participant_jitter_rows),
             float(np.clip(patch.col + rng.normal(0.0, p.participant_jitter_cols), 0.0, p.cols - 1.0)),
             patch.force * float(np.exp(rng.normal(0.0, p.participant_force_log_std))),
@@ -116,20 +117,20 @@ _THIRD_SKIN = dataclasses.replace(
 )
 
 
-def _third_layout() -> dict[Intent, tuple[_Patch, ...]]:
+def _third_layout() -> dict[Intent, tuple[Patch, ...]]:
     """Contacts per intent relative to the grip row; the first three are the constant hold."""
     hold = (
-        _Patch(0.0, 2.0, 0.4, 0.9, 1.3),  # palm
-        _Patch(-3.0, 2.0, 0.45, 0.8, 1.5),  # fingers, wrapped the other way round
-        _Patch(2.0, 1.5, 0.2, 0.6, 0.6),  # thumb
+        Patch(0.0, 2.0, 0.4, 0.9, 1.3),  # palm
+        Patch(-3.0, 2.0, 0.45, 0.8, 1.5),  # fingers, wrapped the other way round
+        Patch(2.0, 1.5, 0.2, 0.6, 0.6),  # thumb
     )
     f = 0.4
     return {
         Intent.NEUTRAL: hold,
-        Intent.SPEED_UP: (*hold, _Patch(0.0, 2.0, f, 0.7, 0.7)),  # press down with the palm's centre
-        Intent.STOP: (*hold, _Patch(-3.5, 4.0, f, 0.7, 0.8)),  # fingertips hook at the far end
-        Intent.TURN_LEFT: (*hold, _Patch(-1.5, 0.5, f, 0.8, 0.7), _Patch(-1.5, 3.5, 0.5 * f, 0.8, 0.7)),
-        Intent.TURN_RIGHT: (*hold, _Patch(-1.5, 3.5, f, 0.8, 0.7), _Patch(-1.5, 0.5, 0.5 * f, 0.8, 0.7)),
+        Intent.SPEED_UP: (*hold, Patch(0.0, 2.0, f, 0.7, 0.7)),  # press down with the palm's centre
+        Intent.STOP: (*hold, Patch(-3.5, 4.0, f, 0.7, 0.8)),  # fingertips hook at the far end
+        Intent.TURN_LEFT: (*hold, Patch(-1.5, 0.5, f, 0.8, 0.7), Patch(-1.5, 3.5, 0.5 * f, 0.8, 0.7)),
+        Intent.TURN_RIGHT: (*hold, Patch(-1.5, 3.5, f, 0.8, 0.7), Patch(-1.5, 0.5, 0.5 * f, 0.8, 0.7)),
     }
 
 

@@ -11,6 +11,7 @@ from interfaces.errors import SensorDisconnectedError
 from interfaces.stretch import open_robot_link
 from interfaces.types import TactileFrame, Velocity
 from study.bag import BagRecorder, read_bag
+from study.live import ConsoleEvent, LiveSnapshot
 from study.protocol import load_protocol
 from study.storage import EventLog, TsvAppender, read_events
 from study.trial import TRAJECTORY_COLUMNS, TrialRecorder, TrialSetup, run_trial
@@ -20,6 +21,9 @@ PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
 
 class Scripted:
     """A controller that asks for a fixed velocity (the architecture's `scripted` controller)."""
+
+    last_raw = None  # a TactileInput without a decoder
+    buffer = ()
 
     def __init__(self, velocity: Velocity) -> None:
         self.velocity = velocity
@@ -45,10 +49,10 @@ class KeyConsole:
     def __init__(self, clock: ManualClock, presses: dict[float, tuple[str, str | None]]) -> None:
         self.clock, self.presses, self.snapshots = clock, dict(presses), []
 
-    def update(self, snapshot):  # noqa: ANN001, ANN201
+    def update(self, snapshot: LiveSnapshot) -> list[ConsoleEvent]:
         self.snapshots.append(snapshot)
         due = [t for t in self.presses if t <= self.clock.now() + 1e-9]
-        return [self.presses.pop(t) for t in sorted(due)]
+        return [ConsoleEvent(*self.presses.pop(t)) for t in sorted(due)]
 
 
 class UnpluggableFeed:
@@ -78,7 +82,8 @@ class UnpluggableFeed:
 
 def _recorder(tmp_path: Path, clock: ManualClock) -> TrialRecorder:
     return TrialRecorder(
-        EventLog(tmp_path / "e.jsonl", clock), BagRecorder(tmp_path / "bag"), TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS)
+        EventLog(tmp_path / "e.jsonl", clock), BagRecorder(tmp_path / "bag"),
+        TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS),
     )
 
 
@@ -93,7 +98,8 @@ def _setup(tmp_path: Path, velocity: Velocity, **kw):  # noqa: ANN003, ANN202
 
 def test_keys_mark_phases_and_end_the_trial(tmp_path: Path) -> None:
     setup, rec, link, clock = _setup(tmp_path, Velocity(0.05, 0.0))
-    setup.console = KeyConsole(clock, {2.0: ("phase", "reached_table"), 3.0: ("phase", "picked_bottle"), 4.0: ("phase", "returned")})
+    setup.console = KeyConsole(clock, {2.0: ("phase", "reached_table"), 3.0: ("phase", "picked_bottle"),
+                                       4.0: ("phase", "returned")})
     out = run_trial(setup, rec)
     rec.close()
     assert out.reason == "returned" and out.duration_s == pytest.approx(4.0)
@@ -188,7 +194,9 @@ class LateTime:
         self.t += seconds + self.oversleep_s
 
 
-def test_real_time_loop_keeps_its_20_hz_grid_when_wake_ups_are_late(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_real_time_loop_keeps_its_20_hz_grid_when_wake_ups_are_late(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     import study.trial
     from study.trial import open_trajectory
 
