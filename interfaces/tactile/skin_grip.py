@@ -16,7 +16,7 @@ zero. ``intent=None`` means the hand is off the handle. Parameters:
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,6 +68,29 @@ class Hold:
     jitter: NDArray[np.float64] = field(repr=False)
 
 
+def own_patches(
+    rng: np.random.Generator, p: SkinParams, hand: Mapping[Intent, tuple[Patch, ...]], n_hold: int = _N_HOLD
+) -> dict[Intent, tuple[Patch, ...]]:
+    """One participant's patches of a hand layout: each patch's placement and force drawn round the layout's.
+
+    The first ``n_hold`` patches of ``hand[NEUTRAL]`` are the constant hold,
+    drawn once and shared by every intent; each intent adds its own patches
+    after its first ``n_hold``.
+    """
+
+    def own(patch: Patch) -> Patch:
+        return Patch(
+            patch.row + rng.normal(0.0, p.participant_jitter_rows),
+            float(np.clip(patch.col + rng.normal(0.0, p.participant_jitter_cols), 0.0, p.cols - 1.0)),
+            patch.force * float(np.exp(rng.normal(0.0, p.participant_force_log_std))),
+            patch.sigma_row,
+            patch.sigma_col,
+        )
+
+    hold = tuple(own(patch) for patch in hand[Intent.NEUTRAL][:n_hold])  # the same hand in every intent
+    return {intent: hold + tuple(own(patch) for patch in hand[intent][n_hold:]) for intent in INTENT_LABELS}
+
+
 @dataclass(frozen=True)
 class GripModel:
     """One participant's grip on the handle.
@@ -96,23 +119,8 @@ class GripModel:
     ) -> GripModel:
         """Draw a participant: grip angle uniform round the handle, own patch placement and forces."""
         rng = as_generator(seed)
-        p = params
-        grip_row = float(rng.uniform(0.0, p.rows))
-        hand = _canonical_hand(p)
-        n_hold = _N_HOLD
-
-        def own(patch: Patch) -> Patch:
-            return Patch(
-                patch.row + rng.normal(0.0, p.participant_jitter_rows),
-                float(np.clip(patch.col + rng.normal(0.0, p.participant_jitter_cols), 0.0, p.cols - 1.0)),
-                patch.force * float(np.exp(rng.normal(0.0, p.participant_force_log_std))),
-                patch.sigma_row,
-                patch.sigma_col,
-            )
-
-        hold = tuple(own(patch) for patch in hand[Intent.NEUTRAL][:n_hold])  # the same hand in every intent
-        patches = {intent: hold + tuple(own(patch) for patch in hand[intent][n_hold:]) for intent in INTENT_LABELS}
-        return cls(params=p, grip_row=grip_row, patches=patches)
+        grip_row = float(rng.uniform(0.0, params.rows))
+        return cls(params=params, grip_row=grip_row, patches=own_patches(rng, params, _canonical_hand(params)))
 
     # -- maps -------------------------------------------------------------
 

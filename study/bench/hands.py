@@ -38,8 +38,9 @@ import dataclasses
 import numpy as np
 
 from interfaces.tactile.skin import DEFAULT_SKIN, GripModel, SkinParams
+from interfaces.tactile.skin_grip import own_patches
 from interfaces.tactile.skin_params import Patch
-from interfaces.types import INTENT_LABELS, Intent
+from interfaces.types import Intent
 from study.participant_sim import ParticipantModel, SimulatedParticipant
 
 __all__ = ["HANDS", "TUNED_ON", "other_hand", "participant", "third_hand"]
@@ -84,19 +85,8 @@ def other_hand(seed: int | np.random.Generator) -> GripModel:
 
 
 def _drawn(rng: np.random.Generator, p: SkinParams, layout: dict[Intent, tuple[Patch, ...]]) -> GripModel:
-    """A participant of a hand layout: own grip angle, patch placement and forces (as GripModel.for_participant)."""
-
-    def own(patch: Patch) -> Patch:
-        return Patch(
-            patch.row + rng.normal(0.0, p.participant_jitter_rows),
-            float(np.clip(patch.col + rng.normal(0.0, p.participant_jitter_cols), 0.0, p.cols - 1.0)),
-            patch.force * float(np.exp(rng.normal(0.0, p.participant_force_log_std))),
-            patch.sigma_row,
-            patch.sigma_col,
-        )
-
-    hold = tuple(own(patch) for patch in layout[Intent.NEUTRAL])
-    patches = {intent: hold + tuple(own(patch) for patch in layout[intent][3:]) for intent in INTENT_LABELS}
+    """A participant of a hand layout: own placement and forces (as GripModel.for_participant), then grip angle."""
+    patches = own_patches(rng, p, layout)
     return GripModel(params=p, grip_row=float(rng.uniform(0.0, p.rows)), patches=patches)
 
 
