@@ -24,6 +24,13 @@ hidden Markov model whose state is the intent the participant holds):
   least ``veto`` (a window that clearly shows something else never moves the
   robot); else neutral. Stop needs the least belief and is checked first, so
   it wins every tie.
+* **support** (onsets only): a motion command that is not already being
+  emitted starts only when this step's hold probability of it is at least
+  ``support`` times that of every other motion command (``support = 1``: the
+  hold classifier ranks it first among the motion commands). The belief can
+  move on the change classifier alone; this keeps a change misread as another
+  command (a false ``speed_up`` while a turn is held) from moving the robot
+  unless the window itself shows that command.
 
 Scores that are missing, of the wrong size or not finite reset the belief to
 uniform and give neutral.
@@ -74,6 +81,10 @@ class EvidenceFilter:
     veto : float
         Smallest hold probability of a command, in this step's window, that
         still lets it be emitted, in [0, 1).
+    support : float
+        An onset of motion command ``c`` needs ``hold(c) >= support * hold(m)``
+        for every other motion command ``m`` in this step's window, in
+        [0, 10] (0: no such check; 1: ``c`` ranked first among them).
     exit : float
         A command being emitted goes on while its belief is at least this, in
         (0, the smallest motion ``enter``] (a little hysteresis: a doubtful
@@ -88,6 +99,8 @@ class EvidenceFilter:
     DEFAULT_ENTER: ClassVar[dict[str, float]] = {
         "stop": 0.4, "turn_left": 0.97, "turn_right": 0.97, "speed_up": 0.97,
     }
+    _pi: NDArray[np.float64]
+    _emitting: Intent
 
     def __init__(
         self,
@@ -97,6 +110,7 @@ class EvidenceFilter:
         steady_hazard: float = 0.001,
         change_hazard: float = 0.1,
         veto: float = 0.01,
+        support: float = 1.0,
         exit: float = 0.8,  # noqa: A002 - the natural name for the release threshold
         length: int = 7,
     ) -> None:
@@ -132,6 +146,7 @@ class EvidenceFilter:
         self.veto = _probability("veto", veto)
         if self.veto >= 1.0:
             raise ValueError(f"output filter parameter veto={veto!r} must be in [0, 1)")
+        self.support = _probability("support", support, high=10.0)
         if isinstance(length, bool) or not isinstance(length, int) or length < 1:
             raise ValueError(f"output filter parameter length={length!r} must be a positive integer")
         self.length = length
@@ -169,8 +184,12 @@ class EvidenceFilter:
             self._emitting = Intent.STOP
             return Intent.STOP
         best = max(_MOTION, key=lambda c: self._pi[c.label])
-        needed = self.exit if best is self._emitting else self.enter[best]
-        self._emitting = best if self._pi[best.label] >= needed and hold[best.label] >= self.veto else Intent.NEUTRAL
+        onset = best is not self._emitting
+        needed = self.enter[best] if onset else self.exit
+        ok = self._pi[best.label] >= needed and hold[best.label] >= self.veto
+        if ok and onset:
+            ok = all(hold[best.label] >= self.support * hold[m.label] for m in _MOTION if m is not best)
+        self._emitting = best if ok else Intent.NEUTRAL
         return self._emitting
 
     def reset_belief(self) -> None:

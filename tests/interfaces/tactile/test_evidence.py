@@ -17,7 +17,9 @@ MOTION = (L, R, S)
 NONE_ONLY = np.array([0, 0, 0, 0, 0, 1.0])  # change classifier: nothing changed
 
 
-def scores(hold: list[float] | NDArray[np.float64], change: list[float] | NDArray[np.float64] = NONE_ONLY) -> NDArray[np.float64]:
+def scores(
+    hold: list[float] | NDArray[np.float64], change: list[float] | NDArray[np.float64] = NONE_ONLY
+) -> NDArray[np.float64]:
     """One step's 11 scores: hold probabilities by label, change probabilities (4 commands, release, none)."""
     h = np.asarray(hold, dtype=float)
     c = np.asarray(change, dtype=float)
@@ -38,8 +40,9 @@ def changed_to(intent: Intent | None, p: float = 0.9) -> list[float]:
     return out
 
 
-probability_vectors = st.lists(st.floats(0.0, 1.0, allow_nan=False), min_size=5, max_size=5).filter(lambda v: sum(v) > 1e-3)
-change_vectors = st.lists(st.floats(0.0, 1.0, allow_nan=False), min_size=6, max_size=6).filter(lambda v: sum(v) > 1e-3)
+unit_floats = st.floats(0.0, 1.0, allow_nan=False)
+probability_vectors = st.lists(unit_floats, min_size=5, max_size=5).filter(lambda v: sum(v) > 1e-3)
+change_vectors = st.lists(unit_floats, min_size=6, max_size=6).filter(lambda v: sum(v) > 1e-3)
 steps = st.lists(st.tuples(probability_vectors, change_vectors), min_size=1, max_size=60)
 
 
@@ -57,6 +60,8 @@ def test_an_emitted_command_always_has_the_belief_and_this_steps_support(seq: li
         if out in MOTION:
             assert f.belief[out.label] >= (f.exit if out is previous else f.enter[out])
             assert s[out.label] >= f.veto  # this window does not clearly show something else
+            if out is not previous:  # an onset: the hold classifier ranks it first among the motion commands
+                assert all(s[out.label] >= f.support * s[m.label] for m in MOTION)
         if out is X:
             assert f.belief[X.label] >= f.enter[X]
         previous = out
@@ -162,6 +167,45 @@ def test_veto_blocks_a_command_the_window_contradicts() -> None:
     assert f.update(N, scores(hold)) is N
 
 
+@settings(max_examples=200, deadline=None)
+@given(steps, st.sampled_from(MOTION), st.sampled_from(MOTION))
+def test_a_command_the_windows_rank_below_another_never_starts(seq: list, command: Intent, other: Intent) -> None:
+    """However much the change classifier points at it, a command every window ranks below another never starts."""
+    if command is other:
+        return
+    f = EvidenceFilter()
+    for hold, change in seq:
+        hold, change = list(hold), list(change)
+        change[command.label] = 2.0 * max(change)  # the change classifier keeps pointing at it
+        hold[command.label] = min(hold[command.label], 0.9 * hold[other.label])
+        if hold[other.label] == 0.0:
+            hold[other.label] = 0.1
+            hold[command.label] = 0.0
+        assert f.update(N, scores(hold, change)) is not command
+
+
+def test_a_change_misread_as_speed_up_during_a_turn_does_not_move_the_robot() -> None:
+    """The study's timeout: turn_right held, the change classifier says speed_up, the window still shows the turn."""
+    f = EvidenceFilter()
+    for _ in range(5):
+        f.update(N, scores(held(R), changed_to(R)))
+    assert f.update(N, scores(held(R))) is R
+    misread = [f.update(N, scores(held(R, 0.6), changed_to(S, 0.95))) for _ in range(10)]
+    assert S not in misread
+    unchecked = EvidenceFilter(support=0.0)  # without the support rule the belief alone moves it
+    for _ in range(5):
+        unchecked.update(N, scores(held(R), changed_to(R)))
+    assert S in [unchecked.update(N, scores(held(R, 0.6), changed_to(S, 0.95))) for _ in range(10)]
+
+
+def test_a_command_already_emitted_needs_no_rank_to_go_on() -> None:
+    f = EvidenceFilter()
+    for _ in range(5):
+        f.update(N, scores(held(L), changed_to(L)))
+    doubtful = [0.1, 0.2, 0.1, 0.1, 0.5]  # turn_right ranks above turn_left now, turn_left above veto
+    assert [f.update(N, scores(doubtful)) for _ in range(3)] == [L] * 3
+
+
 def test_reset_forgets_the_belief_and_buffer() -> None:
     f = EvidenceFilter(length=3)
     for _ in range(5):
@@ -180,6 +224,8 @@ def test_parameters_are_checked_with_the_value_named() -> None:
         EvidenceFilter(steady_hazard=0.2, change_hazard=0.1)
     with pytest.raises(ValueError, match="veto=1.0 must be in"):
         EvidenceFilter(veto=1.0)
+    with pytest.raises(ValueError, match=r"support=-1 must be a number in \[0.0, 10.0\]"):
+        EvidenceFilter(support=-1)
     with pytest.raises(ValueError, match="hold_weight=1.5 must be a number"):
         EvidenceFilter(hold_weight=1.5)
     with pytest.raises(ValueError, match="has no parameter 'alpha'"):
