@@ -22,8 +22,9 @@ Inside :meth:`SimLink.update`, in simulated time and in fixed steps: the safety
 gate is ticked at its 20 Hz (watchdog, acceleration ramp, republishing), its
 output reaches the driver model (0.5 s command timeout), the base moves within
 its limits, the footprint is checked against the room (``collision`` and
-``near_miss`` events; a collision stops the base where it touched), and
-odometry is sampled at 30 Hz.
+``near_miss`` events; a step that would overlap a wall keeps only the part of
+it that stays clear, see :meth:`SimLink._check_room`), and odometry is sampled
+at 30 Hz.
 
 Odometry is in the odometry frame: (0, 0, 0) where the robot stood when the
 link was made (or :meth:`SimLink.reset`), like the real driver's ``/odom``;
@@ -238,17 +239,31 @@ class SimLink:
     def _check_room(self, before: Pose2D) -> None:
         """Collision and near-miss detection after a step (``before``: the pose before it).
 
-        A collision puts the base back where it was and stops it; it is one
-        event until the clearance grows past ``near_miss_m`` again. A near miss
-        is one event per approach closer than ``near_miss_m``.
+        A step whose footprint would overlap a wall or obstacle (a collision)
+        keeps only a part of it that stays clear: its rotation alone (the base
+        turns in place, its speed along the ground dropped), else its
+        translation alone (its turn dropped), else nothing (the base is put
+        back where it was and stops). So a base touching a wall can still
+        turn away from it or move away, and no accepted pose ever overlaps a
+        wall. A collision is one event until the clearance grows past
+        ``near_miss_m`` again. A near miss is one event per approach closer
+        than ``near_miss_m``.
         """
         assert self.room is not None
         base = self._base
         clearance = self.room.clearance(base.pose)
         if clearance <= 0.0:
-            x, y, _ = base.pose
-            base.pose = before
-            base.halt()
+            x, y, yaw = base.pose
+            turned, moved = Pose2D(before.x, before.y, yaw), Pose2D(x, y, before.yaw)
+            if self.room.clearance(turned) > 0.0:
+                base.pose = turned
+                base.velocity = Velocity(0.0, base.velocity.angular)
+            elif self.room.clearance(moved) > 0.0:
+                base.pose = moved
+                base.velocity = Velocity(base.velocity.linear, 0.0)
+            else:
+                base.pose = before
+                base.halt()
             if not self._in_contact:
                 self._in_contact = True
                 self.collisions += 1

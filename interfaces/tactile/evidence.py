@@ -205,7 +205,8 @@ class EvidenceFilter:
     @property
     def belief(self) -> NDArray[np.float64]:
         """The posterior over the intents (5,), by label."""
-        return self._pi.copy()
+        out: NDArray[np.float64] = self._pi.copy()
+        return out
 
     @property
     def buffer(self) -> tuple[Intent, ...]:

@@ -7,6 +7,8 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from interfaces.clock import ManualClock
 from interfaces.compat import tomllib
@@ -192,3 +194,62 @@ def test_a_shared_clock_advanced_by_the_loop(room: Room) -> None:
         clock.advance(DT)
     odom = link.latest_odometry()
     assert odom.t == pytest.approx(101.0)
+
+
+def _into_the_passage_wall(room: Room, events: EventRecorder) -> SimLink:
+    """A base driven obliquely (facing -x, 0.4 rad towards -y) into the lower passage wall's face, touching it."""
+    link = SimLink(SafetyLimits(0.15, 0.5), room=room, events=events, start=Pose2D(4.3, 1.0, math.pi + 0.4))
+    run(link, Velocity(0.15, 0.0), 8.0)
+    assert len(events.of_kind("collision")) == 1
+    return link
+
+
+def test_a_base_touching_a_wall_turns_in_place_away_from_it(room: Room) -> None:
+    events = EventRecorder()
+    link = _into_the_passage_wall(room, events)
+    touched = room.clearance(link.room_pose)
+    yaw = link.room_pose.yaw
+    run(link, Velocity(0.0, -0.5), 0.9)  # turn right: the front-right corner swings off the wall (squaring up)
+    assert abs(link.room_pose.yaw - yaw) > 0.3
+    assert room.clearance(link.room_pose) > touched + 0.03
+    run(link, Velocity(0.0, -0.5), 2.0)  # on past square until the front-left corner touches: never into it
+    assert 0 < room.clearance(link.room_pose) < 0.01
+    assert len(events.of_kind("collision")) == 1
+
+
+def test_a_turn_away_with_a_stray_forward_speed_still_turns_and_never_enters_the_wall(room: Room) -> None:
+    """The study's stuck run: a turn away from a wall with a forward speed left over from a false speed_up."""
+    events = EventRecorder()
+    link = _into_the_passage_wall(room, events)
+    yaw = link.room_pose.yaw
+    for _ in range(round(2.0 / DT)):
+        link.send(Velocity(0.05, -0.5))
+        link.step(DT)
+        assert room.clearance(link.room_pose) > 0
+    assert abs(link.room_pose.yaw - yaw) > 0.3
+
+
+def test_head_on_against_a_wall_it_stays_put_and_clear(room: Room) -> None:
+    """Square onto a wall any rotation of the footprint overlaps it (and the gate never sends reverse)."""
+    events = EventRecorder()
+    link = SimLink(SafetyLimits(0.15, 0.5), room=room, events=events)
+    run(link, Velocity(0.15, 0.0), 25.0)
+    stuck = link.room_pose
+    for v in (Velocity(0.15, 0.5), Velocity(0.0, -0.5)):
+        run(link, v, 1.0)
+        assert link.room_pose.x == pytest.approx(stuck.x, abs=1e-9) and room.clearance(link.room_pose) > 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.floats(0.0, 2 * math.pi),
+    st.lists(st.tuples(st.floats(0.0, 0.15), st.floats(-0.5, 0.5)), min_size=1, max_size=12),
+)
+def test_whatever_it_is_told_the_base_never_overlaps_a_wall(room: Room, yaw: float, commands: list) -> None:
+    """Random speeds for 1.5 s each from a pose near the passage: every simulated pose stays clear."""
+    link = SimLink(SafetyLimits(0.15, 0.5), room=room, start=Pose2D(4.1, 1.9, yaw))
+    for linear, angular in commands:
+        for _ in range(round(1.5 / DT)):
+            link.send(Velocity(linear, angular))
+            link.step(DT)
+            assert room.clearance(link.room_pose) > 0
