@@ -170,14 +170,16 @@ def hold_subwindows(
     x = check_windows(X, samples)
     labels = np.asarray(y, dtype=np.int64)
     firsts = np.broadcast_to(np.asarray(first_end, dtype=np.int64), labels.shape)
-    windows, out_y, groups = [], [], []
+    windows: list[NDArray[np.float64]] = []
+    out_y: list[int] = []
+    groups: list[int] = []
     for i, first in enumerate(firsts):
         for e in range(x.shape[1], max(int(first), samples) - 1, -hop):
             windows.append(x[i, e - samples : e])
-            out_y.append(labels[i])
+            out_y.append(int(labels[i]))
             groups.append(i)
     if not windows:
-        raise ValueError(f"recordings of {x.shape[1]} frames hold no sub-window ending at frame >= {first_end}")
+        raise ValueError(f"recordings of {x.shape[1]} frames hold no sub-window ending at frame >= {first_end!r}")
     return np.stack(windows), np.asarray(out_y, dtype=np.int64), np.asarray(groups, dtype=np.int64)
 
 
@@ -233,26 +235,59 @@ def change_examples(
     x = check_windows(X, recent + reference)
     labels = np.asarray(y, dtype=np.int64)
     if pre.ndim != 4 or pre.shape[0] != x.shape[0] or pre.shape[2:] != x.shape[2:] or reference < 1:
-        raise ValueError(f"before must have shape ({x.shape[0]}, R >= 1, {x.shape[2]}, {x.shape[3]}), got {pre.shape!r}")
+        raise ValueError(
+            f"before must have shape ({x.shape[0]}, R >= 1, {x.shape[2]}, {x.shape[3]}), got {pre.shape!r}"
+        )
+    examples = _ChangeExamples()
+    _add_own_examples(examples, x, labels, pre, recent, neutral)
+    _add_switch_examples(examples, x, labels, pre, recent, rng, per_pair, neutral)
+    return examples.arrays()
+
+
+class _ChangeExamples:
+    """Windows of the change classifier as they are composed, with their labels and source recordings."""
+
+    def __init__(self) -> None:
+        self.windows: list[NDArray[np.float64]] = []
+        self.labels: list[int] = []
+        self.groups: list[int] = []
+
+    def add(self, first: NDArray[np.float64], last: NDArray[np.float64], label: int, group: int) -> None:
+        """One window: ``first`` (R frames) then ``last`` (recent frames)."""
+        self.windows.append(np.concatenate([first, last]))
+        self.labels.append(label)
+        self.groups.append(group)
+
+    def arrays(self) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+        return np.stack(self.windows), np.asarray(self.labels, dtype=np.int64), np.asarray(self.groups, dtype=np.int64)
+
+
+def _add_own_examples(
+    out: _ChangeExamples, x: NDArray[np.float64], labels: NDArray[np.int64], pre: NDArray[np.float64],
+    recent: int, neutral: int,
+) -> None:
+    """Each recording's steady, onset and release windows (see :func:`change_examples`)."""
+    reference = pre.shape[1]
     held = x[:, -recent:]
     press = held.mean(axis=1) - pre.mean(axis=1)
-    windows: list[NDArray[np.float64]] = []
-    out_y: list[int] = []
-    groups: list[int] = []
-
-    def add(first: NDArray[np.float64], last: NDArray[np.float64], label: int, group: int) -> None:
-        windows.append(np.concatenate([first, last]))
-        out_y.append(label)
-        groups.append(group)
-
-    commands = [c for c in range(N_INTENTS) if c != neutral]
     for i, label in enumerate(labels):
-        add(x[i, -reference:], held[i], NONE, i)  # steady: the press is already held
+        out.add(x[i, -reference:], held[i], NONE, i)  # steady: the press is already held
         if label == neutral:
-            add(pre[i], held[i], NONE, i)
+            out.add(pre[i], held[i], NONE, i)
             continue
-        add(pre[i], held[i], int(label), i)
-        add(x[i, -reference:], held[i] - press[i], RELEASE, i)
+        out.add(pre[i], held[i], int(label), i)
+        out.add(x[i, -reference:], held[i] - press[i], RELEASE, i)
+
+
+def _add_switch_examples(
+    out: _ChangeExamples, x: NDArray[np.float64], labels: NDArray[np.int64], pre: NDArray[np.float64],
+    recent: int, rng: np.random.Generator, per_pair: int, neutral: int,
+) -> None:
+    """``per_pair`` switch windows a -> b per ordered pair of commands (see :func:`change_examples`)."""
+    reference = pre.shape[1]
+    held = x[:, -recent:]
+    press = held.mean(axis=1) - pre.mean(axis=1)
+    commands = [c for c in range(N_INTENTS) if c != neutral]
     by_label = {c: np.flatnonzero(labels == c) for c in commands}
     for a in commands:
         for b in commands:
@@ -261,5 +296,4 @@ def change_examples(
             for i, j in zip(rng.choice(by_label[a], per_pair), rng.choice(by_label[b], per_pair), strict=True):
                 s = _best_shift(pre[i].mean(axis=0), pre[j].mean(axis=0))
                 switched = held[i] - press[i] + np.roll(press[j], s, axis=0)
-                add(x[i, -reference:], switched, b, int(i))
-    return np.stack(windows), np.asarray(out_y, dtype=np.int64), np.asarray(groups, dtype=np.int64)
+                out.add(x[i, -reference:], switched, b, int(i))
