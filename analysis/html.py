@@ -13,9 +13,9 @@ import html
 import math
 import platform
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from importlib import metadata
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
@@ -26,7 +26,7 @@ from analysis.task_metrics import METRICS
 
 if TYPE_CHECKING:
     from analysis.loading import Study
-    from analysis.report import Analysis, FigureFile
+    from analysis.results import Analysis, FigureFile
 
 __all__ = ["render_report"]
 
@@ -81,7 +81,7 @@ def _p(value: float) -> str:
 
 
 def _table(frame: pd.DataFrame, classes: str | None = None) -> str:
-    return frame.to_html(index=False, escape=True, na_rep="\N{EN DASH}", border=0, classes=classes)
+    return str(frame.to_html(index=False, escape=True, na_rep="\N{EN DASH}", border=0, classes=classes))
 
 
 def _figure(fig: FigureFile) -> str:
@@ -100,7 +100,9 @@ def _mean_std(mean: float, std: float, n: int, digits: int = 2) -> str:
     return f"{_num(mean, digits)} \N{PLUS-MINUS SIGN} {_num(std, digits)} (n={n})"
 
 
-def _mean_std_table(summary: pd.DataFrame, row_key: str, row_label: Sequence[str], conditions: Sequence[str]) -> pd.DataFrame:
+def _mean_std_table(
+    summary: pd.DataFrame, row_key: str, row_label: Sequence[str], conditions: Sequence[str]
+) -> pd.DataFrame:
     rows = []
     for key, label in zip(dict.fromkeys(summary[row_key]), row_label, strict=True):
         row = {"": label}
@@ -147,7 +149,8 @@ def _tests_table(results: Sequence[FriedmanResult] | Sequence[WilcoxonResult], t
     why = "; ".join(f"{count} of {len(results)}: {_e(reason)}" for reason, count in reasons.items())
     return (f'<p class="notes"><strong>No {what} can be computed</strong>: {why}. The descriptive statistics '
             f"above and the per-participant values below are all there is to read.</p>"
-            f"<details><summary>The {what} table (every row not computable)</summary>{_table(table, classes)}</details>")
+            f"<details><summary>The {what} table (every row not computable)</summary>"
+            f"{_table(table, classes)}</details>")
 
 
 def _participants(n: int) -> str:
@@ -263,7 +266,9 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     study = result.study
     items = rating_items(study.protocol)
     labels = {i.key: i.display for i in items} | {
-        "raw_tlx": "Raw TLX (workload, lower = less load)", "weighted_tlx": "Weighted TLX (workload, lower = less load)"}
+        "raw_tlx": "Raw TLX (workload, lower = less load)",
+        "weighted_tlx": "Weighted TLX (workload, lower = less load)",
+    }
     low, high = study.protocol["questionnaire"]["scale"]
     summary = _mean_std_table(result.tables["ratings_summary"], "item", [i.display for i in items], result.conditions)
     scored = result.tables["ratings_per_participant"].set_index(["participant_id", "condition", "item"])
@@ -320,7 +325,7 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     )
 
 
-def _tlx_note(protocol: dict, weighted: bool) -> str:
+def _tlx_note(protocol: Mapping[str, Any], weighted: bool) -> str:
     from analysis.tlx import tlx_items
 
     subscales = tlx_items(protocol)
@@ -335,7 +340,8 @@ def _tlx_note(protocol: dict, weighted: bool) -> str:
     text += "."
     if weighted:
         text += (" Weighted TLX = \N{GREEK CAPITAL LETTER SIGMA} w<sub>i</sub> x<sub>i</sub> / "
-                 "\N{GREEK CAPITAL LETTER SIGMA} w<sub>i</sub>, w<sub>i</sub> = how often the participant picked that subscale in the "
+                 "\N{GREEK CAPITAL LETTER SIGMA} w<sub>i</sub>, w<sub>i</sub> = how often the participant "
+                 "picked that subscale in the "
                  f"{len(subscales) * (len(subscales) - 1) // 2} pairwise comparisons after rating the condition.")
     return text
 
@@ -358,7 +364,8 @@ def _task_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
     runs["source"] = ["bag" if str(v).endswith(("_bag", "_bag-recovered")) else "csv" for v in runs["source"]]
     for col in runs.columns:
         if runs[col].dtype.kind == "f":
-            runs[col] = runs[col].map(lambda v: _num(v, 3 if col == "min_clearance_m" else 2))
+            digits = 3 if col == "min_clearance_m" else 2
+            runs[col] = runs[col].map(lambda v, digits=digits: _num(v, digits))
     short = {k: f"{m.label} ({m.unit})" for k, m in METRICS.items()} | {
         "participant_id": "participant", "end_reason": "end", "n_collision_events": "collisions logged",
         "n_near_miss_events": "near misses logged"}
@@ -445,7 +452,8 @@ def _excluded(excluded: dict[str, str]) -> str:
     if not excluded:
         return ""
     items = "".join(f"<li>{_e(pid)}: {_e(reason)}</li>" for pid, reason in excluded.items())
-    return f'<div class="notes"><strong>Not evaluated offline</strong> (their calibration windows):<ul>{items}</ul></div>'
+    return (f'<div class="notes"><strong>Not evaluated offline</strong> (their calibration windows):'
+            f"<ul>{items}</ul></div>")
 
 
 def _classification_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
@@ -490,7 +498,8 @@ def _interviews(result: Analysis) -> str:
         return ""
     items = "".join(f"<dt>{_e(pid)}</dt><dd><pre>{_e(text.strip())}</pre></dd>" for pid, text in notes.items())
     return ("<h2>Interview notes</h2><details><summary>The experimenter's notes per participant "
-            f"(sub-&lt;ID&gt;_interview.txt, {len(notes)} file{'' if len(notes) == 1 else 's'})</summary><dl>{items}</dl></details>")
+            f"(sub-&lt;ID&gt;_interview.txt, {len(notes)} file{'' if len(notes) == 1 else 's'})</summary>"
+            f"<dl>{items}</dl></details>")
 
 
 def _provenance(result: Analysis) -> str:

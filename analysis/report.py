@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import io
 import logging
-from dataclasses import asdict, dataclass, field
-from datetime import datetime, timezone
+from dataclasses import asdict
 from pathlib import Path
 
 import pandas as pd
@@ -19,14 +18,15 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from analysis import plots
-from analysis.classification import ClassificationSummary, summarize_classification
+from analysis.classification import summarize_classification
 from analysis.integrity import integrity_table
 from analysis.loading import Study, load_study
 from analysis.order_effects import position_balance, position_effects
 from analysis.ratings import oriented_ratings, rating_items, summarize_ratings
-from analysis.statistics import FriedmanResult, WilcoxonResult, min_holm_p, within_subject_tests
-from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
-from analysis.timelines import Timeline, run_timeline, timeline_plot
+from analysis.results import Analysis, FigureFile
+from analysis.statistics import FriedmanResult, WilcoxonResult, within_subject_tests
+from analysis.task_metrics import METRICS, load_traces, task_metrics
+from analysis.timelines import run_timeline, timeline_plot
 from analysis.tlx import raw_tlx, weighted_tlx
 from analysis.wide import ratings_wide, wide_by_condition
 
@@ -38,59 +38,6 @@ log = logging.getLogger(__name__)
 PLOTTED_METRICS = (
     "time_total_s", "path_length_m", "time_stopped_s", "n_commands", "n_stops", "n_near_misses",
 )
-
-
-@dataclass
-class Analysis:
-    """Everything the report shows, computed from one study.
-
-    Attributes
-    ----------
-    study : Study
-    conditions : list of str
-        The conditions in the paper's order (voice, joystick, tactile).
-    tables : dict of str to DataFrame
-        Name (the CSV's stem) -> table.
-    friedman, wilcoxon : dict of str to list
-        Test results per family: ``"ratings"`` and ``"task"``.
-    traces : dict
-        (participant, condition) -> room-frame odometry and commands.
-    classification : ClassificationSummary or None
-    n_complete : int
-        Participants with ratings in every condition (the n of the rating tests).
-    position_friedman : list of FriedmanResult
-        Order (position) effect per metric: run position as the factor.
-    timelines : dict
-        (participant, condition) -> :class:`~analysis.timelines.Timeline`.
-    """
-
-    study: Study
-    conditions: list[str]
-    tables: dict[str, pd.DataFrame]
-    friedman: dict[str, list[FriedmanResult]]
-    wilcoxon: dict[str, list[WilcoxonResult]]
-    traces: dict[tuple[str, str], Trace]
-    classification: ClassificationSummary | None
-    n_complete: int
-    position_friedman: list[FriedmanResult] = field(default_factory=list)
-    timelines: dict[tuple[str, str], Timeline] = field(default_factory=dict)
-    room: object = None
-    generated: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(timespec="seconds"))
-
-    @property
-    def min_holm_p(self) -> float:
-        """Smallest Holm-adjusted Wilcoxon p reachable with ``n_complete`` participants."""
-        return min_holm_p(self.n_complete, n_pairs=len(self.conditions) * (len(self.conditions) - 1) // 2)
-
-
-@dataclass(frozen=True)
-class FigureFile:
-    """A saved figure: its PNG bytes (for embedding) and the files written."""
-
-    name: str
-    title: str
-    png: bytes
-    paths: tuple[Path, ...]
 
 
 def default_out_dir(data_dir: Path | str) -> Path:
@@ -129,7 +76,9 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
                                           weighted_tlx=weighted)
     tests_long = pd.concat(
         [
-            scored[["participant_id", "condition", "item", "score"]].rename(columns={"item": "metric", "score": "value"}),
+            scored[["participant_id", "condition", "item", "score"]].rename(
+                columns={"item": "metric", "score": "value"}
+            ),
             *(s[["participant_id", "condition", "metric", "value"]] for s in scores),
         ],
         ignore_index=True,
@@ -210,7 +159,7 @@ def _save(fig: Figure, name: str, title: str, out: Path, *, svg: bool = True, dp
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight" if tight else None)
     png = buf.getvalue()
-    paths = (out / f"{name}.png", out / f"{name}.svg") if svg else (out / f"{name}.png",)
+    paths: tuple[Path, ...] = (out / f"{name}.png", out / f"{name}.svg") if svg else (out / f"{name}.png",)
     paths[0].parent.mkdir(parents=True, exist_ok=True)
     paths[0].write_bytes(png)
     if svg:
