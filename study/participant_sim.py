@@ -1,8 +1,11 @@
 """The simulated participant: walks the room with each controller, answers the questionnaire.
 
-Every number of the behaviour model is in :class:`ParticipantModel` (frozen;
-the demo records it in ``sub-<ID>/sim-participant.json``). The data it makes
-is marked ``simulated: true``.
+Every number of the behaviour model is in :class:`~study.sim.model.ParticipantModel`
+(frozen; the demo records it in ``sub-<ID>/sim-participant.json``). The data
+it makes is marked ``simulated: true``. The route is
+:class:`~study.sim.navigator.Navigator` and what it does in each condition
+:mod:`study.sim.actors`; both are re-exported here, and neither imports this
+module.
 
 Navigation (all conditions)
     The participant follows the protocol's route: ``[task].route_out`` via
@@ -59,155 +62,22 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from interfaces.types import INTENT_LABELS, Intent, Pose2D
+from interfaces.types import INTENT_LABELS, Intent
+from study.sim.actors import JoystickActor, TactileActor, VoiceActor
+from study.sim.model import ParticipantModel
+from study.sim.navigator import Navigator
+from study.sim_ratings import QUESTIONNAIRE_PRIORS
 
 __all__ = [
     "Navigator",
     "ParticipantModel",
     "SimulatedParticipant",
 ]
-
-
-@dataclass(frozen=True, slots=True)
-class ParticipantModel:
-    """Parameters of the simulated participant (units in the names)."""
-
-    reaction_median_s: float = 0.45
-    reaction_log_sd: float = 0.25
-    decision_period_s: float = 0.2
-    turn_start_rad: float = 0.20
-    turn_end_rad: float = 0.06
-    turn_in_place_rad: float = 0.70
-    stopped_speed: float = 0.01  # m/s: "the robot has stopped"
-    arrive_fraction: float = 0.6  # stop when within this fraction of the target radius
-    tactile_rate_hz: float = 50.0
-    voice_turn_start_rad: float = math.radians(8.5)  # just over half of a 15 deg voice turn
-    utterance_s: float = 1.2
-    voice_reject_p: float = 0.08
-    voice_confuse_p: float = 0.02
-    calibration_reaction_s: float = 0.15
-    adapt_after_s: float = 2.0
-    steer_full_rad: float = 0.5  # joystick: full sideways deflection from this bearing error
-    wall_contact_m: float = 0.03  # "touching": footprint this close to a wall or obstacle
-    wall_clear_m: float = 0.08  # recovered: at least this clear ...
-    wall_ahead_m: float = 0.15  # ... with a step this long straight ahead still clear
-    wall_probe_rad: float = 0.15  # the turn tried each way to see which side gains clearance
-    rating_noise_sd: float = 0.8
-    rating_bias_sd: float = 0.6
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
-class Navigator:
-    """Where to go next and what to do about it (shared by every condition).
-
-    Parameters
-    ----------
-    protocol : study.protocol.Protocol
-    model : ParticipantModel
-    """
-
-    def __init__(self, protocol: Any, model: ParticipantModel) -> None:
-        from interfaces.stretch.room import Room
-
-        self.room = Room.from_mapping(protocol.raw)
-        self.recovering = 0  # +1 / -1: turning in place left / right, away from a wall; 0: not
-        room = protocol.section("room")
-        task = protocol.task
-        self.model = model
-        table = (float(room["table_stop"][0]), float(room["table_stop"][1]))
-        start = (float(room["start"][0]), float(room["start"][1]))
-        self.table_radius = float(room["table_radius"])
-        self.start_radius = float(room["start_radius"])
-        self.waypoint_radius = task.waypoint_radius
-        self.pickup_s = task.pickup_s
-        self._out = [*task.route_out, table]
-        self._back = [*task.route_back, start]
-        self.leg = "out"  # out -> pickup -> back -> done
-        self._targets = list(self._out)
-        self._pickup_since: float | None = None
-        self.turning = False
-
-    @property
-    def target(self) -> tuple[float, float] | None:
-        return self._targets[0] if self._targets else None
-
-    def _final_radius(self) -> float:
-        return self.model.arrive_fraction * (self.table_radius if self.leg == "out" else self.start_radius)
-
-    def decide(self, now: float, pose: Pose2D, speed: float) -> tuple[str, float, list[str]]:
-        """(action, bearing error in rad, phases marked) for the robot at ``pose``.
-
-        ``action`` is "forward", "turn_left", "turn_right" or "stop".
-        """
-        marks: list[str] = []
-        if self.leg == "pickup":
-            if self._pickup_since is None and abs(speed) < self.model.stopped_speed:
-                self._pickup_since = now
-            if self._pickup_since is not None and now - self._pickup_since >= self.pickup_s:
-                marks.append("picked_bottle")
-                self.leg = "back"
-                self._targets = list(self._back)
-            else:
-                return "stop", 0.0, marks
-        if self.leg == "done" or self.target is None:
-            return "stop", 0.0, marks
-        while True:
-            tx, ty = self.target  # type: ignore[misc]
-            dist = math.hypot(tx - pose.x, ty - pose.y)
-            last = len(self._targets) == 1
-            if last and dist < self._final_radius():
-                self.turning = False
-                if self.leg == "out":
-                    self.leg = "pickup"
-                else:
-                    self.leg = "done"
-                return "stop", 0.0, marks
-            if not last and dist < self.waypoint_radius:
-                self._targets.pop(0)
-                continue
-            break
-        bearing = _wrap(math.atan2(ty - pose.y, tx - pose.x) - pose.yaw)
-        m = self.model
-        recovery = self._wall_recovery(pose, speed)
-        if recovery is not None:
-            return recovery, (math.pi if recovery == "turn_left" else -math.pi), marks
-        if abs(bearing) > m.turn_start_rad or (self.turning and abs(bearing) > m.turn_end_rad):
-            self.turning = True
-            if abs(bearing) > m.turn_in_place_rad and abs(speed) > m.stopped_speed:
-                return "stop", bearing, marks
-            return ("turn_left" if bearing > 0 else "turn_right"), bearing, marks
-        self.turning = False
-        return "forward", bearing, marks
-
-    def _wall_recovery(self, pose: Pose2D, speed: float) -> str | None:
-        """The action while getting away from a wall the robot touches, or None (navigate as usual)."""
-        m = self.model
-        clearance = self.room.clearance(pose)
-        if not self.recovering:
-            if clearance >= m.wall_contact_m:
-                return None
-            left = self.room.clearance((pose.x, pose.y, pose.yaw + m.wall_probe_rad))
-            right = self.room.clearance((pose.x, pose.y, pose.yaw - m.wall_probe_rad))
-            self.recovering = 1 if left >= right else -1
-            self.turning = False
-        ahead = self.room.clearance(
-            (pose.x + m.wall_ahead_m * math.cos(pose.yaw), pose.y + m.wall_ahead_m * math.sin(pose.yaw), pose.yaw)
-        )
-        if clearance >= m.wall_clear_m and ahead >= m.wall_contact_m:
-            self.recovering = 0
-            return None
-        if abs(speed) > m.stopped_speed:
-            return "stop"
-        return "turn_left" if self.recovering > 0 else "turn_right"
 
 
 class SimulatedParticipant:
@@ -230,7 +100,6 @@ class SimulatedParticipant:
         self.rng = np.random.default_rng([seed, index, 0x5175])
         self.grip = GripModel.for_participant(np.random.default_rng([seed, index, 0x6772]))
         self.rating_bias = float(self.rng.normal(0.0, self.model.rating_bias_sd))
-        self.max_linear = 0.15
 
     def reaction(self) -> float:
         m = self.model
@@ -281,26 +150,17 @@ class SimulatedParticipant:
 
     # -- conditions ------------------------------------------------------------
     def tactile(self, protocol: Any, t0: float) -> Any:
-        self.max_linear = float(protocol.condition("tactile")["max_linear"])
-        from study.sim_actors import TactileActor
-
-        return TactileActor(self, protocol, t0)
+        return TactileActor(self, protocol, t0, float(protocol.condition("tactile")["max_linear"]))
 
     def joystick(self, protocol: Any, stick: Any) -> Any:
-        from study.sim_actors import JoystickActor
-
         return JoystickActor(self, protocol, stick)
 
     def voice(self, protocol: Any, say: Any) -> Any:
-        from study.sim_actors import VoiceActor
-
         return VoiceActor(self, protocol, say, float(protocol.condition("voice")["max_linear"]))
 
 
 def model_record(participant: SimulatedParticipant) -> dict[str, Any]:
     """What a simulated participant's data says about how it was made (JSON)."""
-    from study.sim_ratings import QUESTIONNAIRE_PRIORS
-
     return {
         "simulated": True,
         "participant_model": dataclasses.asdict(participant.model),

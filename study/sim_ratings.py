@@ -26,15 +26,26 @@ a paced session spends time in its questionnaires as a person would.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from study.sim.model import ParticipantModel
+
 if TYPE_CHECKING:
-    from study.participant_sim import SimulatedParticipant
     from study.tlx_pairs import PairChoice
 
-__all__ = ["QUESTIONNAIRE_PRIORS", "SECONDS_PER_PAIR", "SECONDS_PER_RATING", "answer_pairs", "answer_questionnaire"]
+__all__ = [
+    "QUESTIONNAIRE_PRIORS", "SECONDS_PER_PAIR", "SECONDS_PER_RATING", "Rater", "answer_pairs", "answer_questionnaire",
+]
+
+class Rater(Protocol):
+    """What the answers use of the participant (:class:`study.participant_sim.SimulatedParticipant`)."""
+
+    model: ParticipantModel
+    rng: np.random.Generator
+    rating_bias: float
+
 
 SECONDS_PER_RATING = 3.0
 """Simulated time to read and answer one rating item, s."""
@@ -78,7 +89,7 @@ def answer_questionnaire(
     scale: tuple[int, int],
     condition: str,
     outcome: Mapping[str, Any],
-    participant: SimulatedParticipant,
+    participant: Rater,
     *,
     step: int = 1,
     reference_s: float = 150.0,
@@ -127,7 +138,7 @@ def answer_questionnaire(
 
 
 def answer_pairs(
-    pairs: Sequence[tuple[str, str]], items: Sequence[Any], condition: str, participant: SimulatedParticipant
+    pairs: Sequence[tuple[str, str]], items: Sequence[Any], condition: str, participant: Rater
 ) -> list[PairChoice]:
     """Synthetic NASA-TLX comparisons: per pair the subscale with more expected workload, with noise.
 

@@ -24,9 +24,6 @@ KNOWN_CYCLES: tuple[frozenset[str], ...] = (
     # issue 18's interfaces/voice/ (landed late): the recogniser imports the enrolment's types and
     # functions at run time; fix: the enrolment carries its own margin, shared types move down
     frozenset({"interfaces.voice.enrolment", "interfaces.voice.recognizer"}),
-    # issue 13 is still changing study/participant_sim.py: the actors and ratings import the participant
-    # they drive; fix: a study/sim/ package for the navigator and the actors
-    frozenset({"study.participant_sim", "study.sim_actors", "study.sim_ratings"}),
 )
 
 

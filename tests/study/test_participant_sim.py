@@ -10,7 +10,7 @@ from interfaces.types import Intent, Pose2D
 from study.calibration import prompt_timeline
 from study.participant_sim import Navigator, ParticipantModel, SimulatedParticipant
 from study.protocol import load_protocol
-from study.sim_actors import VoiceActor, _Delayed
+from study.sim.actors import VoiceActor, _Delayed
 from study.sim_ratings import QUESTIONNAIRE_PRIORS, answer_questionnaire
 
 PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"

@@ -2,8 +2,9 @@
 
 Tactile: holds intents on its own grip model and is the trial's frame feed.
 Joystick: moves an SDL virtual stick. Voice: says commands as text, with
-simulated recognition errors. All share the route :class:`~study.participant_sim.Navigator`
-and a human reaction time.
+simulated recognition errors. All share the route :class:`~study.sim.navigator.Navigator`
+and a human reaction time. An actor uses its participant only through
+:class:`ActingParticipant`, so this module never imports the participant.
 """
 
 from __future__ import annotations
@@ -15,12 +16,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from interfaces.types import Intent, Pose2D, TactileFrame
-from study.participant_sim import Navigator, _wrap
+from study.sim.model import ParticipantModel, wrap_angle
+from study.sim.navigator import Navigator
 
 if TYPE_CHECKING:
-    from study.participant_sim import SimulatedParticipant
+    from interfaces.tactile.skin_grip import GripModel
 
-__all__ = ["JoystickActor", "StickLike", "TactileActor", "VoiceActor"]
+__all__ = ["ActingParticipant", "JoystickActor", "StickLike", "TactileActor", "VoiceActor"]
+
+
+class ActingParticipant(Protocol):
+    """What an actor uses of its participant (:class:`study.participant_sim.SimulatedParticipant`)."""
+
+    model: ParticipantModel
+    rng: np.random.Generator
+    grip: GripModel
+
+    def reaction(self) -> float:
+        """A human reaction time, s."""
+        ...
 
 
 _ACTION_INTENT = {
@@ -51,7 +65,7 @@ class _Delayed:
 
 
 class _Base:
-    def __init__(self, participant: SimulatedParticipant, protocol: Any) -> None:
+    def __init__(self, participant: ActingParticipant, protocol: Any) -> None:
         self.p = participant
         self.nav = Navigator(protocol, participant.model)
         self._next_decision = -math.inf
@@ -64,7 +78,7 @@ class _Base:
         if pose is not None and self._last_pose is not None and self._last_t is not None and now > self._last_t:
             moved = math.hypot(pose.x - self._last_pose.x, pose.y - self._last_pose.y)
             self.speed = moved / (now - self._last_t)
-            self.yaw_rate = _wrap(pose.yaw - self._last_pose.yaw) / (now - self._last_t)
+            self.yaw_rate = wrap_angle(pose.yaw - self._last_pose.yaw) / (now - self._last_t)
         if pose is not None:
             self._last_pose, self._last_t = pose, now
         if pose is None or now < self._next_decision:
@@ -76,8 +90,9 @@ class _Base:
 class TactileActor(_Base):
     """Holds intents on its simulated grip; is also the trial's :class:`~study.trial.FrameFeed`."""
 
-    def __init__(self, participant: SimulatedParticipant, protocol: Any, t0: float) -> None:
+    def __init__(self, participant: ActingParticipant, protocol: Any, t0: float, max_linear: float) -> None:
         super().__init__(participant, protocol)
+        self.max_linear = max_linear  # the condition's top speed, m/s: at it, just hold on
         self.intent = _Delayed(Intent.NEUTRAL)
         grip = participant.grip
         self._rng = participant.rng
@@ -106,7 +121,7 @@ class TactileActor(_Base):
         if self._observe(now, pose) and pose is not None:
             action, _, marks = self.nav.decide(now, pose, self.speed)
             wanted = _ACTION_INTENT[action]
-            if action == "forward" and self.speed >= self.p.max_linear - 0.005:
+            if action == "forward" and self.speed >= self.max_linear - 0.005:
                 wanted = Intent.NEUTRAL  # at full speed: just hold on
             self.intent.decide(now, wanted, self.p.reaction())
             self._adapt(now)
@@ -119,7 +134,7 @@ class TactileActor(_Base):
         if intent is Intent.TURN_RIGHT:
             return self.yaw_rate < -0.03
         if intent is Intent.SPEED_UP:
-            return self.speed > self._speed_at_onset + 0.005 or self.speed >= self.p.max_linear - 0.005
+            return self.speed > self._speed_at_onset + 0.005 or self.speed >= self.max_linear - 0.005
         if intent is Intent.STOP:
             return self.speed < m.stopped_speed and abs(self.yaw_rate) < 0.03
         return True
@@ -187,7 +202,7 @@ class StickLike(Protocol):
 class JoystickActor(_Base):
     """Moves the virtual stick: full forward to go, sideways in proportion to the bearing error."""
 
-    def __init__(self, participant: SimulatedParticipant, protocol: Any, stick: StickLike) -> None:
+    def __init__(self, participant: ActingParticipant, protocol: Any, stick: StickLike) -> None:
         super().__init__(participant, protocol)
         cond = protocol.condition("joystick")
         self.stick = stick
@@ -223,7 +238,7 @@ _UTTER = {"turn_left": "turn left", "turn_right": "turn right", "speed_up": "spe
 class VoiceActor(_Base):
     """Speaks commands as text into the voice controller's handler, with simulated errors."""
 
-    def __init__(self, participant: SimulatedParticipant, protocol: Any, say: Any, max_linear: float) -> None:
+    def __init__(self, participant: ActingParticipant, protocol: Any, say: Any, max_linear: float) -> None:
         super().__init__(participant, protocol)
         self.say = say
         self.max_linear = max_linear
