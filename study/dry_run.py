@@ -55,11 +55,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from interfaces.clock import Clock
 from interfaces.compat import tomllib
+from interfaces.events import EventSink
+from study.calibration import CalibrationResult
+from study.controllers import controller_kind
+from study.devices import SimRequest, TrialParts
 from study.errors import StudyError
 from study.live import LiveSnapshot
-from study.live_env import LiveEnvironment
-from study.runner import TrialParts
+from study.live_env import LiveEnvironment, with_console
+from study.sim.actors import ActingParticipant
 
 __all__ = ["CueWriter", "DryRunEnvironment", "ExperimenterScript", "ScriptedConsole", "post_keys"]
 
@@ -280,12 +285,12 @@ class DryRunEnvironment(LiveEnvironment):
         keys = self.experimenter.calibration_keys if self.experimenter is not None else ()
         return _ScriptedCalibrationScreen(super()._calibration_screen(), keys, self.cues)
 
-    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+    def trial(self, condition: str, clock: Clock, sink: EventSink, calibration: CalibrationResult) -> TrialParts:
         kind = self.protocol.condition(condition)["controller"]
-        if self.participant is not None and kind in ("joystick", "voice"):
-            parts = self._simulated_trial(condition, kind, sink)
+        if self.participant is not None and kind != "tactile":  # the tactile hand is a person or tacnav fake-skin
+            parts = self._simulated_trial(self.participant, condition, clock, sink, calibration)
         else:
-            parts = super().trial(condition, sink, calibration)
+            parts = super().trial(condition, clock, sink, calibration)
         if self.experimenter is not None:
             parts.console = ScriptedConsole(parts.console, self.experimenter.keys_for(condition))
         if self.cues is not None:
@@ -302,23 +307,20 @@ class DryRunEnvironment(LiveEnvironment):
         parts.cleanup = cleanup
         return parts
 
-    def _simulated_trial(self, condition: str, kind: str, sink: Any) -> TrialParts:
-        """The simulated participant on the real link: a virtual SDL joystick, or its words as text."""
-        from study import devices
+    def _simulated_trial(self, participant: ActingParticipant, condition: str, clock: Clock, sink: EventSink,
+                         calibration: CalibrationResult) -> TrialParts:
+        """The simulated participant on the real link, through the controller's simulated builder.
 
+        Joystick: a virtual SDL joystick (with the real screens: not headless);
+        voice: its words as text (no microphone, no recogniser, no enrolment).
+        """
         link = self._open_link(condition, sink)
         console = self._console(condition)
-        if kind == "joystick":
-            controller, stick, detach = devices.make_sim_joystick(self.protocol, condition, self._clock, sink,
-                                                                         headless=False)
-            actor = self.participant.joystick(self.protocol, stick)
-            return TrialParts(controller, link, self._clock, actor=actor, console=console,
-                              cleanup=lambda: (detach(), console.close()))
-        controller, say = devices.make_sim_voice(self.protocol, condition, self._clock, sink, link)
-        log.info("voice condition: the simulated participant's words go to the voice controller as text "
-                 "(no microphone, no recogniser, no enrolment)")
-        actor = self.participant.voice(self.protocol, say)
-        return TrialParts(controller, link, self._clock, actor=actor, console=console, cleanup=console.close)
+        kind = controller_kind(self.protocol.condition(condition)["controller"])
+        log.info("%s condition: the simulated participant drives the real controller", condition)
+        request = SimRequest(self.protocol, condition, clock, link, sink, calibration, participant=participant,
+                             headless=False)
+        return with_console(kind.simulated(request), console)
 
     def questionnaire(self, condition: str, outcome: Mapping[str, Any]) -> dict[str, int]:
         if self.participant is None:

@@ -19,21 +19,24 @@ import queue
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from interfaces.clock import Clock, MonotonicClock
 from interfaces.errors import SensorError
+from interfaces.events import EventSink
 from interfaces.types import Intent, TactileFrame, TactileSource
 from study.calibration import CalibrationResult, run_calibration
+from study.controllers import controller_kind
+from study.devices import TrainedCalibration, TrialParts, TrialRequest
 from study.errors import RatingError, UsageError
+from study.live import LiveView
 from study.registry import StudyFolder
-from study.runner import TrialParts
 from study.storage import atomic_write
 from study.tlx_pairs import PairChoice
 
-__all__ = ["LiveEnvironment", "ThreadedFeed"]
+__all__ = ["ConsoleWindow", "LiveEnvironment", "ThreadedFeed", "with_console"]
 
 log = logging.getLogger(__name__)
 
@@ -124,6 +127,26 @@ class ThreadedFeed:
         if self._thread is not None:
             self._thread.join(timeout=1.0)
             self._thread = None
+
+
+class ConsoleWindow(LiveView, Protocol):
+    """The experimenter console of a trial (``study.ui.console.Console``): a live view that is closed after it."""
+
+    def close(self) -> None: ...
+
+
+def with_console(parts: TrialParts, console: ConsoleWindow) -> TrialParts:
+    """``parts`` with the experimenter console, closed after the parts' own cleanup."""
+    done = parts.cleanup
+
+    def cleanup() -> None:
+        if done is not None:
+            done()
+        console.close()
+
+    parts.console = console
+    parts.cleanup = cleanup
+    return parts
 
 
 class LiveEnvironment:
@@ -241,17 +264,22 @@ class LiveEnvironment:
                 if "sensor" in sensor_box:
                     sensor_box["sensor"].close()
 
-    def _load_tare(self, calibration: Mapping[str, Any]) -> None:
+    def _load_tare(self, calibration: TrainedCalibration) -> None:
         """The tare recorded at calibration (a resumed session did not record one)."""
-        if self._tare is not None or self.sensor == "sim" or "paths" not in calibration:
+        if self._tare is not None or self.sensor == "sim":
             return
         from interfaces.tactile.serial_sensor import Tare
 
-        report = Path(calibration["paths"]["report"])
+        report = Path(calibration.paths["report"])
         tare_file = report.with_name(report.name.replace("report.json", "tare.npz"))
         if tare_file.exists():
             with np.load(tare_file) as data:
                 self._tare = Tare(baseline=data["baseline"], scale=data["scale"])
+
+    def tactile_feed(self, calibration: TrainedCalibration) -> ThreadedFeed:
+        """The tactile sensor (with the calibration's tare), read by a thread (:class:`~study.devices.LiveDevices`)."""
+        self._load_tare(calibration)
+        return ThreadedFeed(self._open_sensor)
 
     # -- trials -------------------------------------------------------------------
     def _open_link(self, condition: str, sink: Any) -> Any:
@@ -265,7 +293,7 @@ class LiveEnvironment:
             kwargs["domain"] = self.domain
         return open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
 
-    def _console(self, condition: str) -> Any:
+    def _console(self, condition: str) -> ConsoleWindow:
         """The experimenter console for one trial."""
         from study.ui.console import Console
 
@@ -276,31 +304,19 @@ class LiveEnvironment:
             phases=self.protocol.task.phases,
         )
 
-    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+    def trial_clock(self) -> Clock:
+        """Every trial runs on the session's monotonic clock."""
+        return self._clock
+
+    def trial(self, condition: str, clock: Clock, sink: EventSink, calibration: CalibrationResult) -> TrialParts:
+        """The robot link, the condition's real controller and the experimenter console."""
         link = self._open_link(condition, sink)
         console = self._console(condition)
-        cond = self.protocol.condition(condition)
-        kind = cond["controller"]
-        if kind == "tactile":
-            from interfaces.tactile.controller import TactileController
+        kind = controller_kind(self.protocol.condition(condition)["controller"])
+        return with_console(kind.live(TrialRequest(self.protocol, condition, clock, link, sink, calibration), self),
+                            console)
 
-            self._load_tare(calibration)
-            report = calibration.get("report", {})
-            controller = TactileController(self.protocol.controller_config(condition), calibration["model"],
-                                           events=sink, grip_threshold=report.get("grip_threshold"))
-            feed = ThreadedFeed(self._open_sensor)
-            return TrialParts(controller, link, self._clock, feed=feed, console=console,
-                              cleanup=lambda: (feed.close(), console.close()))
-        from study import devices
-
-        if kind == "joystick":
-            controller = devices.live_joystick(self.protocol, condition, self._clock, sink)
-        else:
-            enrolment = self._voice_enrolment(condition, calibration, sink)
-            controller = devices.live_voice(self.protocol, condition, self._clock, sink, link, enrolment=enrolment)
-        return TrialParts(controller, link, self._clock, console=console, cleanup=console.close)
-
-    def _voice_enrolment(self, condition: str, calibration: Mapping[str, Any], sink: Any) -> Any:
+    def voice_enrolment(self, condition: str, calibration: TrainedCalibration, sink: EventSink) -> Any:
         """The participant's voice enrolment: the saved one, or recorded now (prompts at the terminal).
 
         None when the protocol turns enrolment off or the engine is not the
@@ -318,7 +334,7 @@ class LiveEnvironment:
         config = self.protocol.controller_config(condition)
         if config.engine != "sphinx" or config.enrolment_repeats == 0:
             return None
-        path = calibration.get("paths", {}).get("voice_enrolment")
+        path = calibration.paths.get("voice_enrolment")
         if path is not None and Path(path).exists():
             enrolment = load_voice_enrolment(Path(path))
             log.info("reusing the saved voice enrolment %s", path)

@@ -68,7 +68,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from interfaces.types import INTENT_LABELS, Intent
-from study.sim.actors import JoystickActor, TactileActor, VoiceActor
 from study.sim.model import ParticipantModel
 from study.sim.navigator import Navigator
 from study.sim_ratings import QUESTIONNAIRE_PRIORS
@@ -147,16 +146,6 @@ class SimulatedParticipant:
         if attempt == 1 and recall[worst] < 0.8:
             return "redo", labels[worst]
         return "accept", None
-
-    # -- conditions ------------------------------------------------------------
-    def tactile(self, protocol: Any, t0: float) -> Any:
-        return TactileActor(self, protocol, t0, float(protocol.condition("tactile")["max_linear"]))
-
-    def joystick(self, protocol: Any, stick: Any) -> Any:
-        return JoystickActor(self, protocol, stick)
-
-    def voice(self, protocol: Any, say: Any) -> Any:
-        return VoiceActor(self, protocol, say, float(protocol.condition("voice")["max_linear"]))
 
 
 def model_record(participant: SimulatedParticipant) -> dict[str, Any]:

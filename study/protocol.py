@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -34,6 +33,7 @@ from typing import Any
 from interfaces.compat import tomllib
 from interfaces.config_table import did_you_mean
 from interfaces.stretch.kinematics import BaseParams
+from study.controllers import CONTROLLERS, ConfigType, controller_kind
 from study.errors import ProtocolError
 from study.protocol_schema import Context, Resolved, resolve
 from study.protocol_tables import (
@@ -78,12 +78,6 @@ __all__ = [
     "load_protocol",
 ]
 
-#: controller name -> (module, config class) in the device layer.
-CONTROLLERS: dict[str, tuple[str, str]] = {
-    "tactile": ("interfaces.tactile.controller", "TactileConfig"),
-    "joystick": ("interfaces.joystick", "JoystickConfig"),
-    "voice": ("interfaces.voice", "VoiceConfig"),
-}
 _OTHER_TABLES = ("conditions", "robot")
 
 #: The protocols that ship with the package (``protocols/`` of a clone; package data of an install).
@@ -184,9 +178,8 @@ class ProtocolReport:
         return not self.problems
 
 
-def _controller_class(name: str) -> Any:
-    module_name, class_name = CONTROLLERS[name]
-    return getattr(importlib.import_module(module_name), class_name)
+def _controller_class(name: str) -> ConfigType:
+    return controller_kind(name).config()
 
 
 def _read(path: Path, ctx: Context) -> tuple[bytes, dict[str, Any]] | None:

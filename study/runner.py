@@ -18,19 +18,23 @@ screens). Resuming is reading ``session.json`` back:
 
 from __future__ import annotations
 
-import io
 import csv
+import io
+import json
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from interfaces.clock import Clock, MonotonicClock
-from interfaces.types import Controller, RobotLink
+import numpy as np
+
+from interfaces.clock import Clock
+from interfaces.events import EventSink
 from study.bag import BagRecorder, recover_bag
 from study.calibration import CalibrationResult, load_model
-from study.errors import DataRefusalError, ParticipantWithdrawnError
+from study.devices import TrialParts
+from study.errors import DataRefusalError, ParticipantWithdrawnError, SessionStateError
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
 from study.session_log import session_log
@@ -44,19 +48,6 @@ __all__ = ["Environment", "TrialParts", "run_participant", "trial_outcome_from_e
 log = logging.getLogger(__name__)
 
 
-@dataclass
-class TrialParts:
-    """What an environment makes for one trial."""
-
-    controller: Controller
-    link: RobotLink
-    clock: Clock
-    feed: Any = None
-    actor: Any = None
-    console: Any = None
-    cleanup: Callable[[], None] | None = None
-
-
 class Environment(Protocol):
     """Where the participant, devices and screens come from."""
 
@@ -67,9 +58,15 @@ class Environment(Protocol):
 
     def session_clock(self) -> Clock: ...
 
+    def trial_clock(self) -> Clock:
+        """The clock of the next trial (made before the trial's log, which stamps its events with it)."""
+        ...
+
     def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult: ...
 
-    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts: ...
+    def trial(self, condition: str, clock: Clock, sink: EventSink, calibration: CalibrationResult) -> TrialParts:
+        """The trial's parts (controller, open link, feed, actor, console), on ``clock``."""
+        ...
 
     def brief(self, condition: str, index: int, total: int) -> None: ...
 
@@ -85,7 +82,10 @@ def trial_outcome_from_events(path: Path) -> dict[str, Any]:
     events = read_events(path)
     end = next((e for e in reversed(events) if e["kind"] == "trial_end"), None)
     start = next((e for e in events if e["kind"] == "trial_start"), None)
-    count = lambda kind: sum(e["kind"] == kind for e in events)  # noqa: E731
+
+    def count(kind: str) -> int:
+        return sum(e["kind"] == kind for e in events)
+
     duration = end.get("duration_s") if end else None
     if duration is None and end and start:
         duration = end["t_mono"] - start["t_mono"]
@@ -146,11 +146,12 @@ def _calibration_files(layout: StudyLayout, pid: str) -> dict[str, Path]:
     }
 
 
-def _load_calibration(paths: dict[str, Path]) -> dict[str, Any]:
-    import json
-
+def _load_calibration(paths: dict[str, Path]) -> CalibrationResult:
+    """The participant's calibration as saved: what every trial uses, in a resumed session or not."""
+    with np.load(paths["windows"]) as windows:
+        X, y, t_start = windows["X"], windows["y"], windows["t_start"]  # noqa: N806
     report = json.loads(paths["report"].read_text())
-    return {"model": load_model(paths["model"]), "report": report, "paths": paths}
+    return CalibrationResult(X, y, t_start, load_model(paths["model"]), report, dict(paths))
 
 
 def run_participant(
@@ -217,76 +218,114 @@ def _run(
     provenance: Mapping[str, Any] | None,
     streams: StreamFactory | None,
 ) -> SessionModel:
-    layout = study.layout
-    protocol = study.protocol
-    row = study.require(pid)
-    session_path = layout.session_json(pid)
-    slog = EventLog(layout.session_events(pid), env.session_clock())
+    slog = EventLog(study.layout.session_events(pid), env.session_clock())
     try:
-        if resume:
-            model = SessionModel.read(session_path)
-            log.info("resuming %s in state %s (condition %s)", pid, model.state, model.current)
-            slog("resume", state=model.state, condition=model.current)
-        else:
-            if session_path.exists():
-                raise DataRefusalError(f"participant {pid!r} already has a session: use --resume to continue it")
-            model = SessionModel(pid, list(row.condition_order), simulated=env.simulated, dry_run=env.dry_run,
-                                 questionnaire_when=protocol.questionnaire.when)
-        model.provenance.append(dict(provenance) if provenance is not None else _default_provenance(protocol, env))
-        session = Session(model, session_path, slog)
-        session.save()
-        calib_paths = _calibration_files(layout, pid)
-        calibration: dict[str, Any] | None = None
+        session = _open_session(study, pid, env, resume=resume, provenance=provenance, slog=slog)
+        steps = _Steps(study, pid, env, notify, streams, slog)
         while session.state is not State.DONE and session.state is not until:
-            state = session.state
-            if state is State.REGISTERED:
-                session.send("calibrate")
-            elif state is State.CALIBRATING:
-                notify("calibration", None)
-                if calib_paths["report"].exists() and calib_paths["model"].exists():
-                    log.info("reusing the saved calibration of %s", pid)
-                else:
-                    layout.set_aside(layout.calib_dir(pid))
-                    make_dirs(layout.calib_dir(pid))
-                    env.calibrate(pid, study, calib_paths, slog)
-                session.send("calibrated")
-            elif state is State.BRIEFING:
-                cond = model.current
-                assert cond is not None
-                notify("briefing", cond)
-                env.brief(cond, model.condition_order.index(cond) + 1, len(model.condition_order))
-                _set_aside_condition(layout, pid, cond)
-                session.send("start_trial")
-            elif state is State.RUNNING:
-                cond = model.current
-                assert cond is not None
-                events_path = layout.cond_file(pid, cond, "events.jsonl")
-                if _finished(events_path):  # killed between trial_end and the transition
-                    session.send("end_trial", reason=trial_outcome_from_events(events_path)["reason"])
-                    continue
-                if layout.cond_dir(pid, cond).exists():  # resumed mid-trial
-                    _set_aside_condition(layout, pid, cond)
-                    session.send("restart", reason="resumed after an interruption")
-                    continue
-                notify("running", cond)
-                if calibration is None and protocol.condition(cond)["controller"] == "tactile":
-                    calibration = _load_calibration(calib_paths)
-                outcome = _run_condition(study, pid, cond, env, calibration or {"paths": calib_paths}, streams)
-                session.send("end_trial", reason=outcome.reason)
-            elif state is State.QUESTIONNAIRE:
-                cond = model.current
-                assert cond is not None
-                notify("questionnaire", cond)
-                _rate_condition(study, pid, cond, env, slog)
-                session.send("submit_ratings")
-            elif state is State.INTERVIEW:
-                notify("interview", None)
-                notes = env.interview()
-                atomic_write(layout.sub(pid) / f"sub-{pid}_interview.txt", notes.rstrip("\n") + "\n")
-                session.send("finish")
-        return model
+            steps.take(session)
+        return session.model
     finally:
         slog.close()
+
+
+def _open_session(
+    study: StudyFolder, pid: str, env: Environment, *, resume: bool, provenance: Mapping[str, Any] | None,
+    slog: EventLog,
+) -> Session:
+    """The participant's session read back (``resume``) or new, with this run's provenance appended and saved."""
+    session_path = study.layout.session_json(pid)
+    if resume:
+        model = SessionModel.read(session_path)
+        log.info("resuming %s in state %s (condition %s)", pid, model.state, model.current)
+        slog("resume", state=model.state, condition=model.current)
+    else:
+        if session_path.exists():
+            raise DataRefusalError(f"participant {pid!r} already has a session: use --resume to continue it")
+        model = SessionModel(pid, list(study.require(pid).condition_order), simulated=env.simulated,
+                             dry_run=env.dry_run, questionnaire_when=study.protocol.questionnaire.when)
+    model.provenance.append(dict(provenance) if provenance is not None else _default_provenance(study.protocol, env))
+    session = Session(model, session_path, slog)
+    session.save()
+    return session
+
+
+@dataclass
+class _Steps:
+    """One step of the session per call of :meth:`take`: what its state asks for, then the transition."""
+
+    study: StudyFolder
+    pid: str
+    env: Environment
+    notify: Callable[[str, str | None], None]
+    streams: StreamFactory | None
+    slog: EventLog
+    calibration: CalibrationResult | None = None  # loaded from disk for the first trial of this run
+
+    def take(self, session: Session) -> None:
+        steps: dict[State, Callable[[Session], object]] = {
+            State.REGISTERED: lambda s: s.send("calibrate"),
+            State.CALIBRATING: self._calibrate,
+            State.BRIEFING: self._brief,
+            State.RUNNING: self._trial,
+            State.QUESTIONNAIRE: self._rate,
+            State.INTERVIEW: self._interview,
+        }
+        steps[session.state](session)
+
+    def _calibrate(self, session: Session) -> None:
+        layout, paths = self.study.layout, _calibration_files(self.study.layout, self.pid)
+        self.notify("calibration", None)
+        if paths["report"].exists() and paths["model"].exists():
+            log.info("reusing the saved calibration of %s", self.pid)
+        else:
+            layout.set_aside(layout.calib_dir(self.pid))
+            make_dirs(layout.calib_dir(self.pid))
+            self.env.calibrate(self.pid, self.study, paths, self.slog)
+        session.send("calibrated")
+
+    def _brief(self, session: Session) -> None:
+        cond, order = _current(session), session.model.condition_order
+        self.notify("briefing", cond)
+        self.env.brief(cond, order.index(cond) + 1, len(order))
+        _set_aside_condition(self.study.layout, self.pid, cond)
+        session.send("start_trial")
+
+    def _trial(self, session: Session) -> None:
+        layout, cond = self.study.layout, _current(session)
+        events_path = layout.cond_file(self.pid, cond, "events.jsonl")
+        if _finished(events_path):  # killed between trial_end and the transition
+            session.send("end_trial", reason=trial_outcome_from_events(events_path)["reason"])
+            return
+        if layout.cond_dir(self.pid, cond).exists():  # resumed mid-trial
+            _set_aside_condition(layout, self.pid, cond)
+            session.send("restart", reason="resumed after an interruption")
+            return
+        self.notify("running", cond)
+        if self.calibration is None:
+            self.calibration = _load_calibration(_calibration_files(layout, self.pid))
+        outcome = _run_condition(self.study, self.pid, cond, self.env, self.calibration, self.streams)
+        session.send("end_trial", reason=outcome.reason)
+
+    def _rate(self, session: Session) -> None:
+        cond = _current(session)
+        self.notify("questionnaire", cond)
+        _rate_condition(self.study, self.pid, cond, self.env, self.slog)
+        session.send("submit_ratings")
+
+    def _interview(self, session: Session) -> None:
+        self.notify("interview", None)
+        notes = self.env.interview()
+        atomic_write(self.study.layout.sub(self.pid) / f"sub-{self.pid}_interview.txt", notes.rstrip("\n") + "\n")
+        session.send("finish")
+
+
+def _current(session: Session) -> str:
+    """The condition the session is at (every state between briefing and the questionnaires has one)."""
+    cond = session.model.current
+    if cond is None:
+        raise SessionStateError(f"session in state {session.state.value!r} has no current condition")
+    return cond
 
 
 def _logged(events_path: Path, kind: str, condition: str) -> bool:
@@ -342,60 +381,37 @@ def _default_provenance(protocol: Any, env: Environment) -> dict[str, Any]:
 
 
 def _run_condition(
-    study: StudyFolder, pid: str, cond: str, env: Environment, calibration: Mapping[str, Any],
+    study: StudyFolder, pid: str, cond: str, env: Environment, calibration: CalibrationResult,
     streams: StreamFactory | None = None,
 ) -> TrialOutcome:
-    layout = study.layout
-    protocol = study.protocol
-    folder = make_dirs(layout.cond_dir(pid, cond))
-    parts_holder: dict[str, TrialParts] = {}
-    clock_box: dict[str, Clock] = {}
-
-    class _Clock:
-        """The trial's clock, known once the environment has made it."""
-
-        def now(self) -> float:
-            return clock_box["clock"].now() if "clock" in clock_box else MonotonicClock().now()
-
-    events = EventLog(layout.cond_file(pid, cond, "events.jsonl"), _Clock())
+    """Record one trial into ``cond-<c>/``; the environment's parts are cleaned up and the files closed either way."""
+    layout, protocol = study.layout, study.protocol
+    make_dirs(layout.cond_dir(pid, cond))
+    clock = env.trial_clock()
+    room = _room(protocol)
     rec = TrialRecorder(
-        events,
-        BagRecorder(layout.cond_file(pid, cond, "bag"), room=_room(protocol)),
+        EventLog(layout.cond_file(pid, cond, "events.jsonl"), clock),
+        BagRecorder(layout.cond_file(pid, cond, "bag"), room=room),
         open_trajectory(layout.cond_file(pid, cond, "trajectory.csv")),
     )
+    parts: TrialParts | None = None
     try:
-        parts = env.trial(cond, rec, calibration)
-        parts_holder["parts"] = parts
-        clock_box["clock"] = parts.clock
+        parts = env.trial(cond, clock, rec, calibration)
         if streams is not None:
-            rec.attach(streams(pid, cond, parts.clock))
+            rec.attach(streams(pid, cond, clock))
         setup = TrialSetup(
-            participant_id=pid,
-            condition=cond,
-            controller=parts.controller,
-            link=parts.link,
-            clock=parts.clock,
-            phases=protocol.task.phases,
-            timeout_s=protocol.task.timeout_s,
-            rate_hz=protocol.study.control_rate_hz,
-            room=_room(protocol),
-            auto_phases=env.auto_phases,
-            feed=parts.feed,
-            actor=parts.actor,
-            console=parts.console,
-            pace=env.pace,
-            simulated=env.simulated,
-            dry_run=env.dry_run,
+            participant_id=pid, condition=cond, controller=parts.controller, link=parts.link, clock=clock,
+            phases=protocol.task.phases, timeout_s=protocol.task.timeout_s, rate_hz=protocol.study.control_rate_hz,
+            room=room, auto_phases=env.auto_phases, feed=parts.feed, actor=parts.actor, console=parts.console,
+            pace=env.pace, simulated=env.simulated, dry_run=env.dry_run,
         )
         with parts.link:
             outcome = run_trial(setup, rec)
     finally:
-        parts = parts_holder.get("parts")
         if parts is not None and parts.cleanup is not None:
             parts.cleanup()
         rec.close()
     log.info("%s %s: %s after %.1f s", pid, cond, outcome.reason, outcome.duration_s)
-    _ = folder
     return outcome
 
 

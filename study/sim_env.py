@@ -19,12 +19,14 @@ from pathlib import Path
 from typing import Any
 
 from interfaces.clock import Clock, ManualClock, MonotonicClock
+from interfaces.events import EventSink
 from study.calibration import CalibrationResult, HeadlessCalibrationUI, run_calibration
+from study.controllers import controller_kind
+from study.devices import SimRequest, TrialParts
 from study.participant_sim import SimulatedParticipant
+from study.registry import StudyFolder
 from study.sim_ratings import SECONDS_PER_PAIR, SECONDS_PER_RATING, answer_pairs, answer_questionnaire
 from study.tlx_pairs import PairChoice
-from study.registry import StudyFolder
-from study.runner import TrialParts
 
 __all__ = ["SimEnvironment"]
 
@@ -87,43 +89,18 @@ class SimEnvironment:
     def brief(self, condition: str, index: int, total: int) -> None:
         log.debug("briefing %s (%d of %d)", condition, index, total)
 
-    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+    def trial_clock(self) -> Clock:
+        """A new simulated clock per trial, advanced by the trial loop."""
+        return ManualClock()
+
+    def trial(self, condition: str, clock: Clock, sink: EventSink, calibration: CalibrationResult) -> TrialParts:
+        """The sim robot and the condition's controller driven by the simulated participant."""
         from interfaces.stretch import open_robot_link
 
-        clock = ManualClock()
         link = open_robot_link("sim", protocol=self.protocol.raw, condition=condition, clock=clock, events=sink)
-        kind = self.protocol.condition(condition)["controller"]
-        if kind == "tactile":
-            return self._tactile(condition, clock, link, sink, calibration)
-        if kind == "joystick":
-            return self._joystick(condition, clock, link, sink)
-        return self._voice(condition, clock, link, sink)
-
-    def _tactile(self, condition: str, clock: ManualClock, link: Any, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
-        from interfaces.tactile.controller import TactileController
-
-        config = self.protocol.controller_config(condition)
-        report = calibration.get("report", {})
-        controller = TactileController(
-            config, calibration["model"], events=sink, grip_threshold=report.get("grip_threshold")
-        )
-        actor = self.participant.tactile(self.protocol, clock.now())
-        actor.unplugged = self.unplug
-        return TrialParts(controller, link, clock, feed=actor, actor=actor)
-
-    def _joystick(self, condition: str, clock: ManualClock, link: Any, sink: Any) -> TrialParts:
-        from study.devices import make_sim_joystick
-
-        controller, stick, cleanup = make_sim_joystick(self.protocol, condition, clock, sink)
-        actor = self.participant.joystick(self.protocol, stick)
-        return TrialParts(controller, link, clock, actor=actor, cleanup=cleanup)
-
-    def _voice(self, condition: str, clock: ManualClock, link: Any, sink: Any) -> TrialParts:
-        from study.devices import make_sim_voice
-
-        controller, say = make_sim_voice(self.protocol, condition, clock, sink, link)
-        actor = self.participant.voice(self.protocol, say)
-        return TrialParts(controller, link, clock, actor=actor)
+        kind = controller_kind(self.protocol.condition(condition)["controller"])
+        return kind.simulated(SimRequest(self.protocol, condition, clock, link, sink, calibration,
+                                         participant=self.participant, unplug=self.unplug))
 
     def _take(self, seconds: float) -> None:
         """With a pace, spend ``seconds`` of simulated answering time (in real time / pace)."""

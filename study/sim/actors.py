@@ -10,6 +10,7 @@ and a human reaction time. An actor uses its participant only through
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -202,9 +203,9 @@ class StickLike(Protocol):
 class JoystickActor(_Base):
     """Moves the virtual stick: full forward to go, sideways in proportion to the bearing error."""
 
-    def __init__(self, participant: ActingParticipant, protocol: Any, stick: StickLike) -> None:
+    def __init__(self, participant: ActingParticipant, protocol: Any, stick: StickLike,
+                 cond: Mapping[str, Any]) -> None:
         super().__init__(participant, protocol)
-        cond = protocol.condition("joystick")
         self.stick = stick
         self.axis_linear = int(cond.get("axis_linear", 1))
         self.axis_angular = int(cond.get("axis_angular", 0))

@@ -7,12 +7,21 @@ from pathlib import Path
 import pytest
 
 from study.bag import BagRecorder
+from study.calibration import CalibrationResult
 from study.live_env import LiveEnvironment
 from study.protocol import load_protocol
 from study.storage import EventLog, TsvAppender, read_events
 from study.trial import TRAJECTORY_COLUMNS, TrialRecorder, TrialSetup, open_trajectory, run_trial
 
 PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
+
+
+def _calibration(model: object = None, paths: dict[str, Path] | None = None) -> CalibrationResult:
+    """A calibration with no windows: the trial reads only its model, report and paths."""
+    import numpy as np
+
+    return CalibrationResult(np.empty((0, 55), np.float32), np.empty(0, np.int64), np.empty(0), model, {},
+                             paths or {})
 
 
 def test_console_keys_drive_a_live_joystick_trial(tmp_path: Path) -> None:
@@ -25,11 +34,12 @@ def test_console_keys_drive_a_live_joystick_trial(tmp_path: Path) -> None:
         stick.set_axis(1, -1.0)  # pushed forward
         log = EventLog(tmp_path / "e.jsonl", env.session_clock())
         rec = TrialRecorder(log, BagRecorder(tmp_path / "bag"), TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
-        parts = env.trial("joystick", rec, {})
+        clock = env.trial_clock()
+        parts = env.trial("joystick", clock, rec, _calibration())
         parts.console.open()
         for key in (pygame.K_SPACE, pygame.K_t, pygame.K_b, pygame.K_r):
             pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=key, mod=0, unicode=""))
-        setup = TrialSetup("P01", "joystick", parts.controller, parts.link, parts.clock,
+        setup = TrialSetup("P01", "joystick", parts.controller, parts.link, clock,
                            room=None, console=parts.console, timeout_s=5.0)
         with parts.link:
             out = run_trial(setup, rec)
@@ -55,8 +65,9 @@ def test_live_trial_over_dds_against_fake_stretch(tmp_path: Path, fake_stretch, 
         stick.set_axis(1, -1.0)  # forward, 0.1 m/s
         rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", env.session_clock()), BagRecorder(tmp_path / "bag"),
                             open_trajectory(tmp_path / "t.csv"))  # t at full precision
-        parts = env.trial("joystick", rec, {})
-        setup = TrialSetup("P01", "joystick", parts.controller, parts.link, parts.clock,
+        clock = env.trial_clock()
+        parts = env.trial("joystick", clock, rec, _calibration())
+        setup = TrialSetup("P01", "joystick", parts.controller, parts.link, clock,
                            room=None, console=None, timeout_s=3.0)
         with parts.link:
             out = run_trial(setup, rec)
@@ -115,7 +126,7 @@ def test_voice_trial_enrols_the_participant_once_and_reuses_it(tmp_path: Path, m
     saved = tmp_path / "calib" / "voice-enrolment.json"
     saved.parent.mkdir()
     sink = EventRecorder()
-    parts = env.trial("voice", sink, {"paths": {"voice_enrolment": saved}})
+    parts = env.trial("voice", env.trial_clock(), sink, _calibration(paths={"voice_enrolment": saved}))
     parts.cleanup()
     assert parts.controller.enrolment is not None and parts.controller.enrolment.min_confidence_move == -40.0
     assert saved.exists() and next(played, None) is None
@@ -124,7 +135,7 @@ def test_voice_trial_enrols_the_participant_once_and_reuses_it(tmp_path: Path, m
     assert kinds.count("fault") == 1 and kinds.count("voice_enrolment") == 1
 
     asked.clear()
-    again = env.trial("voice", EventRecorder(), {"paths": {"voice_enrolment": saved}})
+    again = env.trial("voice", env.trial_clock(), EventRecorder(), _calibration(paths={"voice_enrolment": saved}))
     again.cleanup()
     assert asked == [] and again.controller.enrolment == parts.controller.enrolment
 
@@ -140,7 +151,7 @@ def test_the_live_environment_marks_what_is_simulated() -> None:
     assert dry.simulated and dry.simulated_components == ()
 
 
-def _tactile_calibration(tmp_path: Path, participant: int) -> dict[str, object]:
+def _tactile_calibration(tmp_path: Path, participant: int) -> CalibrationResult:
     """A calibration as a session saves it: the participant's CK-SVM, and the tare beside the report."""
     import io
 
@@ -157,7 +168,7 @@ def _tactile_calibration(tmp_path: Path, participant: int) -> dict[str, object]:
     buf = io.BytesIO()
     np.savez(buf, baseline=tare.baseline, scale=tare.scale)
     (report.parent / "sub-P01_calib-tare.npz").write_bytes(buf.getvalue())
-    return {"model": model, "report": {}, "paths": {"report": report}}
+    return _calibration(model, {"report": report})
 
 
 def test_threaded_feed_through_a_pty_stops_the_robot_on_an_unplug_and_resumes(
@@ -177,8 +188,9 @@ def test_threaded_feed_through_a_pty_stops_the_robot_on_an_unplug_and_resumes(
     env = LiveEnvironment(load_protocol(PILOT), robot="sim", sensor=skin.url)
     rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", env.session_clock()), BagRecorder(tmp_path / "bag"),
                         TsvAppender(tmp_path / "t.csv", TRAJECTORY_COLUMNS))
-    parts = env.trial("tactile", rec, calibration)
-    setup = TrialSetup("P01", "tactile", parts.controller, parts.link, parts.clock, room=None, console=None,
+    clock = env.trial_clock()
+    parts = env.trial("tactile", clock, rec, calibration)
+    setup = TrialSetup("P01", "tactile", parts.controller, parts.link, clock, room=None, console=None,
                        timeout_s=12.0, feed=parts.feed)
     try:
         with parts.link:

@@ -170,12 +170,13 @@ class _JoystickWithGain(JoystickConfig):
 
 def test_condition_keys_come_from_the_device_config(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A key is allowed exactly when the controller's config dataclass has a field of that name."""
-    import study.protocol
+    from study.controllers import CONTROLLERS
 
     bad = _inserted(tmp_path, "[conditions.joystick]", "gain = 2.0")
     with pytest.raises(ProtocolError, match=r"\[conditions\.joystick\]: unknown key 'gain'"):
         load_protocol(bad)
-    monkeypatch.setitem(study.protocol.CONTROLLERS, "joystick", (__name__, "_JoystickWithGain"))
+    entry = dataclasses.replace(CONTROLLERS["joystick"], config=lambda: _JoystickWithGain)
+    monkeypatch.setitem(CONTROLLERS, "joystick", entry)
     assert load_protocol(bad).controller_config("joystick").gain == 2.0
     resolved = {(r.table, r.key): r for r in inspect_protocol(bad).resolved}
     assert resolved["conditions.joystick", "gain"].value == 2.0
