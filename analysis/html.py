@@ -262,21 +262,12 @@ def _integrity(result: Analysis) -> str:
             f"{_table(shown)}</div>")
 
 
-def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
-    study = result.study
-    items = rating_items(study.protocol)
-    labels = {i.key: i.display for i in items} | {
-        "raw_tlx": "Raw TLX (workload, lower = less load)",
-        "weighted_tlx": "Weighted TLX (workload, lower = less load)",
-    }
-    low, high = study.protocol["questionnaire"]["scale"]
-    summary = _mean_std_table(result.tables["ratings_summary"], "item", [i.display for i in items], result.conditions)
+def _ratings_per_participant(result: Analysis, items: Sequence[Any], weighted: pd.DataFrame | None) -> pd.DataFrame:
+    """One row per participant and condition: each raw rating (-> inverted score), the raw and weighted TLX."""
     scored = result.tables["ratings_per_participant"].set_index(["participant_id", "condition", "item"])
     tlx = result.tables["raw_tlx_per_participant"].set_index(["participant_id", "condition"])["raw_tlx"]
-    weighted_table = result.tables.get("weighted_tlx_per_participant")
-    weighted = None if weighted_table is None else weighted_table.set_index(["participant_id", "condition"])
     rows = []
-    for pid in study.participant_ids:
+    for pid in result.study.participant_ids:
         for c in result.conditions:
             if (pid, c) not in tlx.index:
                 continue
@@ -294,7 +285,21 @@ def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
             if weighted is not None:
                 row["weighted TLX"] = _num(weighted["weighted_tlx"].get((pid, c)))
             rows.append(row)
-    per = pd.DataFrame(rows)
+    return pd.DataFrame(rows)
+
+
+def _ratings_section(result: Analysis, figures: dict[str, FigureFile]) -> str:
+    study = result.study
+    items = rating_items(study.protocol)
+    labels = {i.key: i.display for i in items} | {
+        "raw_tlx": "Raw TLX (workload, lower = less load)",
+        "weighted_tlx": "Weighted TLX (workload, lower = less load)",
+    }
+    low, high = study.protocol["questionnaire"]["scale"]
+    summary = _mean_std_table(result.tables["ratings_summary"], "item", [i.display for i in items], result.conditions)
+    weighted_table = result.tables.get("weighted_tlx_per_participant")
+    weighted = None if weighted_table is None else weighted_table.set_index(["participant_id", "condition"])
+    per = _ratings_per_participant(result, items, weighted)
     inverted = ", ".join(i.label for i in items if i.inverted)
     return (
         "<h2>Questionnaire ratings</h2>"

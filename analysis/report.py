@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import io
 import logging
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 from matplotlib.figure import Figure
@@ -25,10 +26,13 @@ from analysis.order_effects import position_balance, position_effects
 from analysis.ratings import oriented_ratings, rating_items, summarize_ratings
 from analysis.results import Analysis, FigureFile
 from analysis.statistics import FriedmanResult, WilcoxonResult, within_subject_tests
-from analysis.task_metrics import METRICS, load_traces, task_metrics
+from analysis.task_metrics import METRICS, Trace, load_traces, task_metrics
 from analysis.timelines import run_timeline, timeline_plot
 from analysis.tlx import raw_tlx, weighted_tlx
 from analysis.wide import ratings_wide, wide_by_condition
+
+if TYPE_CHECKING:
+    from interfaces.stretch.room import Room
 
 __all__ = ["Analysis", "FigureFile", "analyze", "build_report", "default_out_dir"]
 
@@ -49,6 +53,16 @@ def _results_frame(results: list[FriedmanResult] | list[WilcoxonResult]) -> pd.D
     return pd.DataFrame([asdict(r) for r in results])
 
 
+@dataclass(frozen=True)
+class _Tests:
+    """One family's long table (participant, condition, metric, value), its metrics and its test results."""
+
+    long: pd.DataFrame
+    metrics: list[str]
+    friedman: list[FriedmanResult]
+    wilcoxon: list[WilcoxonResult]
+
+
 def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     """Compute every table and test of the report."""
     from interfaces.stretch.room import Room
@@ -56,8 +70,46 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
     conditions = plots.ordered_conditions(study.conditions)
     room = Room.from_mapping(study.protocol)
     tables: dict[str, pd.DataFrame] = {}
+    ratings = _rating_tables(study, conditions, tables)
+    n_complete = int((tables["ratings_per_participant"].groupby("participant_id")["condition"].nunique()
+                      == len(conditions)).sum())
+    traces = load_traces(study, room)
+    task = _task_tables(study, room, traces, conditions, tables)
 
-    # ratings
+    # order (position) effects: the same metrics by run position
+    positions_long = pd.concat([ratings.long, task.long], ignore_index=True)
+    positions, f_positions = position_effects(positions_long, study.participants, len(conditions),
+                                              metrics=[*ratings.metrics, *task.metrics])
+    tables["position_summary"] = positions
+    tables["position_friedman"] = _results_frame(f_positions)
+    tables["position_balance"] = position_balance(study.participants, conditions).reset_index()
+    timelines = {(r.participant_id, r.condition): run_timeline(r, traces.get((r.participant_id, r.condition)))
+                 for r in study.runs}
+
+    classification = summarize_classification(study, evaluate=evaluate)
+    if classification is not None:
+        tables["classification_per_participant"] = classification.per_participant
+        tables["classification_confusion"] = classification.confusion_frame().reset_index()
+
+    tables["participants"] = pd.concat([study.participants, study.withdrawn], ignore_index=True)  # as read
+    tables["data_integrity"] = integrity_table(study)
+    return Analysis(
+        study=study,
+        conditions=conditions,
+        tables=tables,
+        friedman={"ratings": ratings.friedman, "task": task.friedman},
+        wilcoxon={"ratings": ratings.wilcoxon, "task": task.wilcoxon},
+        traces=traces,
+        classification=classification,
+        n_complete=n_complete,
+        position_friedman=f_positions,
+        timelines=timelines,
+        room=room,
+    )
+
+
+def _rating_tables(study: Study, conditions: list[str], tables: dict[str, pd.DataFrame]) -> _Tests:
+    """The ratings' and the TLX's tables (added to ``tables``) and their within-subject tests."""
     scored = oriented_ratings(study.ratings, study.protocol)
     tables["ratings_per_participant"] = scored[
         ["participant_id", "condition", "item", "label", "value", "inverted", "score", "simulated"]
@@ -83,33 +135,22 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
         ],
         ignore_index=True,
     )
-    rating_metrics = [i.key for i in rating_items(study.protocol)] + ["raw_tlx"] + (
-        ["weighted_tlx"] if "weighted_tlx_per_participant" in tables else [])
+    rating_metrics = [*items, "raw_tlx", *(["weighted_tlx"] if weighted is not None else [])]
     f_ratings, w_ratings = within_subject_tests(tests_long, value="value", metric="metric", conditions=conditions,
                                                 metrics=rating_metrics)
     tables["ratings_friedman"] = _results_frame(f_ratings)
     tables["ratings_wilcoxon"] = _results_frame(w_ratings)
-    per_cond = scored.groupby("participant_id")["condition"].nunique()
-    n_complete = int((per_cond == len(conditions)).sum())
+    return _Tests(tests_long, rating_metrics, f_ratings, w_ratings)
 
-    # task metrics
-    traces = load_traces(study, room)
+
+def _task_tables(study: Study, room: Room, traces: dict[tuple[str, str], Trace], conditions: list[str],
+                 tables: dict[str, pd.DataFrame]) -> _Tests:
+    """The task metrics' tables (added to ``tables``) and the within-subject tests of the plotted ones."""
     metrics = task_metrics(study, room, traces)
     tables["task_metrics_per_run"] = metrics
     tables["task_metrics_wide"] = wide_by_condition(metrics, study.participants, metrics=list(METRICS),
                                                     conditions=conditions)
-    summary_rows = []
-    for key, info in METRICS.items():
-        for condition in conditions:
-            v = metrics.loc[metrics["condition"] == condition, key].astype(float).dropna()
-            summary_rows.append({
-                "metric": key, "label": info.label, "unit": info.unit, "condition": condition, "n": int(v.size),
-                "mean": v.mean() if v.size else float("nan"),
-                "std": v.std(ddof=1) if v.size > 1 else float("nan"),
-                "median": v.median() if v.size else float("nan"),
-                "min": v.min() if v.size else float("nan"), "max": v.max() if v.size else float("nan"),
-            })
-    tables["task_metrics_summary"] = pd.DataFrame(summary_rows)
+    tables["task_metrics_summary"] = _task_summary(metrics, conditions)
     task_long = metrics.melt(id_vars=["participant_id", "condition"], value_vars=list(PLOTTED_METRICS),
                              var_name="metric", value_name="value")
     task_long["value"] = task_long["value"].astype(float)
@@ -117,41 +158,23 @@ def analyze(study: Study, *, evaluate: bool = True) -> Analysis:
                                           metrics=PLOTTED_METRICS)
     tables["task_friedman"] = _results_frame(f_task)
     tables["task_wilcoxon"] = _results_frame(w_task)
-
-    # order (position) effects: the same metrics by run position
-    positions_long = pd.concat([tests_long, task_long], ignore_index=True)
-    positions, f_positions = position_effects(positions_long, study.participants, len(conditions),
-                                              metrics=[*rating_metrics, *PLOTTED_METRICS])
-    tables["position_summary"] = positions
-    tables["position_friedman"] = _results_frame(f_positions)
-    tables["position_balance"] = position_balance(study.participants, conditions).reset_index()
-    timelines = {(r.participant_id, r.condition): run_timeline(r, traces.get((r.participant_id, r.condition)))
-                 for r in study.runs}
-
-    # classification
-    classification = summarize_classification(study, evaluate=evaluate)
-    if classification is not None:
-        tables["classification_per_participant"] = classification.per_participant
-        tables["classification_confusion"] = classification.confusion_frame().reset_index()
-
-    tables["participants"] = pd.concat([study.participants, study.withdrawn], ignore_index=True)  # as read
-    tables["data_integrity"] = integrity_table(study)
-    return Analysis(
-        study=study,
-        conditions=conditions,
-        tables=tables,
-        friedman={"ratings": f_ratings, "task": f_task},
-        wilcoxon={"ratings": w_ratings, "task": w_task},
-        traces=traces,
-        classification=classification,
-        n_complete=n_complete,
-        position_friedman=f_positions,
-        timelines=timelines,
-        room=room,
-    )
+    return _Tests(task_long, list(PLOTTED_METRICS), f_task, w_task)
 
 
-# --- figures ------------------------------------------------------------------
+def _task_summary(metrics: pd.DataFrame, conditions: list[str]) -> pd.DataFrame:
+    """n, mean, std, median, min and max of every task metric per condition."""
+    rows = []
+    for key, info in METRICS.items():
+        for condition in conditions:
+            v = metrics.loc[metrics["condition"] == condition, key].astype(float).dropna()
+            rows.append({
+                "metric": key, "label": info.label, "unit": info.unit, "condition": condition, "n": int(v.size),
+                "mean": v.mean() if v.size else float("nan"),
+                "std": v.std(ddof=1) if v.size > 1 else float("nan"),
+                "median": v.median() if v.size else float("nan"),
+                "min": v.min() if v.size else float("nan"), "max": v.max() if v.size else float("nan"),
+            })
+    return pd.DataFrame(rows)
 
 
 def _save(fig: Figure, name: str, title: str, out: Path, *, svg: bool = True, dpi: int = 150,
