@@ -19,7 +19,7 @@ import queue
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -36,9 +36,40 @@ from study.registry import StudyFolder
 from study.storage import atomic_write
 from study.tlx_pairs import PairChoice
 
+if TYPE_CHECKING:
+    from interfaces.tactile.serial_sensor import SerialTactileSensor
+
 __all__ = ["ConsoleWindow", "LiveEnvironment", "ThreadedFeed", "with_console"]
 
 log = logging.getLogger(__name__)
+
+
+class _CaptureSources:
+    """Opens the stream of each calibration capture (a redo opens another); the last one is closed at the end.
+
+    Parameters
+    ----------
+    open_source : callable
+        ``open_source(intents)``: a stream for a capture of those intents (None: all).
+    """
+
+    def __init__(self, open_source: Callable[[Sequence[Intent] | None], TactileSource]) -> None:
+        self._open = open_source
+        self.last: TactileSource | None = None
+
+    def __call__(self, intents: Sequence[Intent] | None) -> Iterator[TactileFrame]:
+        self.last = self._open(intents)
+        return iter(self.last)
+
+    def dead_taxels(self) -> list[tuple[int, int]]:
+        """The serial sensor's dead taxels, for the report (none for a simulated hand)."""
+        from interfaces.tactile.serial_sensor import SerialTactileSensor
+
+        return list(self.last.dead_taxels) if isinstance(self.last, SerialTactileSensor) else []
+
+    def close(self) -> None:
+        if self.last is not None:
+            self.last.close()
 
 
 def _ordinal(n: int) -> str:
@@ -219,9 +250,23 @@ class LiveEnvironment:
 
             grip = GripModel.for_participant(0)
             return SimulatedTactileSource(grip, [(0.0, Intent.NEUTRAL)], 24 * 3600.0, realtime=True)
+        return self._open_serial()
+
+    def _open_serial(self) -> SerialTactileSensor:
         from interfaces.tactile.serial_sensor import SerialTactileSensor
 
         return SerialTactileSensor(self.sensor, tare=self._tare)
+
+    def _calibration_source(self, intents: Sequence[Intent] | None) -> TactileSource:
+        """A stream for one calibration capture: the sensor, or (``sim``) a hand that follows the prompts."""
+        if self.sensor == "sim":  # in real time
+            from study.participant_sim import SimulatedParticipant
+
+            source: TactileSource = SimulatedParticipant(0, 0).calibration_source(
+                self.protocol.calibration, intents, realtime=True
+            )
+            return source
+        return self._open_serial()
 
     def _calibration_screen(self) -> Any:
         """The participant's calibration screen (a context manager)."""
@@ -230,39 +275,22 @@ class LiveEnvironment:
         return CalibrationScreen(fullscreen=self.fullscreen)
 
     def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
-        spec = self.protocol.calibration
-        sensor_box: dict[str, Any] = {}
+        """Tare the sensor (not ``sim``), then run the calibration on the participant's screen."""
         if self.sensor != "sim":
             self.ask("Calibration: ask the participant to let go of the handle, then press Enter to tare ")
-            sensor = self._open_sensor()
-            self._tare = sensor.record_tare()  # type: ignore[attr-defined]
+            sensor = self._open_serial()
+            self._tare = sensor.record_tare()
             sensor.close()
             buf = io.BytesIO()
             np.savez(buf, baseline=self._tare.baseline, scale=self._tare.scale)
             atomic_write(paths["report"].with_name(f"sub-{pid}_calib-tare.npz"), buf.getvalue())
-
-        def open_source(intents: Any) -> Iterator[TactileFrame]:
-            if self.sensor == "sim":  # a simulated hand that follows the prompts, in real time
-                from study.participant_sim import SimulatedParticipant
-
-                source: Any = SimulatedParticipant(0, 0).calibration_source(spec, intents, realtime=True)
-            else:
-                source = self._open_sensor()
-            sensor_box["sensor"] = source
-            return iter(source)
-
-        def dead() -> list[Any]:
-            sensor = sensor_box.get("sensor")
-            dead = getattr(sensor, "dead_taxels", [])  # a property of the serial sensor
-            return list(dead() if callable(dead) else dead)
-
+        sources = _CaptureSources(self._calibration_source)
         with self._calibration_screen() as screen:
             try:
-                return run_calibration(open_source, spec, screen, paths, simulated=self.simulated,
-                                       dry_run=self.dry_run, events=sink, dead_taxels=dead)
+                return run_calibration(sources, self.protocol.calibration, screen, paths, simulated=self.simulated,
+                                       dry_run=self.dry_run, events=sink, dead_taxels=sources.dead_taxels)
             finally:
-                if "sensor" in sensor_box:
-                    sensor_box["sensor"].close()
+                sources.close()
 
     def _load_tare(self, calibration: TrainedCalibration) -> None:
         """The tare recorded at calibration (a resumed session did not record one)."""
