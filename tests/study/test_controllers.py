@@ -59,7 +59,8 @@ def test_an_environment_refuses_a_kind_it_has_no_entry_for(monkeypatch: pytest.M
 @pytest.mark.parametrize("kind", sorted(EXPECTED))
 def test_each_kind_reads_its_condition_through_its_config_type(kind: str) -> None:
     config = _protocol().controller_config(kind)
-    assert type(config) is CONTROLLERS[kind].config()
+    expected: object = CONTROLLERS[kind].config()
+    assert type(config) is expected
     assert config.max_linear == _protocol().condition(kind)["max_linear"]
 
 
@@ -75,7 +76,8 @@ def test_each_kind_builds_a_simulated_trial_the_participant_acts_in(kind: str) -
     try:
         controller, actor = EXPECTED[kind]
         assert type(parts.controller).__name__ == controller and type(parts.actor).__name__ == actor
-        assert (parts.feed is parts.actor) == (kind == "tactile")  # the simulated grip is the frame feed
+        feed: object = parts.feed
+        assert (feed is parts.actor) == (kind == "tactile")  # the simulated grip is the frame feed
         assert parts.actor is not None
         assert parts.actor.act(0.0, Pose2D(6.2, 1.0, 3.14159), "start") == []
     finally:
