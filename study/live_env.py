@@ -26,7 +26,7 @@ import numpy as np
 from interfaces.clock import Clock, MonotonicClock
 from interfaces.errors import SensorError
 from interfaces.events import EventSink
-from interfaces.types import Intent, TactileFrame, TactileSource
+from interfaces.types import Intent, RobotLink, TactileFrame, TactileSource
 from study.calibration import CalibrationResult, run_calibration
 from study.controllers import controller_kind
 from study.devices import TrainedCalibration, TrialParts, TrialRequest
@@ -37,7 +37,7 @@ from study.storage import atomic_write
 from study.tlx_pairs import PairChoice
 
 if TYPE_CHECKING:
-    from interfaces.tactile.serial_sensor import SerialTactileSensor
+    from interfaces.tactile.serial_sensor import SerialTactileSensor, Tare
 
 __all__ = ["ConsoleWindow", "LiveEnvironment", "ThreadedFeed", "with_console"]
 
@@ -227,7 +227,7 @@ class LiveEnvironment:
         # whenever our window (console, questionnaire) does not have the keyboard focus.
         os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
         self._clock = MonotonicClock()
-        self._tare: Any = None
+        self._tare: Tare | None = None
 
     @property
     def simulated_components(self) -> tuple[str, ...]:
@@ -274,7 +274,7 @@ class LiveEnvironment:
 
         return CalibrationScreen(fullscreen=self.fullscreen)
 
-    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
+    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: EventSink) -> CalibrationResult:
         """Tare the sensor (not ``sim``), then run the calibration on the participant's screen."""
         if self.sensor != "sim":
             self.ask("Calibration: ask the participant to let go of the handle, then press Enter to tare ")
@@ -310,7 +310,7 @@ class LiveEnvironment:
         return ThreadedFeed(self._open_sensor)
 
     # -- trials -------------------------------------------------------------------
-    def _open_link(self, condition: str, sink: Any) -> Any:
+    def _open_link(self, condition: str, sink: EventSink) -> RobotLink:
         """The robot link for one trial (its safety gate takes the condition's limits)."""
         from interfaces.stretch import open_robot_link
 
@@ -319,7 +319,8 @@ class LiveEnvironment:
         kwargs: dict[str, Any] = {"clock": self._clock, "events": sink}
         if self.robot == "dds" and self.domain is not None:
             kwargs["domain"] = self.domain
-        return open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+        link: RobotLink = open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+        return link
 
     def _console(self, condition: str) -> ConsoleWindow:
         """The experimenter console for one trial."""

@@ -25,7 +25,7 @@ import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -35,6 +35,7 @@ from study.bag import BagRecorder, recover_bag
 from study.calibration import CalibrationResult, load_model
 from study.devices import TrialParts
 from study.errors import DataRefusalError, ParticipantWithdrawnError, SessionStateError
+from study.protocol import Protocol as StudyProtocol
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
 from study.session_log import session_log
@@ -42,6 +43,9 @@ from study.storage import EventLog, StudyLayout, atomic_write, make_dirs, read_e
 from study.timebase import TimeBase
 from study.tlx_pairs import PairChoice, check_pairs, pair_sequence, write_pairs
 from study.trial import StreamFactory, TrialOutcome, TrialRecorder, TrialSetup, open_trajectory, run_trial
+
+if TYPE_CHECKING:
+    from interfaces.stretch.room import Room
 
 __all__ = ["Environment", "TrialParts", "run_participant", "trial_outcome_from_events"]
 
@@ -62,7 +66,7 @@ class Environment(Protocol):
         """The clock of the next trial (made before the trial's log, which stamps its events with it)."""
         ...
 
-    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult: ...
+    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: EventSink) -> CalibrationResult: ...
 
     def trial(self, condition: str, clock: Clock, sink: EventSink, calibration: CalibrationResult) -> TrialParts:
         """The trial's parts (controller, open link, feed, actor, console), on ``clock``."""
@@ -372,7 +376,7 @@ def _rate_condition(study: StudyFolder, pid: str, cond: str, env: Environment, s
     slog("tlx_pairs", condition=cond, chosen=[c.chosen for c in choices], declined=not choices)
 
 
-def _default_provenance(protocol: Any, env: Environment) -> dict[str, Any]:
+def _default_provenance(protocol: StudyProtocol, env: Environment) -> dict[str, Any]:
     """The software and protocol of a run whose caller gave no provenance (the demo)."""
     from study.provenance import software
 
@@ -415,7 +419,7 @@ def _run_condition(
     return outcome
 
 
-def _room(protocol: Any) -> Any:
+def _room(protocol: StudyProtocol) -> Room:
     from interfaces.stretch.room import Room
 
     return Room.from_mapping(protocol.raw)

@@ -72,7 +72,7 @@ class SimEnvironment:
     def session_clock(self) -> Clock:
         return self._session_clock
 
-    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
+    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: EventSink) -> CalibrationResult:
         spec = self.protocol.calibration
         ui = HeadlessCalibrationUI(decide=self.participant.calibration_decision)
         return run_calibration(
