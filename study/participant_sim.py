@@ -28,9 +28,9 @@ Tactile
     the frames go through the real decoder, output filter and controller.
 
 Joystick
-    It moves a virtual stick (:class:`VirtualStick`: SDL's own virtual
-    joystick through pygame when available, see :func:`open_virtual_stick`):
-    full forward to go, sideways in proportion to the bearing error (full
+    It moves an SDL virtual joystick
+    (:class:`interfaces.sdl_virtual.VirtualJoystick`, read by the real
+    joystick controller through pygame): full forward to go, sideways in proportion to the bearing error (full
     deflection from ``steer_full_rad``), centred to stop.
 
 Voice
