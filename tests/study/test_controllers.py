@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from interfaces.events import EventRecorder
+from interfaces.joystick import JoystickConfig
 from interfaces.types import Pose2D
 from study.calibration import CalibrationResult
 from study.controllers import CONTROLLERS, controller_kind
@@ -104,3 +108,54 @@ def test_each_kind_builds_a_live_trial_with_the_console(kind: str, monkeypatch: 
     finally:
         assert parts.cleanup is not None
         parts.cleanup()
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _HeadTrackingConfig(JoystickConfig):
+    """A fourth controller's config: here the joystick's keys under another controller name."""
+
+    controller: str = "head_tracking"
+
+    @classmethod
+    def from_mapping(cls, table: Mapping[str, Any]) -> _HeadTrackingConfig:
+        base = JoystickConfig.from_mapping({**table, "controller": "joystick"})
+        return cls(**{**dataclasses.asdict(base), "controller": "head_tracking"})
+
+
+def test_a_fourth_controller_is_one_registry_entry(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A kind the protocol, the simulated environment and the trial loop know from its entry alone.
+
+    The new kind reuses the joystick's config and builders (a head tracker would bring its own): the
+    protocol accepts a condition naming it, and a simulated trial drives it to the end of the route.
+    """
+    from interfaces.stretch.room import Room
+    from study.bag import BagRecorder
+    from study.controllers import ControllerKind
+    from study.storage import EventLog, read_events
+    from study.trial import TrialRecorder, TrialSetup, open_trajectory, run_trial
+
+    joystick = CONTROLLERS["joystick"]
+    monkeypatch.setitem(CONTROLLERS, "head_tracking",
+                        ControllerKind(lambda: _HeadTrackingConfig, joystick.live, joystick.simulated))
+    path = tmp_path / "p.toml"
+    path.write_text(PILOT.read_text().replace('controller = "joystick"', 'controller = "head_tracking"', 1))
+    protocol = load_protocol(path)
+    assert protocol.condition("joystick")["controller"] == "head_tracking"
+    env = SimEnvironment(protocol, SimulatedParticipant(0, seed=3))
+    clock = env.trial_clock()
+    room = Room.from_mapping(protocol.raw)
+    rec = TrialRecorder(EventLog(tmp_path / "e.jsonl", clock), BagRecorder(tmp_path / "bag", room=room),
+                        open_trajectory(tmp_path / "t.csv"))
+    parts = env.trial("joystick", clock, rec, _calibration())
+    setup = TrialSetup("S01", "joystick", parts.controller, parts.link, clock, room=room, auto_phases=True,
+                       actor=parts.actor, timeout_s=protocol.task.timeout_s)
+    try:
+        with parts.link:
+            out = run_trial(setup, rec)
+    finally:
+        assert parts.cleanup is not None
+        parts.cleanup()
+        rec.close()
+    assert out.reason == "returned"
+    phases = [e["name"] for e in read_events(tmp_path / "e.jsonl") if e["kind"] == "phase"]
+    assert phases == ["start", "reached_table", "picked_bottle", "returned"]
