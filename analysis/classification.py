@@ -95,7 +95,9 @@ def from_reports(study: Study) -> ClassificationSummary | None:
             confusion = np.asarray(report["confusion"], dtype=float)
             accuracy = float(report["accuracy"] if "accuracy" in report else report["cv_accuracy"])  # older reports
         except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-            raise StudyDataError(f"{path}: expected JSON with 'accuracy' (or 'cv_accuracy') and 'confusion': {exc}") from exc
+            raise StudyDataError(
+                f"{path}: expected JSON with 'accuracy' (or 'cv_accuracy') and 'confusion': {exc}"
+            ) from exc
         if confusion.shape != total.shape or np.any(confusion < 0) or np.any(confusion % 1):
             raise StudyDataError(f"{path}: confusion of shape {confusion.shape} is not a 5 x 5 matrix of counts")
         if not 0.0 <= accuracy <= 1.0:
@@ -110,7 +112,9 @@ def from_reports(study: Study) -> ClassificationSummary | None:
                                  "calibration reports")
 
 
-def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: float = 0.2) -> ClassificationSummary | None:
+def from_evaluation(
+    study: Study, *, seeds: tuple[int, ...] = (0,), test_size: float = 0.2
+) -> ClassificationSummary | None:
     """Summary from a fresh offline evaluation of the recorded calibration windows.
 
     Uses ``analysis.evaluation`` (the paper's protocol: per participant, a
@@ -151,8 +155,9 @@ def from_evaluation(study: Study, *, seeds: tuple[int, ...] = (0,), test_size: f
     })
     source = (f"offline evaluation of the recorded calibration windows (analysis.evaluation: stratified "
               f"{1 - test_size:.0%}/{test_size:.0%} split, seeds {list(seeds)}, test-set confusion summed)")
-    return ClassificationSummary(per, score.confusion.astype(np.int64), [i.value for i in INTENT_LABELS], method, source,
-                                 excluded)
+    return ClassificationSummary(
+        per, score.confusion.astype(np.int64), [i.value for i in INTENT_LABELS], method, source, excluded
+    )
 
 
 def summarize_classification(study: Study, *, evaluate: bool = True) -> ClassificationSummary | None:

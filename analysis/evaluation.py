@@ -240,7 +240,9 @@ def split_problem(X: NDArray[np.floating], y: NDArray[np.integer], test_size: fl
     return ""
 
 
-def splittable(participants: Participants, test_size: float = 0.2) -> tuple[dict[str, tuple[NDArray[np.floating], NDArray[np.integer]]], dict[str, str]]:
+def splittable(
+    participants: Participants, test_size: float = 0.2
+) -> tuple[dict[str, tuple[NDArray[np.floating], NDArray[np.integer]]], dict[str, str]]:
     """The participants whose windows can be split, and why each other one cannot.
 
     Returns

@@ -176,7 +176,9 @@ def run_trace(run: ConditionRun, room: RoomLike) -> Trace:
     poses = poses[poses[["x", "y", "yaw"]].diff().abs().sum(axis=1).ne(0) | (poses.index == poses.index[0])]
     odom = poses[["t", "x", "y", "yaw", "linear", "angular"]].astype(float).reset_index(drop=True)
     cmd = traj[["t", "cmd_linear", "cmd_angular"]].rename(columns={"cmd_linear": "linear", "cmd_angular": "angular"})
-    return Trace(odom, cmd.astype(float).reset_index(drop=True), f"{run.participant_id}_cond-{run.condition}_trajectory.csv")
+    return Trace(
+        odom, cmd.astype(float).reset_index(drop=True), f"{run.participant_id}_cond-{run.condition}_trajectory.csv"
+    )
 
 
 def _motion_class(linear: NDArray[np.floating], angular: NDArray[np.floating]) -> NDArray[np.int_]:
@@ -295,7 +297,9 @@ def run_metrics(run: ConditionRun, room: RoomLike, trace: Trace | None = None) -
     n_commands, n_stops = count_commands(lin, ang)
     clearance = [room.clearance(p) for p in odom[["x", "y", "yaw"]].itertuples(index=False, name=None)]
     n_coll, n_near = clearance_episodes(clearance, room.near_miss_m)
-    pickup = (times["reached_table"], times["picked_bottle"]) if {"reached_table", "picked_bottle"} <= times.keys() else None
+    pickup = (
+        (times["reached_table"], times["picked_bottle"]) if {"reached_table", "picked_bottle"} <= times.keys() else None
+    )
     kinds = [e.get("kind") for e in run.events]
     return {
         "participant_id": run.participant_id,
@@ -332,7 +336,15 @@ def task_metrics(
             run = study.run(pid, condition)
             if run is not None and run.finished:
                 rows.append(run_metrics(run, room, traces.get((pid, condition))))
-    columns = ["participant_id", "condition", "end_reason", "source", *METRICS, "n_collision_events", "n_near_miss_events"]
+    columns = [
+        "participant_id",
+        "condition",
+        "end_reason",
+        "source",
+        *METRICS,
+        "n_collision_events",
+        "n_near_miss_events",
+    ]
     return pd.DataFrame(rows, columns=columns)
 
 

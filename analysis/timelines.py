@@ -71,7 +71,9 @@ def run_timeline(run: ConditionRun, trace: Any = None) -> Timeline:
         Used for the speeds when the run has no trajectory table.
     """
     events = run.events
-    start = next((e["t_mono"] for e in events if e.get("kind") == "trial_start"), events[0]["t_mono"] if events else 0.0)
+    start = next(
+        (e["t_mono"] for e in events if e.get("kind") == "trial_start"), events[0]["t_mono"] if events else 0.0
+    )
     if run.trajectory is not None:
         tr = run.trajectory
         speeds = pd.DataFrame({"t": tr["t"].astype(float) - float(start),
@@ -85,7 +87,10 @@ def run_timeline(run: ConditionRun, trace: Any = None) -> Timeline:
                                odom[["t", "linear", "angular"]].sort_values("t"), on="t")
     else:
         speeds = pd.DataFrame(columns=["t", "cmd_linear", "cmd_angular", "linear", "angular"])
-    rel = lambda e: float(e["t_mono"]) - float(start)  # noqa: E731
+
+    def rel(e: Mapping[str, Any]) -> float:
+        return float(e["t_mono"]) - float(start)
+
     intents, last = [], None
     for e in events:
         if e.get("kind") == "intent" and e.get("intent") != last:

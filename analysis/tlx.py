@@ -143,7 +143,9 @@ def tlx_weights(pairs: pd.DataFrame, subscales: Sequence[str]) -> pd.DataFrame:
         counts = dict.fromkeys(subscales, 0)
         for a, b, chosen in zip(group["first"], group["second"], group["chosen"], strict=True):
             if chosen not in (a, b):
-                raise ValueError(f"{pid} {condition}: chose {chosen!r} in the pair {a!r} / {b!r}: expected one of the two")
+                raise ValueError(
+                    f"{pid} {condition}: chose {chosen!r} in the pair {a!r} / {b!r}: expected one of the two"
+                )
             counts[chosen] += 1
         rows.append({"participant_id": pid, "condition": condition, **counts})
     return pd.DataFrame(rows, columns=["participant_id", "condition", *subscales])
@@ -171,7 +173,7 @@ def weighted_tlx(
         total = sum(record[s] for s in subscales)
         if any((*key, s) not in work.index for s in subscales):
             continue  # a subscale rating is missing: no weighted score
-        score = sum(record[s] * work[(*key, s)] for s in subscales) / total
+        score = sum(record[s] * work[key + (s,)] for s in subscales) / total
         rows.append({"participant_id": key[0], "condition": key[1], "weighted_tlx": float(score),
                      **{f"w_{s}": int(record[s]) for s in subscales}})
     columns = ["participant_id", "condition", "weighted_tlx", *(f"w_{s}" for s in subscales)]

@@ -53,11 +53,11 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from interfaces.compat import tomllib
 from study.errors import StudyError
-from study.live import LiveSnapshot
+from study.live import ConsoleEvent, LiveSnapshot, LiveView
 from study.live_env import LiveEnvironment
 from study.runner import TrialParts
 
@@ -162,8 +162,12 @@ class ExperimenterScript:
         console = {name: _timed_keys(value, f"{source}: [console] {name}")
                    for name, value in data.get("console", {}).items()}
         defaults = cls()
-        return cls(answer=terminal.get("answer", defaults.answer), interview=terminal.get("interview", defaults.interview),
-                   calibration_keys=tuple(keys), console=console)
+        return cls(
+            answer=terminal.get("answer", defaults.answer),
+            interview=terminal.get("interview", defaults.interview),
+            calibration_keys=tuple(keys),
+            console=console,
+        )
 
     def keys_for(self, condition: str) -> tuple[tuple[float, str], ...]:
         """The console keys of ``condition``'s trial (its own, or the default)."""
@@ -198,14 +202,22 @@ class CueWriter:
             self("prompt", intent=intent, stage=stage, seconds_left=round(float(seconds_left), 3), sample=sample)
 
 
+class _ClosableView(LiveView, Protocol):
+    """A console that also closes its window (``study.ui.console.Console``)."""
+
+    def close(self) -> None:
+        """Close the window."""
+        ...
+
+
 class ScriptedConsole:
     """The real console, with the script's keys posted at their trial times."""
 
-    def __init__(self, console: Any, keys: Sequence[tuple[float, str]]) -> None:
+    def __init__(self, console: _ClosableView, keys: Sequence[tuple[float, str]]) -> None:
         self.console = console
         self._keys = list(keys)
 
-    def update(self, snapshot: LiveSnapshot) -> Sequence[Any]:
+    def update(self, snapshot: LiveSnapshot) -> Sequence[ConsoleEvent]:
         events = self.console.update(snapshot)  # opens the window first, so the keys land in its queue
         due = [key for t, key in self._keys if t <= snapshot.elapsed_s]
         if due:
@@ -282,8 +294,9 @@ class DryRunEnvironment(LiveEnvironment):
 
     def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
         kind = self.protocol.condition(condition)["controller"]
-        if self.participant is not None and kind in ("joystick", "voice"):
-            parts = self._simulated_trial(condition, kind, sink)
+        participant = self.participant
+        if participant is not None and kind in ("joystick", "voice"):
+            parts = self._simulated_trial(participant, condition, kind, sink)
         else:
             parts = super().trial(condition, sink, calibration)
         if self.experimenter is not None:
@@ -302,7 +315,7 @@ class DryRunEnvironment(LiveEnvironment):
         parts.cleanup = cleanup
         return parts
 
-    def _simulated_trial(self, condition: str, kind: str, sink: Any) -> TrialParts:
+    def _simulated_trial(self, participant: Any, condition: str, kind: str, sink: Any) -> TrialParts:
         """The simulated participant on the real link: a virtual SDL joystick, or its words as text."""
         from study import devices
 
@@ -311,13 +324,17 @@ class DryRunEnvironment(LiveEnvironment):
         if kind == "joystick":
             controller, stick, detach = devices.make_sim_joystick(self.protocol, condition, self._clock, sink,
                                                                          headless=False)
-            actor = self.participant.joystick(self.protocol, stick)
-            return TrialParts(controller, link, self._clock, actor=actor, console=console,
-                              cleanup=lambda: (detach(), console.close()))
+            actor = participant.joystick(self.protocol, stick)
+
+            def cleanup() -> None:
+                detach()
+                console.close()
+
+            return TrialParts(controller, link, self._clock, actor=actor, console=console, cleanup=cleanup)
         controller, say = devices.make_sim_voice(self.protocol, condition, self._clock, sink, link)
         log.info("voice condition: the simulated participant's words go to the voice controller as text "
                  "(no microphone, no recogniser, no enrolment)")
-        actor = self.participant.voice(self.protocol, say)
+        actor = participant.voice(self.protocol, say)
         return TrialParts(controller, link, self._clock, actor=actor, console=console, cleanup=console.close)
 
     def questionnaire(self, condition: str, outcome: Mapping[str, Any]) -> dict[str, int]:

@@ -34,10 +34,17 @@ from study.protocol_schema import Context
 
 __all__ = ["check_across_tables"]
 
-_LIMITED = (("max_linear", "m/s"), ("max_angular", "rad/s"), ("max_linear_accel", "m/s^2"), ("max_angular_accel", "rad/s^2"))
+_LIMITED = (
+    ("max_linear", "m/s"),
+    ("max_angular", "rad/s"),
+    ("max_linear_accel", "m/s^2"),
+    ("max_angular_accel", "rad/s^2"),
+)
 
 
-def _conditions_within_robot(raw: Mapping[str, Any], configs: Mapping[str, Any], robot: BaseParams, ctx: Context) -> None:
+def _conditions_within_robot(
+    raw: Mapping[str, Any], configs: Mapping[str, Any], robot: BaseParams, ctx: Context
+) -> None:
     limits = STRETCH3_LIMITS
     for name in configs:
         table = raw["conditions"][name]

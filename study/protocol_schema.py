@@ -213,7 +213,9 @@ def _simple(expected: str, ok: Callable[[Any], bool], convert: Callable[[Any], A
 
 def number(*, minimum: float = 0.0, strict: bool = True, maximum: float | None = None, unit: str = "") -> Check:
     """A finite number ``> minimum`` (``>=`` when not ``strict``), at most ``maximum``; stored as float."""
-    expected = f"a number {'>' if strict else '>='} {minimum:g}" + (f" and <= {maximum:g}" if maximum is not None else "")
+    expected = f"a number {'>' if strict else '>='} {minimum:g}" + (
+        f" and <= {maximum:g}" if maximum is not None else ""
+    )
     expected += f" ({unit})" if unit else ""
 
     def ok(v: Any) -> bool:

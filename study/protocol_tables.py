@@ -261,7 +261,9 @@ class QuestionnaireSpec(Table):
     """
 
     scale: tuple[int, int] = toml_key(_scale())
-    items: tuple[QuestionnaireItem, ...] = toml_key(tables(QuestionnaireItem, what="{key, label, text, inverted} tables"))
+    items: tuple[QuestionnaireItem, ...] = toml_key(
+        tables(QuestionnaireItem, what="{key, label, text, inverted} tables")
+    )
     instructions: str = toml_key(string(), "Please rate the control method you just used.")
     anchors: tuple[str, str] = toml_key(_two_strings(), ("Very low", "Very high"))
     step: int = toml_key(integer(minimum=1, maximum=1000), 1)
@@ -308,7 +310,12 @@ class QuestionnaireSpec(Table):
             if k not in ratings:
                 raise RatingError(f"rating for {k!r} is missing: expected {expected}")
             value = ratings[k]
-            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi or (value - lo) % self.step:
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int)
+                or not lo <= value <= hi
+                or (value - lo) % self.step
+            ):
                 raise RatingError(f"rating {k}={value!r} is out of range: expected {expected}")
             out[k] = int(value)
         return out
@@ -361,7 +368,9 @@ class ParticipantField(Table):
 class ParticipantsSpec(Table):
     """``[participants]`` (optional): the fields asked at registration (``participants.tsv`` columns)."""
 
-    fields: tuple[ParticipantField, ...] = toml_key(tables(ParticipantField, what="{key, description, levels} tables"), ())
+    fields: tuple[ParticipantField, ...] = toml_key(
+        tables(ParticipantField, what="{key, description, levels} tables"), ()
+    )
 
     def cross_checks(self) -> Iterator[tuple[str, Any, str]]:
         keys = [f.key for f in self.fields]
@@ -383,7 +392,11 @@ class SafetySpec(Table):
 
     def cross_checks(self) -> Iterator[tuple[str, Any, str]]:
         if self.odometry_startup_s < self.odometry_timeout_s:
-            yield "odometry_startup_s", self.odometry_startup_s, f"at least odometry_timeout_s ({self.odometry_timeout_s:g} s)"
+            yield (
+                "odometry_startup_s",
+                self.odometry_startup_s,
+                f"at least odometry_timeout_s ({self.odometry_timeout_s:g} s)",
+            )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

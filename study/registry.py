@@ -166,7 +166,9 @@ class StudyFolder:
         """``participants.tsv`` (atomic), and its sidecar ``participants.json`` if missing."""
         write_participants(self.layout.participants, rows, [f.key for f in self.protocol.participant_fields])
         if not self.layout.participants_sidecar.exists():
-            atomic_write(self.layout.participants_sidecar, json.dumps(participants_sidecar(self.protocol), indent=2) + "\n")
+            atomic_write(
+                self.layout.participants_sidecar, json.dumps(participants_sidecar(self.protocol), indent=2) + "\n"
+            )
 
     @classmethod
     def open(cls, root: str | Path) -> StudyFolder:

@@ -209,7 +209,9 @@ class Session:
         m.state = target.value
         self.save()
         if self._sink is not None:
-            self._sink("state", **{"from": before, "to": target.value, "event": event, "condition": m.current, **fields})
+            self._sink(
+                "state", **{"from": before, "to": target.value, "event": event, "condition": m.current, **fields}
+            )
         return target
 
     def save(self) -> None:

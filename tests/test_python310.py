@@ -37,7 +37,11 @@ def python311_uses(source: str) -> list[tuple[int, str]]:
     found: list[tuple[int, str]] = []
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
-            found += [(node.lineno, f"import {a.name}") for a in node.names if a.name in NEW_IN_311 and NEW_IN_311[a.name] is None]
+            found += [
+                (node.lineno, f"import {a.name}")
+                for a in node.names
+                if a.name in NEW_IN_311 and NEW_IN_311[a.name] is None
+            ]
         elif isinstance(node, ast.ImportFrom) and node.module in NEW_IN_311:
             names = NEW_IN_311[node.module]
             found += [

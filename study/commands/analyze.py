@@ -9,7 +9,9 @@ HELP = "analyse a study folder: statistics, task metrics, plots and a self-conta
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("data_dir", type=Path, metavar="DATA_DIR", help="the study folder (holds dataset_description.json)")
+    parser.add_argument(
+        "data_dir", type=Path, metavar="DATA_DIR", help="the study folder (holds dataset_description.json)"
+    )
     parser.add_argument(
         "--out", type=Path, default=None, metavar="DIR",
         help="where to write the report (default: DATA_DIR/derivatives/report)",

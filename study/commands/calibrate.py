@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from study.protocol import load_protocol
     from study.registry import StudyFolder
     from study.run_mode import default_out, run_mode
-    from study.runner import run_participant
+    from study.runner import Environment, run_participant
     from study.session import State
     from study.storage import validate_participant_id
 
@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         from study.participant_sim import SimulatedParticipant
         from study.sim_env import SimEnvironment
 
-        env = SimEnvironment(protocol, SimulatedParticipant(row.order_index, args.seed), dry_run=True)
+        env: Environment = SimEnvironment(protocol, SimulatedParticipant(row.order_index, args.seed), dry_run=True)
     else:
         from study.live_env import LiveEnvironment
 

@@ -7,9 +7,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from rich.console import Console
     from rich.table import Table
 
-    from analysis.evaluation import EvaluationResult
+    from analysis.evaluation import EvaluationResult, Participants
 
 HELP = "compare CK-SVM with the baselines (the paper's Table I and confusion matrices)"
 
@@ -72,72 +73,28 @@ def _positive(name: str, value: int) -> int:
 
 def run(args: argparse.Namespace) -> int:
     import dataclasses
-    import importlib.util
     import json
     import time
-    import warnings
 
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-    from sklearn.exceptions import ConvergenceWarning
 
-    from analysis.evaluation import evaluate_participants, load_calibration_sets, splittable
     from analysis.evaluation_report import write_report
-    from interfaces.tactile.factory import methods as known_methods
-    from interfaces.tactile.skin import DEFAULT_SKIN, grip_dataset, paper_dataset
-    from study.errors import UsageError
+    from interfaces.tactile.skin import DEFAULT_SKIN
 
     preset = QUICK if args.quick else FULL
     n_participants = _positive(
         "participants", preset["participants"] if args.participants is None else args.participants
     )
     seeds = list(range(_positive("seeds", preset["seeds"] if args.seeds is None else args.seeds)))
-    methods = list(args.methods or DEFAULT_METHODS)
     out = Console()
     if not out.is_terminal:  # a pipe or a file: room for the whole table
         out = Console(width=160)
-    if args.methods is None and importlib.util.find_spec("torch") is None:
-        methods = [m for m in methods if not m.startswith("cnn")]
-        out.print('torch is not installed: skipping cnn and cnn-circular (pip install "tacnav[cnn]")', markup=False)
-    unknown = [m for m in methods if m not in known_methods()]
-    if unknown:
-        raise UsageError(f"unknown method(s) {unknown!r}; expected some of {', '.join(known_methods())}")
-    names = list(SYNTHETIC_DATASETS if args.datasets is None else args.datasets)
-    jobs = []  # (dataset, kind, participants)
-    for name in names:
-        make = paper_dataset if name == "simulated" else grip_dataset
-        jobs.append((name, "synthetic", {f"sim-{i:02d}": make(i) for i in range(1, n_participants + 1)}))
-    excluded: dict[str, str] = {}
-    if args.data is not None:
-        recorded = load_calibration_sets(args.data)
-        kept, excluded = splittable(recorded.participants)
-        for pid, reason in excluded.items():
-            out.print(f"{args.data}: {pid} not evaluated: {reason}", markup=False, soft_wrap=True)
-        if kept:
-            jobs.append((f"recorded:{recorded.source.resolve().name}", recorded.kind, kept))
-        elif not jobs:
-            raise ValueError(f"nothing to evaluate: no participant of {args.data} has enough calibration "
-                             f"windows for the split ({len(excluded)} left out, see above)")
-    if not jobs:
-        raise UsageError("nothing to evaluate: give --datasets simulated/grip or --data DIR")
+    methods = _methods(args, out)
+    jobs, excluded = _jobs(args, n_participants, out)
 
     started = time.perf_counter()
     total = sum(len(p) * len(seeds) * len(methods) for _, _, p in jobs)
-    result: EvaluationResult | None = None
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=Console(stderr=True)) as progress:
-        task = progress.add_task("evaluate", total=total)
-
-        def advance(dataset: str, method: str, pid: str, seed: int) -> None:
-            progress.update(task, advance=1, description=f"{dataset} {method} {pid} seed {seed}")
-
-        for dataset, kind, participants in jobs:
-            with warnings.catch_warnings():  # L-BFGS stopping at max_iter inside the MLP's search is expected
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                part = evaluate_participants(participants, methods, seeds, dataset=dataset, kind=kind,
-                                             progress=advance)
-            result = part if result is None else result + part
-    assert result is not None
+    result = _evaluate(jobs, methods, seeds, total)
     elapsed = time.perf_counter() - started
     notes = [f"{pid} of {args.data} not evaluated: {reason}" for pid, reason in excluded.items()]
     written = write_report(result, args.out, notes=notes)
@@ -156,6 +113,82 @@ def run(args: argparse.Namespace) -> int:
               f"{n_conf} confusion matrices (PNG + CSV) and evaluation-settings.json in {args.out}/",
               soft_wrap=True)
     return 0
+
+
+def _methods(args: argparse.Namespace, out: Console) -> list[str]:
+    """The factory names to evaluate: ``--methods`` or the default, without the CNNs when torch is missing."""
+    import importlib.util
+
+    from interfaces.tactile.factory import methods as known_methods
+    from study.errors import UsageError
+
+    methods = list(args.methods or DEFAULT_METHODS)
+    if args.methods is None and importlib.util.find_spec("torch") is None:
+        methods = [m for m in methods if not m.startswith("cnn")]
+        out.print('torch is not installed: skipping cnn and cnn-circular (pip install "tacnav[cnn]")', markup=False)
+    unknown = [m for m in methods if m not in known_methods()]
+    if unknown:
+        raise UsageError(f"unknown method(s) {unknown!r}; expected some of {', '.join(known_methods())}")
+    return methods
+
+
+def _jobs(
+    args: argparse.Namespace, n_participants: int, out: Console
+) -> tuple[list[tuple[str, str, Participants]], dict[str, str]]:
+    """The (dataset, kind, participants) to evaluate, and the recorded participants left out with why."""
+    from analysis.evaluation import load_calibration_sets, splittable
+    from interfaces.tactile.skin import grip_dataset, paper_dataset
+    from study.errors import UsageError
+
+    names = list(SYNTHETIC_DATASETS if args.datasets is None else args.datasets)
+    jobs: list[tuple[str, str, Participants]] = []  # (dataset, kind, participants)
+    for name in names:
+        make = paper_dataset if name == "simulated" else grip_dataset
+        jobs.append((name, "synthetic", {f"sim-{i:02d}": make(i) for i in range(1, n_participants + 1)}))
+    excluded: dict[str, str] = {}
+    if args.data is not None:
+        recorded = load_calibration_sets(args.data)
+        kept, excluded = splittable(recorded.participants)
+        for pid, reason in excluded.items():
+            out.print(f"{args.data}: {pid} not evaluated: {reason}", markup=False, soft_wrap=True)
+        if kept:
+            jobs.append((f"recorded:{recorded.source.resolve().name}", recorded.kind, kept))
+        elif not jobs:
+            raise ValueError(f"nothing to evaluate: no participant of {args.data} has enough calibration "
+                             f"windows for the split ({len(excluded)} left out, see above)")
+    if not jobs:
+        raise UsageError("nothing to evaluate: give --datasets simulated/grip or --data DIR")
+    return jobs, excluded
+
+
+def _evaluate(
+    jobs: list[tuple[str, str, Participants]], methods: list[str], seeds: list[int], total: int
+) -> EvaluationResult:
+    """Every method on every job's participants and seeds, with a progress bar of ``total`` fits on stderr."""
+    import warnings
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from sklearn.exceptions import ConvergenceWarning
+
+    from analysis.evaluation import evaluate_participants
+
+    result: EvaluationResult | None = None
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=Console(stderr=True)) as progress:
+        task = progress.add_task("evaluate", total=total)
+
+        def advance(dataset: str, method: str, pid: str, seed: int) -> None:
+            progress.update(task, advance=1, description=f"{dataset} {method} {pid} seed {seed}")
+
+        for dataset, kind, participants in jobs:
+            with warnings.catch_warnings():  # L-BFGS stopping at max_iter inside the MLP's search is expected
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                part = evaluate_participants(participants, methods, seeds, dataset=dataset, kind=kind,
+                                             progress=advance)
+            result = part if result is None else result + part
+    assert result is not None
+    return result
 
 
 def _table(result: EvaluationResult, methods: list[str], rows: list[tuple[str, str, int]]) -> Table:

@@ -15,7 +15,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                           "them out by default, and their Latin-square row goes to the next "
                                           "registration.")
     withdraw.add_argument("participant", metavar="ID", help="the participant's ID, e.g. P03")
-    withdraw.add_argument("--reason", required=True, help="why (kept in the participant's folder, not in participants.tsv)")
+    withdraw.add_argument(
+        "--reason", required=True, help="why (kept in the participant's folder, not in participants.tsv)"
+    )
     withdraw.add_argument("--study", type=Path, default=Path("."), metavar="DIR",
                           help="the study folder (default: the current folder)")
 

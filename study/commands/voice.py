@@ -78,7 +78,9 @@ def _enrol(args: argparse.Namespace) -> int:
     save_voice_enrolment(enrolment, args.out)
     pairs = ", ".join(" / ".join(sorted(c.value for c in pair)) for pair in sorted(
         enrolment.confusable, key=lambda p: sorted(c.value for c in p))) or "none"
-    templates = f"{sum(map(len, enrolment.templates.values()))} takes as templates" if enrolment.templates else "no templates"
+    templates = (
+        f"{sum(map(len, enrolment.templates.values()))} takes as templates" if enrolment.templates else "no templates"
+    )
     print(f"moving commands accepted at confidence >= {enrolment.min_confidence_move:.1f}; "
           f"confusable: {pairs}; {templates}; wrote {args.out}")
     return 0

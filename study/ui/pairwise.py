@@ -77,7 +77,9 @@ class PairwiseState:
         """The choices in the order shown, once every pair is answered."""
         if not self.done:
             return None
-        return [PairChoice(i + 1, a, b, str(c)) for i, ((a, b), c) in enumerate(zip(self.pairs, self.choices, strict=True))]
+        return [
+            PairChoice(i + 1, a, b, str(c)) for i, ((a, b), c) in enumerate(zip(self.pairs, self.choices, strict=True))
+        ]
 
     def choose(self, side: int) -> None:
         """Pick side 0 (left, first) or 1 (right, second) of the current pair and go to the next."""

@@ -270,7 +270,9 @@ class QuestionnaireWindow(AnswerScreen):
             label = draw.font(int(base * 1.2)).render(item.label, True, draw.ACCENT)
             surface.blit(label, (text_rect.x, text_rect.y))
             x = text_rect.x + label.get_width() + base
-            draw.draw_text(surface, item.text, (x, text_rect.y + base // 5), base, width=text_rect.w - (x - text_rect.x))
+            draw.draw_text(
+                surface, item.text, (x, text_rect.y + base // 5), base, width=text_rect.w - (x - text_rect.x)
+            )
             self._draw_values(surface, page, index, first, base)
             if item.anchors is not None:  # this item's own words at the ends of its scale
                 strips = page["targets"][first : first + len(self.state.values)]

@@ -75,8 +75,9 @@ def parse_items(
         anchors = item.get("anchors")
         if anchors is not None and (len(anchors) != 2 or not all(isinstance(a, str) for a in anchors)):
             raise ProtocolError(f"questionnaire item {n} anchors {anchors!r}: expected two strings [low end, high end]")
+        key, label, text = (str(v) for v in fields)
         parsed.append(QuestionnaireItem(
-            *fields, inverted=bool(item.get("inverted", False)),
+            key, label, text, inverted=bool(item.get("inverted", False)),
             anchors=None if anchors is None else (str(anchors[0]), str(anchors[1])),
             definition=str(item.get("definition", "")),
         ))
@@ -302,45 +303,60 @@ def layout(state: QuestionnaireState, size: tuple[int, int]) -> dict[str, Any]:
     width, height = size
     margin = width // 20
     inner = width - 2 * margin
-    n_values = len(state.values)
-    gap = max(4, inner // (n_values * 12))
-    targets: list[Target] = []
-    rows: list[tuple[int, Rect, int]] = []
-    nav_h = height // 10
-    nav_y = height - margin // 2 - nav_h
-    nav_w = width // 4
+    gap = max(4, inner // (len(state.values) * 12))
     if state.control == "slider":
         gap = 0  # a scale line: touching strips, one per rating, centred on its tick
-    if state.one_at_a_time:
-        base = height // 18
-        text_rect = Rect(margin, int(height * 0.13), inner, int(height * 0.36))
-        buttons_y = int(height * (0.57 if state.control == "slider" else 0.52))  # room for a definition above
+    nav_h = height // 10
+    nav = Rect(0, height - margin // 2 - nav_h, width // 4, nav_h)  # y and size of the navigation buttons
+    page = _one_item_page if state.one_at_a_time else _all_items_page
+    return page(state, size, margin, gap, nav)
+
+
+def _one_item_page(state: QuestionnaireState, size: tuple[int, int], margin: int, gap: int,
+                   nav: Rect) -> dict[str, Any]:
+    """:func:`layout` of the page with the current item alone, back and next (or submit) below."""
+    width, height = size
+    inner = width - 2 * margin
+    base = height // 18
+    targets: list[Target] = []
+    text_rect = Rect(margin, int(height * 0.13), inner, int(height * 0.36))
+    buttons_y = int(height * (0.57 if state.control == "slider" else 0.52))  # room for a definition above
+    for value, rect in zip(
+        state.values, layout_row(margin, buttons_y, inner, height // 7, len(state.values), gap), strict=True
+    ):
+        targets.append(Target(rect, Action("rate", state.current, value)))
+    rows = [(state.current, text_rect, 0)]
+    if state.current > 0:
+        targets.append(Target(Rect(margin, nav.y, nav.w, nav.h), Action("back")))
+    kind = "submit" if state.is_last else "next"
+    targets.append(Target(Rect(width - margin - nav.w, nav.y, nav.w, nav.h), Action(kind)))
+    message = Rect(margin, buttons_y + height // 7 + height // 12, inner, height // 12)
+    return {"targets": targets, "rows": rows, "message": message, "font": base}
+
+
+def _all_items_page(state: QuestionnaireState, size: tuple[int, int], margin: int, gap: int,
+                    nav: Rect) -> dict[str, Any]:
+    """:func:`layout` of the page with every item in a row of its own and one submit button."""
+    width, height = size
+    inner = width - 2 * margin
+    targets: list[Target] = []
+    rows: list[tuple[int, Rect, int]] = []
+    top = int(height * 0.12)
+    row_h = (nav.y - top - height // 14) // len(state.items)
+    base = max(12, min(height // 26, row_h // 4))
+    for index in range(len(state.items)):
+        y = top + index * row_h
+        text_rect = Rect(margin, y, inner, row_h // 2)
+        targets.append(Target(text_rect, Action("select", index)))
         first = len(targets)
-        for value, rect in zip(state.values, layout_row(margin, buttons_y, inner, height // 7, n_values, gap), strict=True):
-            targets.append(Target(rect, Action("rate", state.current, value)))
-        rows.append((state.current, text_rect, first))
-        if state.current > 0:
-            targets.append(Target(Rect(margin, nav_y, nav_w, nav_h), Action("back")))
-        kind = "submit" if state.is_last else "next"
-        targets.append(Target(Rect(width - margin - nav_w, nav_y, nav_w, nav_h), Action(kind)))
-        message = Rect(margin, buttons_y + height // 7 + height // 12, inner, height // 12)
-    else:
-        top = int(height * 0.12)
-        row_h = (nav_y - top - height // 14) // len(state.items)
-        base = max(12, min(height // 26, row_h // 4))
-        for index in range(len(state.items)):
-            y = top + index * row_h
-            text_rect = Rect(margin, y, inner, row_h // 2)
-            targets.append(Target(text_rect, Action("select", index)))
-            first = len(targets)
-            button_h = int(row_h * 0.42)
-            for value, rect in zip(
-                state.values, layout_row(margin, y + row_h // 2, inner, button_h, n_values, gap), strict=True
-            ):
-                targets.append(Target(rect, Action("rate", index, value)))
-            rows.append((index, text_rect, first))
-        targets.append(Target(Rect(width - margin - nav_w, nav_y, nav_w, nav_h), Action("submit")))
-        message = Rect(margin, nav_y - height // 14, inner, height // 16)
+        button_h = int(row_h * 0.42)
+        for value, rect in zip(
+            state.values, layout_row(margin, y + row_h // 2, inner, button_h, len(state.values), gap), strict=True
+        ):
+            targets.append(Target(rect, Action("rate", index, value)))
+        rows.append((index, text_rect, first))
+    targets.append(Target(Rect(width - margin - nav.w, nav.y, nav.w, nav.h), Action("submit")))
+    message = Rect(margin, nav.y - height // 14, inner, height // 16)
     return {"targets": targets, "rows": rows, "message": message, "font": base}
 
 
@@ -350,6 +366,61 @@ def hit(targets: Sequence[Target], x: float, y: float) -> Action | None:
         if target.rect.contains(x, y):
             return target.action
     return None
+
+
+def _ratings_reader(path: Path) -> csv.DictReader[str]:
+    """The rows of a typed-in ratings file, its columns lower-cased; refuses a file without 'item' and 'value'."""
+    text = path.read_text(encoding="utf-8-sig")
+    try:
+        dialect: Any = csv.Sniffer().sniff(text.splitlines()[0] if text else "", delimiters=",\t;")
+    except csv.Error:
+        dialect = csv.excel
+    reader = csv.DictReader(text.splitlines(), dialect=dialect)
+    columns = [c.strip().lower() for c in reader.fieldnames or []]
+    if "item" not in columns or "value" not in columns:
+        raise RatingError(
+            f"ratings file {str(path)!r} has columns {reader.fieldnames!r}; expected a header with 'item' and 'value'"
+        )
+    reader.fieldnames = columns
+    return reader
+
+
+def _read_ratings(path: Path, keys: Sequence[str], scale: tuple[int, int], step: int, expected: str) -> dict[str, int]:
+    """The ratings in the file's row order, checked row by row: item ``keys`` only, each once, valid values."""
+    reader = _ratings_reader(path)
+    found: dict[str, int] = {}
+    first_row: dict[str, int] = {}
+    for record in reader:
+        row = reader.line_num
+        key = (record.get("item") or "").strip().lower()
+        raw = (record.get("value") or "").strip()
+        if not key and not raw:
+            continue  # blank line
+        where = f"ratings file {str(path)!r} row {row}"
+        if key not in keys:
+            names = ", ".join(repr(k) for k in keys)
+            raise RatingError(f"{where}: unknown item {key!r}; expected one of {names}")
+        if key in found:
+            raise RatingError(
+                f"{where}: item {key!r} appears again (first in row {first_row[key]}); expected each item once"
+            )
+        found[key] = _rating_value(raw, key, where, scale, step, expected)
+        first_row[key] = row
+    return found
+
+
+def _rating_value(raw: str, key: str, where: str, scale: tuple[int, int], step: int, expected: str) -> int:
+    """The rating ``raw`` of item ``key`` as an int on ``scale`` (low, high) in steps of ``step``; else RatingError."""
+    low, high = scale
+    if not raw:
+        raise RatingError(f"{where}: value for {key!r} is missing; expected {expected}")
+    try:
+        value = int(raw)
+    except ValueError as exc:
+        raise RatingError(f"{where}: value {raw!r} for {key!r} is not {expected}") from exc
+    if not low <= value <= high or (value - low) % step:
+        raise RatingError(f"{where}: value {value!r} for {key!r} is out of range; expected {expected}")
+    return value
 
 
 def import_ratings_csv(
@@ -398,44 +469,7 @@ def import_ratings_csv(
     keys = [item.key for item in parsed]
     expected = f"an integer in {low}..{high}" + (f" in steps of {step}" if step > 1 else "")
     path = Path(path)
-    text = path.read_text(encoding="utf-8-sig")
-    try:
-        dialect: Any = csv.Sniffer().sniff(text.splitlines()[0] if text else "", delimiters=",\t;")
-    except csv.Error:
-        dialect = csv.excel
-    reader = csv.DictReader(text.splitlines(), dialect=dialect)
-    columns = [c.strip().lower() for c in reader.fieldnames or []]
-    if "item" not in columns or "value" not in columns:
-        raise RatingError(
-            f"ratings file {str(path)!r} has columns {reader.fieldnames!r}; expected a header with 'item' and 'value'"
-        )
-    reader.fieldnames = columns
-    found: dict[str, int] = {}
-    first_row: dict[str, int] = {}
-    for record in reader:
-        row = reader.line_num
-        key = (record.get("item") or "").strip().lower()
-        raw = (record.get("value") or "").strip()
-        if not key and not raw:
-            continue  # blank line
-        where = f"ratings file {str(path)!r} row {row}"
-        if key not in keys:
-            names = ", ".join(repr(k) for k in keys)
-            raise RatingError(f"{where}: unknown item {key!r}; expected one of {names}")
-        if key in found:
-            raise RatingError(
-                f"{where}: item {key!r} appears again (first in row {first_row[key]}); expected each item once"
-            )
-        if not raw:
-            raise RatingError(f"{where}: value for {key!r} is missing; expected {expected}")
-        try:
-            value = int(raw)
-        except ValueError as exc:
-            raise RatingError(f"{where}: value {raw!r} for {key!r} is not {expected}") from exc
-        if not low <= value <= high or (value - low) % step:
-            raise RatingError(f"{where}: value {value!r} for {key!r} is out of range; expected {expected}")
-        found[key] = value
-        first_row[key] = row
+    found = _read_ratings(path, keys, (low, high), step, expected)
     missing = [k for k in keys if k not in found]
     if missing:
         names = ", ".join(repr(k) for k in missing)

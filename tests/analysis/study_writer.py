@@ -131,7 +131,9 @@ def write_calibration(study: StudyFolder, pid: str, index: int, per_intent: int)
     atomic_write(paths["report"], json.dumps(report, indent=2) + "\n")
 
 
-def _samples(plan: RunPlan, timeout_s: float) -> tuple[list[tuple[float, float, float, float, float]], dict[str, float]]:
+def _samples(
+    plan: RunPlan, timeout_s: float
+) -> tuple[list[tuple[float, float, float, float, float]], dict[str, float]]:
     """Odometry samples (t, x, y, yaw, v) and phase times of a run, cut where it ended."""
     samples, phases = simulate(RunSpec(speed=plan.speed, pause_s=plan.pause_s))
     samples = samples[:-1:THIN] + samples[-1:]

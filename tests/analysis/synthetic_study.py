@@ -269,7 +269,9 @@ def write_study(root: Path, *, simulated: bool = True, runs: dict | None = None,
         lines.append(f"{pid}\t{index}\t{ORDERS[index]}\t{str(simulated).lower()}")
         sub = root / pid
         write_calibration(sub / "calib", pid, index, simulated)
-        (sub / f"{pid}_events.jsonl").write_text(_event(0.0, "state", **{"from": "idle", "to": "calibrating", "event": "begin"}) + "\n")
+        (sub / f"{pid}_events.jsonl").write_text(
+            _event(0.0, "state", **{"from": "idle", "to": "calibrating", "event": "begin"}) + "\n"
+        )
         for condition in CONDITIONS:
             write_run(sub / f"cond-{condition}", pid, condition, runs.get((pid, condition), RunSpec()), simulated,
                       clock_offset_ns)

@@ -6,10 +6,10 @@ import json
 import shutil
 
 import pytest
+from synthetic_study import DT, RUNS, mark_withdrawn, simulate
 
 from analysis.bags import read_bag
 from analysis.loading import StudyDataError, load_study, read_events
-from synthetic_study import DT, RUNS, mark_withdrawn, simulate
 
 
 def test_loads_the_fixture(study_dir):
@@ -71,7 +71,9 @@ def test_not_a_folder(tmp_path):
 def test_bad_rating_value_names_file_and_value(fresh_study):
     path = fresh_study / "sub-P03" / "cond-tactile" / "sub-P03_cond-tactile_ratings.tsv"
     path.write_text(path.read_text().replace("\tmental\t2\t", "\tmental\t11\t"))
-    with pytest.raises(StudyDataError, match=r"sub-P03_cond-tactile_ratings\.tsv: value '11' is not an integer in 1\.\.10"):
+    with pytest.raises(
+        StudyDataError, match=r"sub-P03_cond-tactile_ratings\.tsv: value '11' is not an integer in 1\.\.10"
+    ):
         load_study(fresh_study)
 
 

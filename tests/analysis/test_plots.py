@@ -103,7 +103,8 @@ def test_confusion_matrix_plot():
 
 
 def test_ordered_conditions():
-    assert plots.ordered_conditions(["tactile", "joystick", "walker", "voice"]) == ["voice", "joystick", "tactile", "walker"]
+    ordered = plots.ordered_conditions(["tactile", "joystick", "walker", "voice"])
+    assert ordered == ["voice", "joystick", "tactile", "walker"]
 
 
 def test_plots_never_use_pyplot():

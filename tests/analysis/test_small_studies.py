@@ -78,7 +78,7 @@ def check_report(path: Path, n_participants: int) -> None:
     """The report is whole, parses, and its statistics are finite or marked not computable."""
     text = path.read_text(encoding="utf-8")
     document = html5lib.HTMLParser(strict=True, namespaceHTMLElements=False).parse(text)
-    headings = ["".join(h.itertext()) for h in document.iter("h2")] + ["".join(h.itertext()) for h in document.iter("h3")]
+    headings = ["".join(h.itertext()) for tag in ("h2", "h3") for h in document.iter(tag)]
     for section in ("Questionnaire ratings", "Task metrics", "Trajectories", "Intent classification", "Provenance"):
         assert section in headings, section
     assert f"<strong>{n_participants}</strong> in participants.tsv" in text
@@ -116,7 +116,9 @@ def check_report(path: Path, n_participants: int) -> None:
 @given(plans=st.lists(participant_plans(), min_size=1, max_size=7))
 @example(plans=[_complete()])  # one participant, every answer the same: nothing computable
 @example(plans=[_complete(), ParticipantPlan((RunPlan(ratings=None), RunPlan("killed"), None))])
-def test_any_small_study_gets_a_whole_report(plans: list[ParticipantPlan], tmp_path_factory: pytest.TempPathFactory) -> None:
+def test_any_small_study_gets_a_whole_report(
+    plans: list[ParticipantPlan], tmp_path_factory: pytest.TempPathFactory
+) -> None:
     root = write_study(tmp_path_factory.mktemp("small") / "study", plans)
     report = build_report(root, root / "derivatives" / "report", evaluate=False)
     check_report(report, len(plans))
@@ -136,7 +138,9 @@ def test_one_participant_report_says_why_no_test_is_computed(tmp_path: Path) -> 
     assert ("<strong>No Friedman test can be computed</strong>: 7 of 7: 1 participant with a value in every "
             "condition (at least 2 needed)") in text
     # mental and so raw TLX vary across conditions (one non-zero difference per pair); the rest is tied
-    assert "6 of 21: 1 pair with a non-zero difference, of 1 (at least 2 needed); 15 of 21: the only pair is tied" in text
+    assert (
+        "6 of 21: 1 pair with a non-zero difference, of 1 (at least 2 needed); 15 of 21: the only pair is tied" in text
+    )
     assert "5.00 (n=1, no SD)" in text
     friedman = pd.read_csv(tmp_path / "report" / "tables" / "ratings_friedman.csv")
     assert friedman["p_exact"].isna().all() and friedman["note"].str.startswith(NOT_COMPUTABLE).all()

@@ -22,7 +22,9 @@ def test_one_row_per_run_from_the_bags(metrics):
     assert set(metrics["end_reason"]) == {"returned"}
 
 
-@pytest.mark.parametrize("key", [("sub-P01", "voice"), ("sub-P02", "joystick"), ("sub-P04", "tactile"), ("sub-P03", "tactile")])
+@pytest.mark.parametrize(
+    "key", [("sub-P01", "voice"), ("sub-P02", "joystick"), ("sub-P04", "tactile"), ("sub-P03", "tactile")]
+)
 def test_times_and_path_length(metrics, key):
     spec = RUNS.get(key, RunSpec())
     _, phases = simulate(spec)

@@ -80,7 +80,10 @@ def test_tlx_items_default_to_the_standard_names_and_follow_the_protocol() -> No
     ("pairs", "match"),
     [
         (list(itertools.combinations(SUBSCALES, 2))[:-1], r"14 pairwise comparisons; expected each of the 15 pairs"),
-        (list(itertools.combinations(SUBSCALES, 2))[:-1] + [("mental", "physical")], r"missing: \['effort/frustration'\]"),
+        (
+            list(itertools.combinations(SUBSCALES, 2))[:-1] + [("mental", "physical")],
+            r"missing: \['effort/frustration'\]",
+        ),
     ],
 )
 def test_incomplete_or_repeated_comparisons_are_refused(pairs, match) -> None:

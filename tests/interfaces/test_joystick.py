@@ -138,7 +138,9 @@ def test_no_joystick_is_a_clear_error() -> None:
 def test_wrong_device_name_lists_what_was_found() -> None:
     with VirtualJoystick(n_axes=2, n_buttons=0):
         config = JoystickConfig(device="Logitech")
-        with pytest.raises(JoystickError, match=r"no joystick matches device = 'Logitech'; found 0: 'Virtual Controller'"):
+        with pytest.raises(
+            JoystickError, match=r"no joystick matches device = 'Logitech'; found 0: 'Virtual Controller'"
+        ):
             JoystickController(config).start()
         with pytest.raises(JoystickError, match=r"has 2 axes; the protocol uses axis 3"):
             JoystickController(JoystickConfig(axis_linear=3)).start()

@@ -42,7 +42,9 @@ def test_attach_set_axes_buttons_and_detach() -> None:
         removed = [e for e in pygame.event.get(pygame.JOYDEVICEREMOVED) if e.instance_id == vj.instance_id]
         assert len(removed) == 1
         vj.detach()  # idempotent
-    assert vj.instance_id not in {pygame.joystick.Joystick(i).get_instance_id() for i in range(pygame.joystick.get_count())}
+    assert vj.instance_id not in {
+        pygame.joystick.Joystick(i).get_instance_id() for i in range(pygame.joystick.get_count())
+    }
 
 
 def test_bad_values_are_refused() -> None:

@@ -122,7 +122,10 @@ def test_log_times_are_ros_time_and_robot_stamps_are_kept(tmp_path: Path) -> Non
         r.write_odometry(86_400.10, OdometrySample(86_400.09, 1.1, 0.0, 0.0, 0.1, 0.0))  # simulated: no stamp
     ts = get_typestore(Stores.ROS2_HUMBLE)
     with next(bag.glob("*.mcap")).open("rb") as f:
-        got = [(m.log_time, m.publish_time, ts.deserialize_cdr(m.data, s.name)) for s, c, m in make_reader(f).iter_messages()]
+        got = [
+            (m.log_time, m.publish_time, ts.deserialize_cdr(m.data, s.name))
+            for s, c, m in make_reader(f).iter_messages()
+        ]
     (log1, pub1, first), (log2, _, second) = got
     assert log1 == pub1 == 1_765_000_000_050_000_000 and log2 == 1_765_000_000_100_000_000
     assert first.header.stamp.sec * 10**9 + first.header.stamp.nanosec == robot_stamp

@@ -107,7 +107,9 @@ def test_redo_one_intent_then_accept_and_save(spec, tmp_path: Path) -> None:  # 
     assert confusion.sum(axis=1).tolist() == np.bincount(result.y[test], minlength=5).tolist()
     assert report["accuracy"] == pytest.approx(np.trace(confusion) / 8)
     rows = confusion.sum(axis=1)
-    assert report["per_class_recall"] == pytest.approx([d / n if n else None for d, n in zip(np.diag(confusion), rows)])
+    assert report["per_class_recall"] == pytest.approx(
+        [d / n if n else None for d, n in zip(np.diag(confusion), rows, strict=True)]
+    )
     # Honestly held out: the accepted model's predictions on exactly those 8 windows give the confusion.
     predicted = result.model.predict(result.X[test])
     assert np.mean(predicted == result.y[test]) == pytest.approx(report["accuracy"])
@@ -166,7 +168,9 @@ def test_a_responsive_protocol_trains_the_responsive_model_from_the_stable_calls
     assert ours.split == "paper" and report["split"] == "grouped-cv" and report["n_windows"] == 40
     assert "test_indices" not in report and "n_train" not in report
     assert report["accuracy"] == pytest.approx(model.cv_accuracy_)
-    controller = TactileController(protocol.controller_config("tactile"), model, grip_threshold=report["grip_threshold"])
+    controller = TactileController(
+        protocol.controller_config("tactile"), model, grip_threshold=report["grip_threshold"]
+    )
     controller.start()
     steps = [controller.feed(f) for f in person.calibration_source(ours)]
     assert any(s is not None and s.emitted is not Intent.NEUTRAL for s in steps)

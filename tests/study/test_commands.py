@@ -93,8 +93,10 @@ def _sim_study_with(tmp_path: Path, *rows: tuple[str, bool]) -> Path:
 
     out = tmp_path / "out"
     study = StudyFolder.open_or_create(out, load_protocol(PILOT), simulated=True)
-    write_participants(study.layout.participants,
-                       [ParticipantRow(pid, i, ("voice", "joystick", "tactile"), sim) for i, (pid, sim) in enumerate(rows)])
+    write_participants(
+        study.layout.participants,
+        [ParticipantRow(pid, i, ("voice", "joystick", "tactile"), sim) for i, (pid, sim) in enumerate(rows)],
+    )
     for pid, _ in rows:
         (out / f"sub-{pid}").mkdir()
         (out / f"sub-{pid}" / "notes.txt").write_text("recorded")

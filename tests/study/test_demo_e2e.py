@@ -74,7 +74,9 @@ def test_counterbalancing(demo: Path) -> None:
     for r, order in zip(rows, orders, strict=True):  # conditions were run in that order
         starts = []
         for cond in order:
-            ev = read_events(demo / r["participant_id"] / f"cond-{cond}" / f"{r['participant_id']}_cond-{cond}_events.jsonl")
+            ev = read_events(
+                demo / r["participant_id"] / f"cond-{cond}" / f"{r['participant_id']}_cond-{cond}_events.jsonl"
+            )
             starts.append(ev[0]["t_wall"])
         assert starts == sorted(starts)
 

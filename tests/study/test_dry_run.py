@@ -45,7 +45,10 @@ def test_the_script_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     ("text", "message"),
     [
         ("[consle]\ndefault = []\n", r"x\.toml: unknown or malformed table \[consle\]; expected tables"),
-        ("[terminal]\nanswr = ''\n", r"x\.toml: unknown key 'answr' in \[terminal\]; expected \['answer', 'interview'\]"),
+        (
+            "[terminal]\nanswr = ''\n",
+            r"x\.toml: unknown key 'answr' in \[terminal\]; expected \['answer', 'interview'\]",
+        ),
         ("[console]\ndefault = [[1.0, 't', 2]]\n", r"\[console\] default: expected \[seconds >= 0, key name\]"),
         ("[console]\ndefault = [[-1.0, 't']]\n", r"\[console\] default: expected \[seconds >= 0, key name\]"),
         ("[console]\ndefault = [[1.0, 'spacebar']]\n", r"'spacebar' is not a pygame key name"),

@@ -55,8 +55,12 @@ tactile = [[14.0, "t"], [15.0, "b"], [16.0, "r"]]
 
 def short_protocol(tmp_path: Path) -> Path:
     text = (ROOT / "protocols" / "pilot.toml").read_text()
-    for old, new in (("samples_per_intent = 40", "samples_per_intent = 8"), ("countdown_s = 3.0", "countdown_s = 0.5"),
-                     ("rest_between_samples_s = 1.0", "rest_between_samples_s = 0.4"), ("cv_folds = 5 ", "cv_folds = 3 ")):
+    for old, new in (
+        ("samples_per_intent = 40", "samples_per_intent = 8"),
+        ("countdown_s = 3.0", "countdown_s = 0.5"),
+        ("rest_between_samples_s = 1.0", "rest_between_samples_s = 0.4"),
+        ("cv_folds = 5 ", "cv_folds = 3 "),
+    ):
         assert old in text, old
         text = text.replace(old, new)
     path = tmp_path / "dry-run.toml"

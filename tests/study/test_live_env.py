@@ -38,7 +38,12 @@ def test_console_keys_drive_a_live_joystick_trial(tmp_path: Path) -> None:
         rec.close()
     assert out.reason == "returned"
     events = read_events(tmp_path / "e.jsonl")
-    assert [e["name"] for e in events if e["kind"] == "phase"] == ["start", "reached_table", "picked_bottle", "returned"]
+    assert [e["name"] for e in events if e["kind"] == "phase"] == [
+        "start",
+        "reached_table",
+        "picked_bottle",
+        "returned",
+    ]
     assert any(e["kind"] == "safety" and e["reason"] == "estop" for e in events)
     assert [e["axes"] for e in events if e["kind"] == "input"][0] == [-1.0, 0.0]  # the stick, read with a window open
     assert (tmp_path / "console.png").stat().st_size > 1000

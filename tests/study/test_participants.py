@@ -12,11 +12,11 @@ import pytest
 
 from study.cli import main
 from study.errors import ParticipantError
+from study.participant_sim import SimulatedParticipant
 from study.protocol import ParticipantField, ParticipantsSpec, load_protocol
 from study.registry import StudyFolder
 from study.runner import run_participant
 from study.sim_env import SimEnvironment
-from study.participant_sim import SimulatedParticipant
 
 PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
 FIELDS = (
@@ -44,8 +44,16 @@ def test_fields_are_checked_written_and_described(study: StudyFolder) -> None:
     assert rows[0]["status"] == "active"
     sidecar = json.loads(study.layout.participants_sidecar.read_text())
     assert list(sidecar) == list(rows[0])  # every column described, in order
-    assert sidecar["age_band"]["Levels"] == {"18-29": "18-29", "30-44": "30-44", "45-64": "45-64", "65+": "65+", "n/a": "n/a"}
-    with pytest.raises(ParticipantError, match=r"handedness = 'both': expected one of \['left', 'right', 'ambidextrous', 'n/a'\]"):
+    assert sidecar["age_band"]["Levels"] == {
+        "18-29": "18-29",
+        "30-44": "30-44",
+        "45-64": "45-64",
+        "65+": "65+",
+        "n/a": "n/a",
+    }
+    with pytest.raises(
+        ParticipantError, match=r"handedness = 'both': expected one of \['left', 'right', 'ambidextrous', 'n/a'\]"
+    ):
         study.register("P02", simulated=True, info={"handedness": "both"})
     with pytest.raises(ParticipantError, match=r"field\(s\) \['shoe_size'\] are not in the protocol's"):
         study.register("P02", simulated=True, info={"shoe_size": "42"})
@@ -122,7 +130,9 @@ def test_info_from_the_command_line_and_the_terminal() -> None:
 
     info = participant_info(FIELDS, ["age_band=30-44"], ask=ask)
     assert info == {"age_band": "30-44", "handedness": "right", "notes": "n/a"}
-    assert asked[0] == "Dominant hand [left / right / ambidextrous / n/a]: " and asked[-1].startswith("Free text [text, or n/a]")
+    assert asked[0] == "Dominant hand [left / right / ambidextrous / n/a]: " and asked[-1].startswith(
+        "Free text [text, or n/a]"
+    )
     assert participant_info(FIELDS, [], ask=None) == {}  # not interactive: nothing asked, the study fills n/a
     with pytest.raises(ParticipantError, match=r"--info 'age_band:65\+': expected KEY=VALUE"):
         participant_info(FIELDS, ["age_band:65+"], ask=None)

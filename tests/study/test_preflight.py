@@ -234,7 +234,9 @@ def test_check_fails_while_the_robots_runstop_is_pressed(
     assert robot["figures"]["runstopped"] is True and "release the runstop" in robot["summary"]
 
 
-def test_check_fails_on_slow_odometry_and_no_navigation_mode(dds_domain: int, capsys: pytest.CaptureFixture[str]) -> None:
+def test_check_fails_on_slow_odometry_and_no_navigation_mode(
+    dds_domain: int, capsys: pytest.CaptureFixture[str]
+) -> None:
     """A faulty driver over real DDS: /odom at 5 Hz (the protocol expects 30) and no navigation-mode service."""
     pytest.importorskip("cyclonedds", reason="the dds link needs cyclonedds")
     from cyclonedds.core import Policy, Qos

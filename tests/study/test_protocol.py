@@ -122,7 +122,9 @@ def test_every_table_refuses_an_unknown_key_naming_the_nearest(
 
 def test_unknown_key_in_a_questionnaire_item_and_an_unknown_table(tmp_path: Path) -> None:
     bad = _edited(tmp_path, 'label = "Mental demand",', 'label = "Mental demand", inverse = true,')
-    with pytest.raises(ProtocolError, match=r"\[questionnaire\.items\[0\]\] has unknown key 'inverse' \(did you mean 'inverted'\?\)"):
+    with pytest.raises(
+        ProtocolError, match=r"\[questionnaire\.items\[0\]\] has unknown key 'inverse' \(did you mean 'inverted'\?\)"
+    ):
         load_protocol(bad)
     bad = _inserted(tmp_path, "[robot]", "[robots]\nx = 1")
     with pytest.raises(ProtocolError, match=r"unknown table \[robots\] \(did you mean 'robot'\?\)"):
@@ -139,15 +141,43 @@ def test_a_condition_table_not_in_the_study_is_refused(tmp_path: Path) -> None:
     ("old", "new", "message"),
     [
         ("control_rate_hz = 20.0", "control_rate_hz = 0", r"\[study\]\.control_rate_hz = 0: expected a number >= 1"),
-        ("samples_per_intent = 40", "samples_per_intent = 40.5", r"samples_per_intent = 40\.5: expected an integer >= 2"),
-        ("window_s = 1.0\nsample_rate_hz", 'window_s = "1"\nsample_rate_hz', r"\[calibration\]\.window_s = '1': expected a number"),
+        (
+            "samples_per_intent = 40",
+            "samples_per_intent = 40.5",
+            r"samples_per_intent = 40\.5: expected an integer >= 2",
+        ),
+        (
+            "window_s = 1.0\nsample_rate_hz",
+            'window_s = "1"\nsample_rate_hz',
+            r"\[calibration\]\.window_s = '1': expected a number",
+        ),
         ('returned = "r"', 'returned = " "', r"\[task\]\.phase_keys = .*not SPACE"),
-        ("inverted = true }", 'inverted = "yes" }', r"\[questionnaire\.items\[0\]\]\.inverted = 'yes': expected true or false"),
+        (
+            "inverted = true }",
+            'inverted = "yes" }',
+            r"\[questionnaire\.items\[0\]\]\.inverted = 'yes': expected true or false",
+        ),
         ("[0.2, 0.5, 0.8, 1.9]", "[0.8, 0.5, 0.2, 1.9]", r"\[room\]\.obstacles = .*x_min < x_max"),
-        ("start = [6.2, 1.0, 3.14159265]", "start = [9.2, 1.0, 3.14159265]", r"\[room\]\.start = \[9\.2, 1\.0\]: expected a point inside"),
-        ("odometry_timeout_s = 0.6", "odometry_timeout_s = -1", r"\[safety\]\.odometry_timeout_s = -1: expected a number > 0"),
-        ("footprint = [0.34, 0.33] ", 'footprint = [0.34, "wide"] ', r"\[robot\] footprint = \[0\.34, 'wide'\]: expected \[length, width\]"),
-        ("max_linear = 0.3              # m/s", 'max_linear = "fast"', r"\[robot\] max_linear = 'fast': expected a number"),
+        (
+            "start = [6.2, 1.0, 3.14159265]",
+            "start = [9.2, 1.0, 3.14159265]",
+            r"\[room\]\.start = \[9\.2, 1\.0\]: expected a point inside",
+        ),
+        (
+            "odometry_timeout_s = 0.6",
+            "odometry_timeout_s = -1",
+            r"\[safety\]\.odometry_timeout_s = -1: expected a number > 0",
+        ),
+        (
+            "footprint = [0.34, 0.33] ",
+            'footprint = [0.34, "wide"] ',
+            r"\[robot\] footprint = \[0\.34, 'wide'\]: expected \[length, width\]",
+        ),
+        (
+            "max_linear = 0.3              # m/s",
+            'max_linear = "fast"',
+            r"\[robot\] max_linear = 'fast': expected a number",
+        ),
     ],
 )
 def test_types_and_ranges_are_checked(tmp_path: Path, old: str, new: str, message: str) -> None:
@@ -187,22 +217,48 @@ def test_condition_keys_come_from_the_device_config(tmp_path: Path, monkeypatch:
 @pytest.mark.parametrize(
     ("old", "new", "message"),
     [
-        ("max_linear = 0.15 ", "max_linear = 1.5 ",
-         r"\[conditions\.tactile\]\.max_linear = 1\.5: expected at most \[robot\]\.max_linear = 0\.3 m/s"),
-        ("max_angular = 0.52 ", "max_angular = 1.2 ",
-         r"\[conditions\.joystick\]\.max_angular = 1\.2: expected at most \[robot\]\.max_angular = 1 rad/s"),
-        ("max_linear_accel = 0.3        # m/s^2, applied", "max_linear_accel = 0.4        # m/s^2, applied",
-         r"\[safety\]\.max_linear_accel = 0\.4: expected at most \[robot\]\.max_linear_accel = 0\.3 m/s\^2"),
-        ("max_linear = 0.3              # m/s", "max_linear = 0.5",
-         r"\[robot\]\.max_linear = 0\.5: expected at most the Stretch 3's own 0\.3 m/s \(hello-robot/stretch_body"),
-        ("max_angular_accel = 1.9 ", "max_angular_accel = 2.0 ",
-         r"\[robot\]\.max_angular_accel = 2\.0: expected at most the Stretch 3's own 1\.9 rad/s\^2"),
-        ("watchdog_s = 0.3 ", "watchdog_s = 0.5 ",
-         r"\[safety\]\.watchdog_s = 0\.5: expected less than the driver's command timeout \[robot\]\.command_timeout_s = 0\.5 s"),
-        ("control_rate_hz = 20.0", "control_rate_hz = 2.0",
-         r"\[safety\]\.watchdog_s = 0\.3: expected more than the republish period 1 / \[study\]\.control_rate_hz = 0\.5 s"),
-        ("odometry_timeout_s = 0.6", "odometry_timeout_s = 0.03",
-         r"\[safety\]\.odometry_timeout_s = 0\.03: expected more than one odometry period"),
+        (
+            "max_linear = 0.15 ",
+            "max_linear = 1.5 ",
+            r"\[conditions\.tactile\]\.max_linear = 1\.5: expected at most \[robot\]\.max_linear = 0\.3 m/s",
+        ),
+        (
+            "max_angular = 0.52 ",
+            "max_angular = 1.2 ",
+            r"\[conditions\.joystick\]\.max_angular = 1\.2: expected at most \[robot\]\.max_angular = 1 rad/s",
+        ),
+        (
+            "max_linear_accel = 0.3        # m/s^2, applied",
+            "max_linear_accel = 0.4        # m/s^2, applied",
+            r"\[safety\]\.max_linear_accel = 0\.4: expected at most \[robot\]\.max_linear_accel = 0\.3 m/s\^2",
+        ),
+        (
+            "max_linear = 0.3              # m/s",
+            "max_linear = 0.5",
+            r"\[robot\]\.max_linear = 0\.5: expected at most the Stretch 3's own 0\.3 m/s \(hello-robot/stretch_body",
+        ),
+        (
+            "max_angular_accel = 1.9 ",
+            "max_angular_accel = 2.0 ",
+            r"\[robot\]\.max_angular_accel = 2\.0: expected at most the Stretch 3's own 1\.9 rad/s\^2",
+        ),
+        (
+            "watchdog_s = 0.3 ",
+            "watchdog_s = 0.5 ",
+            r"\[safety\]\.watchdog_s = 0\.5: expected less than the driver's command timeout "
+            r"\[robot\]\.command_timeout_s = 0\.5 s",
+        ),
+        (
+            "control_rate_hz = 20.0",
+            "control_rate_hz = 2.0",
+            r"\[safety\]\.watchdog_s = 0\.3: expected more than the republish period "
+            r"1 / \[study\]\.control_rate_hz = 0\.5 s",
+        ),
+        (
+            "odometry_timeout_s = 0.6",
+            "odometry_timeout_s = 0.03",
+            r"\[safety\]\.odometry_timeout_s = 0\.03: expected more than one odometry period",
+        ),
     ],
 )
 def test_rules_across_tables(tmp_path: Path, old: str, new: str, message: str) -> None:
@@ -260,13 +316,23 @@ def test_the_calibration_trains_what_the_tactile_decoder_reads() -> None:
 @pytest.mark.parametrize(
     ("old", "new", "message"),
     [
-        ('output_filter = "evidence"', 'output_filter = "unanimous"',
-         r"model = 'responsive' with output_filter = 'unanimous': expected model = 'responsive' with output_filter = 'evidence'"),
+        (
+            'output_filter = "evidence"',
+            'output_filter = "unanimous"',
+            r"model = 'responsive' with output_filter = 'unanimous': "
+            r"expected model = 'responsive' with output_filter = 'evidence'",
+        ),
         ('model = "responsive"', 'model = "fast"', r"model = 'fast': expected one of \['paper', 'responsive'\]"),
-        ('method = "ck-svm"', 'method = "rbf-svm"',
-         r"\[calibration\]\.method = 'rbf-svm': expected 'ck-svm' \(\[conditions\.tactile\]\.model = 'responsive'"),
-        ("window_samples = 45 ", "window_samples = 40 ",
-         r"\[conditions\.tactile\]\.window_samples = 40: expected window_s \* \[calibration\]\.sample_rate_hz = 45"),
+        (
+            'method = "ck-svm"',
+            'method = "rbf-svm"',
+            r"\[calibration\]\.method = 'rbf-svm': expected 'ck-svm' \(\[conditions\.tactile\]\.model = 'responsive'",
+        ),
+        (
+            "window_samples = 45 ",
+            "window_samples = 40 ",
+            r"\[conditions\.tactile\]\.window_samples = 40: expected window_s \* \[calibration\]\.sample_rate_hz = 45",
+        ),
         ("exit = 0.8 ", "exit = 0.99 ", r"filter_params\.evidence: output filter parameter exit=0\.99"),
     ],
 )
@@ -306,23 +372,44 @@ def test_nasa_tlx_is_the_pilot_except_its_questionnaire() -> None:
         assert pilot[table] == tlx[table], table
     q = load_protocol(NASA_TLX).questionnaire
     assert q.scale == (0, 100) and q.step == 5 and q.control == "slider" and q.pairwise_weights
-    assert [s.key for s in q.tlx_subscales] == ["mental", "physical", "temporal", "performance", "effort", "frustration"]
+    assert [s.key for s in q.tlx_subscales] == [
+        "mental",
+        "physical",
+        "temporal",
+        "performance",
+        "effort",
+        "frustration",
+    ]
     assert all(s.inverted and s.definition for s in q.tlx_subscales)  # higher is worse on every subscale
     assert q.items[3].anchors == ("Perfect", "Failure")
     assert q.check({i.key: 55 for i in q.items})["effort"] == 55
-    with pytest.raises(RatingError, match=r"rating mental=52 is out of range: expected an integer 0..100 in steps of 5"):
+    with pytest.raises(
+        RatingError, match=r"rating mental=52 is out of range: expected an integer 0..100 in steps of 5"
+    ):
         q.check({i.key: 52 for i in q.items})
 
 
 @pytest.mark.parametrize(
     ("old", "new", "match"),
     [
-        ('when = "after_all"', 'when = "later"', r"\[questionnaire\]\.when = 'later': expected one of \['after_all', 'after_each'\]"),
+        (
+            'when = "after_all"',
+            'when = "later"',
+            r"\[questionnaire\]\.when = 'later': expected one of \['after_all', 'after_each'\]",
+        ),
         ("step = 1\n", "step = 2\n", r"\[questionnaire\]\.step = 2: expected a step dividing high - low = 9"),
         ('control = "buttons"', 'control = "dial"', r"\[questionnaire\]\.control = 'dial'"),
         ('tlx_items = ["mental"', 'tlx_items = ["effort", "mental"', r"\[questionnaire\]\.tlx_items = \['effort'"),
-        ("pairwise_weights = false", "pairwise_weights = 1", r"\[questionnaire\]\.pairwise_weights = 1: expected true or false"),
-        ('split = "paper"', 'split = "loo"', r"\[calibration\]\.split = 'loo': expected one of \['paper', 'nested-cv'\]"),
+        (
+            "pairwise_weights = false",
+            "pairwise_weights = 1",
+            r"\[questionnaire\]\.pairwise_weights = 1: expected true or false",
+        ),
+        (
+            'split = "paper"',
+            'split = "loo"',
+            r"\[calibration\]\.split = 'loo': expected one of \['paper', 'nested-cv'\]",
+        ),
         ('{ key = "handedness"', '{ key = "status"', r"\[participants\.fields\[2\]\]\.key = 'status'"),
         ('levels = ["left", "right", "ambidextrous"]', 'levels = "left"', r"fields\[2\]\]\.levels = 'left'"),
     ],
@@ -334,7 +421,9 @@ def test_new_keys_are_checked(tmp_path: Path, old: str, new: str, match: str) ->
 
 def test_pairwise_weights_need_two_tlx_items(tmp_path: Path) -> None:
     text = PILOT.read_text().replace("pairwise_weights = false", "pairwise_weights = true")
-    text = text.replace('tlx_items = ["mental", "physical", "temporal", "performance", "frustration"]', 'tlx_items = ["mental"]')
+    text = text.replace(
+        'tlx_items = ["mental", "physical", "temporal", "performance", "frustration"]', 'tlx_items = ["mental"]'
+    )
     (tmp_path / "p.toml").write_text(text)
     with pytest.raises(ProtocolError, match=r"pairwise_weights = True: expected false unless tlx_items names two"):
         load_protocol(tmp_path / "p.toml")

@@ -47,7 +47,8 @@ def test_every_problem_is_collected_with_file_table_and_key() -> None:
     table = {"rate_hz": 500, "wen": "after_all", "items": [{"key": "a", "wieght": 2}, {"weight": 9}]}
     assert resolve(_Example, table, "ex", ctx) is None
     assert ctx.problems == [
-        "x.toml: [ex] has unknown key 'wen' (did you mean 'when'?); expected keys ['rate_hz', 'when', 'enabled', 'items']",
+        "x.toml: [ex] has unknown key 'wen' (did you mean 'when'?); "
+        "expected keys ['rate_hz', 'when', 'enabled', 'items']",
         "x.toml: [ex].rate_hz = 500: expected a number > 0 and <= 100 (Hz)",
         "x.toml: [ex.items[0]] has unknown key 'wieght' (did you mean 'weight'?); expected keys ['key', 'weight']",
         "x.toml: [ex.items[1]] is missing key 'key' (expected a non-empty string)",

@@ -57,10 +57,15 @@ def test_demo_and_analyze_rate_after_all_trials(tmp_path: Path, name: str, capsy
         session = json.loads((out / f"sub-{pid}" / "session.json").read_text())
         assert session["state"] == "done" and session["questionnaire_when"] == "after_all"
         assert session["rated"] == session["completed"] == session["condition_order"]
-        moves = [(e["from"], e["to"], e.get("condition")) for e in read_events(out / f"sub-{pid}" / f"sub-{pid}_events.jsonl")
-                 if e["kind"] == "state"]
+        moves = [
+            (e["from"], e["to"], e.get("condition"))
+            for e in read_events(out / f"sub-{pid}" / f"sub-{pid}_events.jsonl")
+            if e["kind"] == "state"
+        ]
         first_questionnaire = next(i for i, m in enumerate(moves) if m[1] == "questionnaire")
-        assert [m[1] for m in moves[first_questionnaire - 5 : first_questionnaire]].count("running") == 3  # all trials first
+        assert [m[1] for m in moves[first_questionnaire - 5 : first_questionnaire]].count(
+            "running"
+        ) == 3  # all trials first
         assert [m[2] for m in moves if m[1] == "questionnaire"] == session["condition_order"]  # rated in run order
         for cond in session["condition_order"]:
             folder = out / f"sub-{pid}" / f"cond-{cond}"
@@ -117,7 +122,9 @@ def test_kill9_during_the_end_of_session_questionnaires_then_resume(tmp_path: Pa
             if model.get("state") == "questionnaire" and len(model.get("rated", [])) == 1:
                 break
             if proc.poll() is not None:
-                pytest.fail(f"session ended before its second questionnaire: {proc.stderr.read() if proc.stderr else ''}")
+                pytest.fail(
+                    f"session ended before its second questionnaire: {proc.stderr.read() if proc.stderr else ''}"
+                )
             if time.monotonic() > deadline:
                 pytest.fail("timed out waiting for the second questionnaire")
             time.sleep(0.05)

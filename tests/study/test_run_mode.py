@@ -81,7 +81,9 @@ def test_a_dry_run_is_marked_dry_run_and_simulated_everywhere(tmp_path: Path) ->
     assert session["dry_run"] is True and session["simulated"] is True and session["state"] == "done"
     report = json.loads((out / "sub-DRY01" / "calib" / "sub-DRY01_calib-report.json").read_text())
     assert report["dry_run"] is True and report["simulated"] is True
-    starts = [e for f in out.glob("sub-DRY01/cond-*/*_events.jsonl") for e in read_events(f) if e["kind"] == "trial_start"]
+    starts = [
+        e for f in out.glob("sub-DRY01/cond-*/*_events.jsonl") for e in read_events(f) if e["kind"] == "trial_start"
+    ]
     assert starts and all(e["dry_run"] is True and e["simulated"] is True for e in starts)
     from analysis.html import render_report
     from analysis.loading import load_study

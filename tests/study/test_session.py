@@ -31,7 +31,12 @@ def test_full_walk_persists_every_transition(tmp_path: Path) -> None:
     back = SessionModel.read(path)
     assert back.state == "done" and back.current is None and back.calibrated
     assert len(rec.of_kind("state")) == 12
-    assert rec.of_kind("state")[0] == {"from": "registered", "to": "calibrating", "event": "calibrate", "condition": None}
+    assert rec.of_kind("state")[0] == {
+        "from": "registered",
+        "to": "calibrating",
+        "event": "calibrate",
+        "condition": None,
+    }
 
 
 def test_after_all_runs_every_trial_then_rates_in_run_order(tmp_path: Path) -> None:
@@ -72,8 +77,10 @@ def test_an_unknown_timing_is_refused() -> None:
 
 def test_a_session_file_from_before_rated_existed_resumes_its_questionnaire(tmp_path: Path) -> None:
     path = tmp_path / "session.json"
-    path.write_text('{"participant_id": "P01", "condition_order": ["voice", "tactile"], "state": "questionnaire", '
-                    '"completed": ["voice"], "current": "tactile", "calibrated": true, "restarts": {}, "simulated": true}')
+    path.write_text(
+        '{"participant_id": "P01", "condition_order": ["voice", "tactile"], "state": "questionnaire", '
+        '"completed": ["voice"], "current": "tactile", "calibrated": true, "restarts": {}, "simulated": true}'
+    )
     model = SessionModel.read(path)
     assert model.completed == ["voice", "tactile"] and model.rated == ["voice"]
     assert model.questionnaire_when == "after_each" and model.unrated == ["tactile"]

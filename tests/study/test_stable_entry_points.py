@@ -26,7 +26,9 @@ def test_the_documented_calls_calibrate_and_drive_a_controller(name: str) -> Non
     person = SimulatedParticipant(1, seed=7)
     X, y, _ = capture_windows(person.calibration_source(spec), spec, HeadlessCalibrationUI())
     model, report = train_and_report(X, y, spec)
-    controller = TactileController(protocol.controller_config("tactile"), model, grip_threshold=report["grip_threshold"])
+    controller = TactileController(
+        protocol.controller_config("tactile"), model, grip_threshold=report["grip_threshold"]
+    )
     controller.start()
     steps, velocities = [], []
     for frame in person.calibration_source(spec):

@@ -32,7 +32,9 @@ def drive(link: DdsLink, v: Velocity, seconds: float) -> None:
         tick.wait(PERIOD)
 
 
-def drive_until(link: DdsLink, v: Velocity, done: Callable[[OdometrySample], bool], bound_s: float = 20.0) -> OdometrySample:
+def drive_until(
+    link: DdsLink, v: Velocity, done: Callable[[OdometrySample], bool], bound_s: float = 20.0
+) -> OdometrySample:
     """The trial loop at 20 Hz until the odometry shows ``done`` (waits on the event; bounded, generous)."""
     tick = threading.Event()
     end = time.monotonic() + bound_s
@@ -158,7 +160,11 @@ def test_odometry_going_backwards_or_jumping_is_flagged(dds_domain: int) -> None
     writer = DataWriter(
         dp,
         Topic(dp, "rt/odom", msg.Odometry),
-        Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10), Policy.DataRepresentation(use_cdrv0_representation=True)),
+        Qos(
+            Policy.Reliability.Reliable(duration(seconds=1)),
+            Policy.History.KeepLast(10),
+            Policy.DataRepresentation(use_cdrv0_representation=True),
+        ),
     )
 
     def odom(stamp: float, x: float) -> msg.Odometry:

@@ -53,7 +53,10 @@ def test_odometry_both_ways(store) -> None:  # noqa: ANN001
     theirs = Odometry(
         header=Header(stamp=Time(sec=1700000000, nanosec=123456789), frame_id="odom"),
         child_frame_id="base_link",
-        pose=Pwc(pose=Pose(position=Point(x=1.5, y=-0.25, z=0.0), orientation=Quat(x=0.0, y=0.0, z=0.6, w=0.8)), covariance=cov),
+        pose=Pwc(
+            pose=Pose(position=Point(x=1.5, y=-0.25, z=0.0), orientation=Quat(x=0.0, y=0.0, z=0.6, w=0.8)),
+            covariance=cov,
+        ),
         twist=Twc(twist=Twist(linear=V3(x=0.1, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=0.3)), covariance=cov * 2),
     )
     data = store.serialize_cdr(theirs, "nav_msgs/msg/Odometry")
@@ -92,7 +95,9 @@ def test_trigger_carries_the_rmw_cyclonedds_request_header() -> None:
     # request and reply; rosbags serializes the same layout independently.
     store = get_typestore(Stores.ROS2_HUMBLE)
     store.register(
-        get_types_from_msg("uint64 client_id\nint64 sequence_number\nuint8 structure_needs_at_least_one_member", "t/msg/Req")
+        get_types_from_msg(
+            "uint64 client_id\nint64 sequence_number\nuint8 structure_needs_at_least_one_member", "t/msg/Req"
+        )
         | get_types_from_msg("uint64 client_id\nint64 sequence_number\nbool success\nstring message", "t/msg/Res")
     )
     Req = store.types["t/msg/Req"]

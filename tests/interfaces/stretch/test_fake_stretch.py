@@ -139,7 +139,9 @@ def test_leaving_the_link_on_an_exception_stops_the_base_at_once(
             raise KeyError("the caller failed")
     left = time.time()
     samples = odometry_until_stopped(peer.odom)
-    sent = [(s.sample_info.source_timestamp * 1e-9, s.linear.x) for s in peer.twists.take(N=1000) if hasattr(s, "linear")]
+    sent = [
+        (s.sample_info.source_timestamp * 1e-9, s.linear.x) for s in peer.twists.take(N=1000) if hasattr(s, "linear")
+    ]
     # Zero went out on the way out of the with-block: the last word on the wire is zero.
     zeros = [t for t, v in sent if v == 0.0]
     assert zeros and sent[-1][1] == 0.0 and raised <= zeros[0] <= left

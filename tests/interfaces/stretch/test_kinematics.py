@@ -105,7 +105,9 @@ def test_compose_and_relative_are_inverse() -> None:
 def test_params_from_the_protocol_and_bad_values() -> None:
     params = BaseParams.from_mapping({"robot": {"footprint": [0.4, 0.3], "max_linear": 0.2}})
     assert params.footprint == (0.4, 0.3) and params.max_linear == 0.2
-    with pytest.raises(ValueError, match=r"unknown key 'max_linear_acel' in the \[robot\] table \(did you mean 'max_linear_accel'\?\)"):
+    with pytest.raises(
+        ValueError, match=r"unknown key 'max_linear_acel' in the \[robot\] table \(did you mean 'max_linear_accel'\?\)"
+    ):
         BaseParams.from_mapping({"robot": {"max_linear_acel": 1}})
     with pytest.raises(ValueError, match=r"\[robot\] max_linear = '0.3': expected a number"):
         BaseParams.from_mapping({"robot": {"max_linear": "0.3"}})

@@ -111,7 +111,12 @@ def fake_rclpy(monkeypatch: pytest.MonkeyPatch) -> NS:
         "rclpy.qos": qos,
         "geometry_msgs.msg": NS(Twist=_twist),
         "nav_msgs.msg": NS(Odometry=object),
-        "std_msgs.msg": NS(Bool=object, String=_Msg, Float32MultiArray=lambda: _Msg(layout=_Msg(dim=[]), data=[]), MultiArrayDimension=_Msg),
+        "std_msgs.msg": NS(
+            Bool=object,
+            String=_Msg,
+            Float32MultiArray=lambda: _Msg(layout=_Msg(dim=[]), data=[]),
+            MultiArrayDimension=_Msg,
+        ),
         "std_srvs.srv": NS(Trigger=NS(Request=lambda: NS()), SetBool=NS(Request=lambda **kw: NS(**kw))),
     }
     for name in ("geometry_msgs", "nav_msgs", "std_msgs", "std_srvs"):

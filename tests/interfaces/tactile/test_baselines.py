@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
-from threadpoolctl import threadpool_limits
 from sklearn.base import clone
 from sklearn.model_selection import train_test_split
+from threadpoolctl import threadpool_limits
 
 from interfaces.tactile import make_intent_classifier
 from interfaces.tactile.baselines import CovarianceRidge, TaxelSeries

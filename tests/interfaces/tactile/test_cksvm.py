@@ -69,7 +69,9 @@ def test_psd_clip_fits_and_predicts_on_the_clipped_gram(maps: tuple[np.ndarray, 
 
     est = CylindricalKernelSVC(C=10.0, gamma=gamma, delta=delta, psd="clip").fit(train, y_train)
     assert est.min_eigenvalue_ == pytest.approx(w[0], rel=1e-6)
-    np.testing.assert_allclose(est.decision_function(test), reference.decision_function(test_rows), rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(
+        est.decision_function(test), reference.decision_function(test_rows), rtol=1e-6, atol=1e-8
+    )
     np.testing.assert_array_equal(est.predict(test), reference.predict(test_rows))
     # ... and that is not what the unclipped kernel gives.
     plain = CylindricalKernelSVC(C=10.0, gamma=gamma, delta=delta).fit(train, y_train)
@@ -94,8 +96,12 @@ def test_search_equals_gridsearchcv(maps: tuple[np.ndarray, np.ndarray]) -> None
     grid = {"delta": [0.5, 2.0], "gamma": [0.3 * scale, 1.0 * scale], "C": [1.0, 10.0]}
     theirs = GridSearchCV(CylindricalKernelSVC(), grid, cv=StratifiedKFold(3, shuffle=True, random_state=7)).fit(X, y)
     key = lambda p: (p["delta"], round(p["gamma"] / scale, 6), p["C"])  # noqa: E731
-    ours_scores = {key(p): s for p, s in zip(ours.cv_results_["params"], ours.cv_results_["mean_test_score"], strict=True)}
-    theirs_scores = {key(p): s for p, s in zip(theirs.cv_results_["params"], theirs.cv_results_["mean_test_score"], strict=True)}
+    ours_scores = {
+        key(p): s for p, s in zip(ours.cv_results_["params"], ours.cv_results_["mean_test_score"], strict=True)
+    }
+    theirs_scores = {
+        key(p): s for p, s in zip(theirs.cv_results_["params"], theirs.cv_results_["mean_test_score"], strict=True)
+    }
     assert ours_scores.keys() == theirs_scores.keys()
     for k, v in ours_scores.items():
         assert v == pytest.approx(theirs_scores[k]), k

@@ -7,9 +7,9 @@ import sys
 
 import numpy as np
 import pytest
-from threadpoolctl import threadpool_limits
 from sklearn.base import clone
 from sklearn.model_selection import train_test_split
+from threadpoolctl import threadpool_limits
 
 from interfaces.errors import OptionalDependencyError
 from interfaces.tactile import make_intent_classifier
@@ -18,7 +18,8 @@ from interfaces.tactile.skin import grip_dataset
 
 #: torch is the `cnn` extra; the Python 3.10 run has none (PyPI has only a multi-GB CUDA build there).
 needs_torch = pytest.mark.skipif(
-    importlib.util.find_spec("torch") is None, reason="torch not installed (the cnn extra; no CPU wheel for this Python)"
+    importlib.util.find_spec("torch") is None,
+    reason="torch not installed (the cnn extra; no CPU wheel for this Python)",
 )
 
 

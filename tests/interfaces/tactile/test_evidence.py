@@ -17,7 +17,9 @@ MOTION = (L, R, S)
 NONE_ONLY = np.array([0, 0, 0, 0, 0, 1.0])  # change classifier: nothing changed
 
 
-def scores(hold: list[float] | NDArray[np.float64], change: list[float] | NDArray[np.float64] = NONE_ONLY) -> NDArray[np.float64]:
+def scores(
+    hold: list[float] | NDArray[np.float64], change: list[float] | NDArray[np.float64] = NONE_ONLY
+) -> NDArray[np.float64]:
     """One step's 11 scores: hold probabilities by label, change probabilities (4 commands, release, none)."""
     h = np.asarray(hold, dtype=float)
     c = np.asarray(change, dtype=float)
@@ -38,7 +40,9 @@ def changed_to(intent: Intent | None, p: float = 0.9) -> list[float]:
     return out
 
 
-probability_vectors = st.lists(st.floats(0.0, 1.0, allow_nan=False), min_size=5, max_size=5).filter(lambda v: sum(v) > 1e-3)
+probability_vectors = st.lists(st.floats(0.0, 1.0, allow_nan=False), min_size=5, max_size=5).filter(
+    lambda v: sum(v) > 1e-3
+)
 change_vectors = st.lists(st.floats(0.0, 1.0, allow_nan=False), min_size=6, max_size=6).filter(lambda v: sum(v) > 1e-3)
 steps = st.lists(st.tuples(probability_vectors, change_vectors), min_size=1, max_size=60)
 

@@ -19,7 +19,9 @@ def _literal(a: np.ndarray, b: np.ndarray, delta: float) -> float:
     k = a.shape[1]
     costs = []
     for s in range(k):
-        tau = np.array([[[b[c, (i - s) % k, j] for j in range(a.shape[2])] for i in range(k)] for c in range(a.shape[0])])
+        tau = np.array(
+            [[[b[c, (i - s) % k, j] for j in range(a.shape[2])] for i in range(k)] for c in range(a.shape[0])]
+        )
         costs.append(((a - tau) ** 2).sum() + np.exp(min(s, k - s) / delta) - 1.0)
     return min(costs)
 
@@ -110,7 +112,11 @@ def test_blocks_give_the_same_answer(monkeypatch: pytest.MonkeyPatch) -> None:
     ("A", "B", "match"),
     [
         (np.zeros((2, 4, 11)), np.zeros((2, 4, 11, 5)), r"A must have shape \(n, C, k, m\), got shape \(2, 4, 11\)"),
-        (np.zeros((2, 4, 11, 5)), np.zeros((2, 4, 10, 5)), r"A maps have shape \(4, 11, 5\) but B maps have shape \(4, 10, 5\)"),
+        (
+            np.zeros((2, 4, 11, 5)),
+            np.zeros((2, 4, 10, 5)),
+            r"A maps have shape \(4, 11, 5\) but B maps have shape \(4, 10, 5\)",
+        ),
         (np.full((1, 1, 2, 2), np.nan), np.zeros((1, 1, 2, 2)), r"A contains NaN or inf"),
     ],
 )

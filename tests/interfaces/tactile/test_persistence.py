@@ -107,7 +107,9 @@ def test_foreign_files_are_refused(tmp_path: Path) -> None:
 def test_foreign_type_is_refused_even_with_a_valid_header(tmp_path: Path) -> None:
     hostile = tmp_path / "hostile.skops"
     hostile.write_bytes(_with_header(sio.dumps(FunctionTransformer(func=eval))))
-    with pytest.raises(ModelFileError, match=r"hostile\.skops' holds types outside the allow-list: \['builtins\.eval'\]"):
+    with pytest.raises(
+        ModelFileError, match=r"hostile\.skops' holds types outside the allow-list: \['builtins\.eval'\]"
+    ):
         load_classifier(hostile)
 
 

@@ -55,7 +55,9 @@ def test_phase_keys_may_not_take_space_or_escape(display, protocol) -> None:
         Console(protocol["room"], phase_keys={"returned": "space"})
 
 
-def test_screenshot_shows_skin_intents_velocity_and_trail(console, events, tmp_path, assert_png_content, png_pixels) -> None:
+def test_screenshot_shows_skin_intents_velocity_and_trail(
+    console, events, tmp_path, assert_png_content, png_pixels
+) -> None:
     events.key(pygame.K_t)
     assert console.update(_snapshot(elapsed_s=61.2)) == [ConsoleEvent("phase", "reached_table", "t")]
     console.update(_snapshot(phase="reached_table"))  # the session has applied the phase by the next tick

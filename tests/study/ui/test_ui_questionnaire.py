@@ -9,7 +9,6 @@ import pytest
 from study.ui.questionnaire import QuestionnaireAborted, QuestionnaireWindow, run_questionnaire
 from study.ui.ratings import layout
 
-
 SIZE = (1024, 768)
 
 
@@ -73,7 +72,10 @@ def test_submitting_with_gaps_shows_a_message_and_jumps(display, events, spec, t
         events.key(pygame.K_DOWN)
     events.key(pygame.K_RETURN)  # "Done" on the last item with four unanswered
     assert window.step() is None
-    assert window.state.message == "Please answer: Physical demand, Temporal demand, Performance, Frustration, Intuitiveness"
+    assert (
+        window.state.message
+        == "Please answer: Physical demand, Temporal demand, Performance, Frustration, Intuitiveness"
+    )
     assert window.state.current == 1
     path = window.save_screenshot(tmp_path / "q-message.png")
     red = np.all(png_pixels(path) == (220, 50, 47), axis=2)  # the message is drawn in draw.BAD

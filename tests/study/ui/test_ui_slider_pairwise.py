@@ -16,13 +16,20 @@ from study.ui.ratings import layout
 
 SIZE = (1024, 768)
 TLX = [
-    QuestionnaireItem("mental", "Mental Demand", "How mentally demanding was the task?", True,
-                      definition="How much mental and perceptual activity was required?"),
+    QuestionnaireItem(
+        "mental",
+        "Mental Demand",
+        "How mentally demanding was the task?",
+        True,
+        definition="How much mental and perceptual activity was required?",
+    ),
     QuestionnaireItem("physical", "Physical Demand", "How physically demanding was the task?", True),
     QuestionnaireItem("temporal", "Temporal Demand", "How hurried or rushed was the pace of the task?", True),
     QuestionnaireItem("performance", "Performance", "How successful were you?", True, anchors=("Perfect", "Failure")),
     QuestionnaireItem("effort", "Effort", "How hard did you have to work?", True),
-    QuestionnaireItem("frustration", "Frustration", "How insecure, discouraged, irritated, stressed and annoyed were you?", True),
+    QuestionnaireItem(
+        "frustration", "Frustration", "How insecure, discouraged, irritated, stressed and annoyed were you?", True
+    ),
 ]
 
 
@@ -44,14 +51,18 @@ def test_the_scale_line_is_drawn_and_tapped_and_dragged(display, events, tmp_pat
     path = window.save_screenshot(tmp_path / "unrated.png")
     pixels = png_pixels(path)
     # a scale, not 21 buttons: no button fill anywhere on the line's band
-    band = pixels[strips[0].rect.y : strips[0].rect.y + strips[0].rect.h, strips[0].rect.x : strips[-1].rect.x + strips[-1].rect.w]
+    band = pixels[
+        strips[0].rect.y : strips[0].rect.y + strips[0].rect.h, strips[0].rect.x : strips[-1].rect.x + strips[-1].rect.w
+    ]
     assert not np.all(band == draw.BUTTON, axis=2).any()
     assert tuple(pixels[y, int(_centre_x(strips[0]) + strips[0].rect.w / 2)]) == draw.MUTED  # the line between ticks
     assert not np.all(pixels == draw.SELECTED, axis=2).any()  # no knob before a rating
     events.click(_centre_x(strips[13]), y)  # tap at the 65 tick
     window.step()
     assert window.state.value_of(0) == 65
-    pygame.event.post(pygame.event.Event(pygame.MOUSEBUTTONDOWN, pos=(int(_centre_x(strips[13])), y), button=1, touch=False))
+    pygame.event.post(
+        pygame.event.Event(pygame.MOUSEBUTTONDOWN, pos=(int(_centre_x(strips[13])), y), button=1, touch=False)
+    )
     for k in (14, 15, 16):  # drag to the right with the button held
         pygame.event.post(pygame.event.Event(pygame.MOUSEMOTION, pos=(int(_centre_x(strips[k])), y), rel=(10, 0),
                                              buttons=(1, 0, 0), touch=False))
@@ -69,7 +80,9 @@ def test_a_dragged_finger_rates_and_touch_synthesised_motion_is_ignored(display,
     strips = _strips(window)
     y = strips[0].rect.y + strips[0].rect.h // 2
     events.tap(_centre_x(strips[4]), y, SIZE)
-    fields = dict(touch_id=1, finger_id=0, x=_centre_x(strips[6]) / SIZE[0], y=y / SIZE[1], dx=0.01, dy=0.0, pressure=1.0)
+    fields = dict(
+        touch_id=1, finger_id=0, x=_centre_x(strips[6]) / SIZE[0], y=y / SIZE[1], dx=0.01, dy=0.0, pressure=1.0
+    )
     pygame.event.post(pygame.event.Event(pygame.FINGERMOTION, **fields))
     pygame.event.post(pygame.event.Event(pygame.MOUSEMOTION, pos=(int(_centre_x(strips[18])), y), rel=(1, 0),
                                          buttons=(1, 0, 0), touch=True))
@@ -95,7 +108,9 @@ def test_the_standard_tlx_with_keys_and_its_screenshot(display, events, tmp_path
 def test_pairwise_state_shows_every_pair_once_in_a_seeded_order() -> None:
     state = PairwiseState(TLX, seed="P01-tactile")
     assert len(state.pairs) == 15
-    assert {frozenset(p) for p in state.pairs} == {frozenset(p) for p in itertools.combinations([i.key for i in TLX], 2)}
+    assert {frozenset(p) for p in state.pairs} == {
+        frozenset(p) for p in itertools.combinations([i.key for i in TLX], 2)
+    }
     assert state.pairs == PairwiseState(TLX, seed="P01-tactile").pairs
     assert state.pairs != PairwiseState(TLX, seed="P01-voice").pairs
     state.press("left")
