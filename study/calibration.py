@@ -179,8 +179,6 @@ def train_and_report(
         ``n_hold_windows``, ``change_cv_accuracy``, ``n_change_windows``,
         ``temperatures``, ``lead_in``.
     """
-    from interfaces.tactile.controller import grip_threshold_from_calibration
-
     t = time.perf_counter()
     if spec.tactile_model == "responsive":
         model, parts = _train_responsive(X, y, random_state, lead_in)
@@ -188,9 +186,23 @@ def train_and_report(
         model, parts = _train_paper_split(X, y, spec, random_state)
     else:
         model, parts = _train_nested_cv(X, y, spec, random_state)
+    report = _calibration_report(X, y, spec, parts)
+    report["train_s"] = time.perf_counter() - t
+    return model, report
+
+
+def _calibration_report(
+    X: NDArray[np.floating],  # noqa: N803
+    y: NDArray[np.int64],
+    spec: CalibrationSpec,
+    parts: dict[str, Any],
+) -> dict[str, Any]:
+    """:func:`train_and_report`'s report but ``train_s``, from one training's ``parts`` (consumed)."""
+    from interfaces.tactile.controller import grip_threshold_from_calibration
+
     confusion = np.asarray(parts.pop("confusion_array"))
     totals = confusion.sum(axis=1)
-    report = {
+    return {
         "accuracy": float(np.trace(confusion) / confusion.sum()),
         "split": parts.pop("split"),
         "accuracy_source": parts.pop("accuracy_source"),
@@ -202,9 +214,7 @@ def train_and_report(
         "tactile_model": spec.tactile_model,
         "n_windows": int(len(y)),
         **parts,
-        "train_s": time.perf_counter() - t,
     }
-    return model, report
 
 
 def _train_paper_split(
@@ -399,45 +409,78 @@ def run_calibration(
         If the experimenter aborts, or no decision after ``max_attempts``.
     """
     sink = events or (lambda kind, **f: None)
-    capture = capture_calibration(open_source(None), spec, ui)
-    X, y, t_start, lead_in = capture.X, capture.y, capture.t_start, capture.lead_in
-    streams = [capture]
-    window_capture = np.zeros(len(y), dtype=np.int64)  # which capture (stream segment) each window is from
-    sink("calibration", step="captured", n_windows=int(len(y)))
-    redos: list[str] = []
+    windows = _Windows.first(capture_calibration(open_source(None), spec, ui))
+    sink("calibration", step="captured", n_windows=int(len(windows.y)))
+    model, report = _until_accepted(windows, open_source, spec, ui, sink, random_state, max_attempts)
+    report.update(
+        simulated=simulated or dry_run,
+        dry_run=dry_run,
+        dead_taxels=[list(map(int, d)) for d in (dead_taxels() if dead_taxels else [])],
+        redone_intents=windows.redos,
+        window_s=spec.window_s,
+        sample_rate_hz=spec.sample_rate_hz,
+    )
+    X, y, t_start = windows.X, windows.y, windows.t_start
+    make_dirs(paths["windows"].parent)
+    _save_windows(paths["windows"], X, y, t_start, windows.lead_in, windows.window_capture, windows.streams)
+    save_model(model, paths["model"])
+    atomic_write(paths["report"], json.dumps(report, indent=2) + "\n")
+    sink("calibration", step="accepted", accuracy=report["accuracy"], redone=windows.redos)
+    return CalibrationResult(X, y, t_start, model, report, dict(paths))
+
+
+@dataclass
+class _Windows:
+    """The calibration's windows so far: the first capture's, with each redone intent's replaced."""
+
+    X: NDArray[np.float32]
+    y: NDArray[np.int64]
+    t_start: NDArray[np.float64]
+    lead_in: NDArray[np.float32]
+    window_capture: NDArray[np.int64]  # which capture (stream segment) each window is from
+    streams: list[CalibrationCapture]
+    redos: list[str] = field(default_factory=list)  # the redone intents, in order
+
+    @classmethod
+    def first(cls, capture: CalibrationCapture) -> _Windows:
+        """The windows of the first capture (its arrays, not copies)."""
+        return cls(capture.X, capture.y, capture.t_start, capture.lead_in,
+                   np.zeros(len(capture.y), dtype=np.int64), [capture])
+
+    def redo(self, intent: Intent, capture: CalibrationCapture) -> None:
+        """Replace ``intent``'s windows (in place) by those of its new ``capture``."""
+        self.redos.append(intent.value)
+        rows = np.flatnonzero(self.y == intent.label)
+        self.X[rows], self.y[rows] = capture.X, capture.y
+        self.t_start[rows], self.lead_in[rows] = capture.t_start, capture.lead_in
+        self.window_capture[rows] = len(self.streams)
+        self.streams.append(capture)
+
+
+def _until_accepted(
+    windows: _Windows,
+    open_source: Callable[[Sequence[Intent] | None], Iterator[TactileFrame] | TactileSource],
+    spec: CalibrationSpec,
+    ui: CalibrationUI,
+    sink: Callable[..., None],
+    random_state: int | None,
+    max_attempts: int,
+) -> tuple[Any, dict[str, Any]]:
+    """Train and ask, redoing the intents the experimenter names, until accepted: the model and its report."""
     for attempt in range(1, max_attempts + 1):
-        model, report = train_and_report(X, y, spec, random_state=random_state, lead_in=lead_in)
+        model, report = train_and_report(windows.X, windows.y, spec, random_state=random_state,
+                                         lead_in=windows.lead_in)
         sink("calibration", step="trained", attempt=attempt, accuracy=report["accuracy"], split=report["split"])
         log.info("calibration attempt %d: accuracy %.3f (%s)", attempt, report["accuracy"], report["accuracy_source"])
         decision = ui.ask_accept(report["accuracy"], np.asarray(report["confusion"]), labels=report["labels"],
                                  what=_ACCURACY_LABELS[report["split"]])
         action, which = decision[0], decision[1]
         if action == "accept":
-            break
+            return model, report
         if action == "redo" and which is not None:
             intent = Intent(which)
-            redos.append(intent.value)
             sink("calibration", step="redo", intent=intent.value)
-            redo = capture_calibration(open_source([intent]), spec, ui, [intent])
-            rows = np.flatnonzero(y == intent.label)
-            X[rows], y[rows], t_start[rows], lead_in[rows] = redo.X, redo.y, redo.t_start, redo.lead_in
-            window_capture[rows] = len(streams)
-            streams.append(redo)
+            windows.redo(intent, capture_calibration(open_source([intent]), spec, ui, [intent]))
             continue
         raise CalibrationError(f"calibration {action!r} by the experimenter")
-    else:
-        raise CalibrationError(f"calibration not accepted after {max_attempts} attempts")
-    report.update(
-        simulated=simulated or dry_run,
-        dry_run=dry_run,
-        dead_taxels=[list(map(int, d)) for d in (dead_taxels() if dead_taxels else [])],
-        redone_intents=redos,
-        window_s=spec.window_s,
-        sample_rate_hz=spec.sample_rate_hz,
-    )
-    make_dirs(paths["windows"].parent)
-    _save_windows(paths["windows"], X, y, t_start, lead_in, window_capture, streams)
-    save_model(model, paths["model"])
-    atomic_write(paths["report"], json.dumps(report, indent=2) + "\n")
-    sink("calibration", step="accepted", accuracy=report["accuracy"], redone=redos)
-    return CalibrationResult(X, y, t_start, model, report, dict(paths))
+    raise CalibrationError(f"calibration not accepted after {max_attempts} attempts")

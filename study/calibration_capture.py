@@ -184,13 +184,7 @@ def capture_calibration(
         if frame.t - last_draw >= redraw_s or (recording and drawn_recording != i):
             last_draw = frame.t
             drawn_recording = i if recording else drawn_recording
-            actions = ui.show_prompt(
-                slot.intent.value, stage=stage, seconds_left=(slot.end if recording else slot.start) - rel,
-                sample=slot.sample, total=spec.samples_per_intent,
-                intent_index=order.index(slot.intent) + 1, n_intents=len(order),
-            )
-            if "abort" in actions:
-                raise CalibrationError("calibration aborted by the experimenter")
+            _show_prompt(ui, slot, stage, (slot.end if recording else slot.start) - rel, spec, order)
         if recording and rel >= slot.end:
             X[i] = stream.window(t0 + slot.end, spec.window_s, n)
             lead[i] = stream.window(t0 + slot.start, n_lead / spec.sample_rate_hz, n_lead)
@@ -205,6 +199,18 @@ def capture_calibration(
                     stream_taxels=np.stack(stream.frames).astype(np.float32),
                 )
     raise CalibrationError(f"the tactile stream ended after {i} of {len(slots)} calibration windows")
+
+
+def _show_prompt(ui: CalibrationUI, slot: RecordSlot, stage: str, seconds_left: float, spec: CalibrationSpec,
+                 order: Sequence[Intent]) -> None:
+    """Show ``slot``'s prompt at ``stage``; raises CalibrationError when the experimenter aborts."""
+    actions = ui.show_prompt(
+        slot.intent.value, stage=stage, seconds_left=seconds_left,
+        sample=slot.sample, total=spec.samples_per_intent,
+        intent_index=order.index(slot.intent) + 1, n_intents=len(order),
+    )
+    if "abort" in actions:
+        raise CalibrationError("calibration aborted by the experimenter")
 
 
 def capture_windows(

@@ -139,18 +139,46 @@ def _environment(args: argparse.Namespace, protocol: Any, mode: Any, order_index
                            fullscreen=args.fullscreen, dry_run=mode.dry_run)
 
 
+def _what_is_left(args: argparse.Namespace, protocol: Any, existing: Any, row: Any, pid: str,
+                  out: Path) -> tuple[list[str], bool]:
+    """(conditions left, calibrated) for ``pid``: all and False for a new participant, else what --resume reads.
+
+    Raises before anything is registered: a resume without a session or of a
+    withdrawn participant, a new session for an existing ID, a bad ``--info``.
+    """
+    from study.commands.registration import participant_info
+    from study.errors import ParticipantError, ParticipantExistsError, ParticipantWithdrawnError
+    from study.session import SessionModel
+
+    if args.resume:
+        if row is None or existing is None:
+            raise ParticipantError(f"participant {pid!r} has no session in {str(out)!r} to resume")
+        if not row.active:
+            raise ParticipantWithdrawnError(
+                f"participant {pid!r} withdrew ({row.withdrawn_wall}): their data is kept and their session is "
+                "not continued"
+            )
+        model = SessionModel.read(existing.layout.session_json(pid))
+        return model.remaining, model.calibrated
+    if row is not None:
+        raise ParticipantExistsError(
+            f"participant {pid!r} already exists in {str(out)!r}: use --resume to continue, or a new ID"
+        )
+    participant_info(protocol.participant_fields, args.info, ask=None)  # a bad --info fails before the preflight
+    return list(protocol.study.conditions), False
+
+
 def run(args: argparse.Namespace) -> int:
     import logging
     import sys
 
     from study.commands.registration import participant_info
-    from study.errors import ParticipantError, ParticipantExistsError, ParticipantWithdrawnError, UsageError
+    from study.errors import UsageError
     from study.protocol import load_protocol
     from study.provenance import collect_provenance
     from study.registry import StudyFolder
     from study.run_mode import default_out, run_mode
     from study.runner import run_participant
-    from study.session import SessionModel
     from study.storage import validate_participant_id
 
     log = logging.getLogger("tacnav.session")
@@ -171,23 +199,7 @@ def run(args: argparse.Namespace) -> int:
         streams = lsl_streams(protocol, simulated=mode.simulated)
     existing = StudyFolder.open_existing(out, protocol, simulated=mode.simulated)
     row = existing.find(pid) if existing is not None else None
-    remaining, calibrated = list(protocol.study.conditions), False
-    if args.resume:
-        if row is None or existing is None:
-            raise ParticipantError(f"participant {pid!r} has no session in {str(out)!r} to resume")
-        if not row.active:
-            raise ParticipantWithdrawnError(
-                f"participant {pid!r} withdrew ({row.withdrawn_wall}): their data is kept and their session is "
-                "not continued"
-            )
-        model = SessionModel.read(existing.layout.session_json(pid))
-        remaining, calibrated = model.remaining, model.calibrated
-    elif row is not None:
-        raise ParticipantExistsError(
-            f"participant {pid!r} already exists in {str(out)!r}: use --resume to continue, or a new ID"
-        )
-    else:
-        participant_info(protocol.participant_fields, args.info, ask=None)  # a bad --info fails before the preflight
+    remaining, calibrated = _what_is_left(args, protocol, existing, row, pid, out)
     report = _preflight(args, protocol, mode, out, remaining, calibrated, screens=not sim_env)
     study = existing or StudyFolder.open_or_create(out, protocol, simulated=mode.simulated)
     if row is None:

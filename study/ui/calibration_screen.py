@@ -160,6 +160,43 @@ def prompt_layout(n: int, size: tuple[int, int]) -> dict[str, Any]:
     }
 
 
+def _prompt_actions() -> list[str]:
+    """The prompt's keys since the last frame: "abort" (window closed or ESC) and "pause" (SPACE), in order."""
+    import pygame
+
+    actions: list[str] = []
+    for event in get_events():
+        if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
+            actions.append("abort")
+        elif event.type == pygame.KEYDOWN and event.key == pygame.K_SPACE:
+            actions.append("pause")
+    return actions
+
+
+def _draw_stage(surface: Any, stage: str, seconds_left: float, unit: int) -> None:
+    """The middle of the prompt: the countdown ("ready"), the recording mark and time left, or "Relax"."""
+    import pygame
+
+    width, height = surface.get_size()
+    centre = (width // 2, int(height * 0.64))
+    if stage == "ready":
+        draw.draw_text(surface, "Get ready", (centre[0], centre[1] - height // 7), int(unit * 1.6), draw.MUTED,
+                       anchor="center")
+        draw.draw_text(surface, f"{max(0, int(np.ceil(seconds_left)))}", centre, height // 4, anchor="center")
+    elif stage == "recording":
+        radius = unit
+        label = draw.font(height // 9).render("RECORDING", True, draw.BAD)
+        x = centre[0] - (label.get_width() + 3 * radius) // 2
+        pygame.draw.circle(surface, draw.BAD, (x + radius, centre[1]), radius)
+        surface.blit(label, label.get_rect(midleft=(x + 3 * radius, centre[1])))
+        draw.draw_text(surface, f"hold it... {max(0.0, seconds_left):.1f} s", (centre[0], centre[1] + height // 9),
+                       int(unit * 1.4), anchor="center")
+    else:
+        draw.draw_text(surface, "Relax", centre, height // 8, draw.GOOD, anchor="center")
+        draw.draw_text(surface, f"next in {max(0.0, seconds_left):.0f} s", (centre[0], centre[1] + height // 10),
+                       int(unit * 1.2), draw.MUTED, anchor="center")
+
+
 class CalibrationScreen(Window):
     """Big-text calibration prompts for the participant, and the experimenter's accept prompt.
 
@@ -233,12 +270,7 @@ class CalibrationScreen(Window):
         if stage not in STAGES:
             raise ValueError(f"calibration stage {stage!r}: expected one of {STAGES}")
         surface = self._ensure()
-        actions: list[str] = []
-        for event in get_events():
-            if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
-                actions.append("abort")
-            elif event.type == pygame.KEYDOWN and event.key == pygame.K_SPACE:
-                actions.append("pause")
+        actions = _prompt_actions()
         width, height = surface.get_size()
         surface.fill(draw.BACKGROUND)
         unit = max(12, height // 32)
@@ -249,23 +281,7 @@ class CalibrationScreen(Window):
         colour = draw.INTENT_COLOURS.get(intent, draw.ACCENT)
         y = draw.draw_text(surface, headline, (width // 2, int(height * 0.12)), height // 6, colour, anchor="midtop")
         draw.draw_text(surface, hint, (width // 2, y + unit), int(unit * 1.5), anchor="midtop", width=width - 4 * unit)
-        centre = (width // 2, int(height * 0.64))
-        if stage == "ready":
-            draw.draw_text(surface, "Get ready", (centre[0], centre[1] - height // 7), int(unit * 1.6), draw.MUTED,
-                           anchor="center")
-            draw.draw_text(surface, f"{max(0, int(np.ceil(seconds_left)))}", centre, height // 4, anchor="center")
-        elif stage == "recording":
-            radius = unit
-            label = draw.font(height // 9).render("RECORDING", True, draw.BAD)
-            x = centre[0] - (label.get_width() + 3 * radius) // 2
-            pygame.draw.circle(surface, draw.BAD, (x + radius, centre[1]), radius)
-            surface.blit(label, label.get_rect(midleft=(x + 3 * radius, centre[1])))
-            draw.draw_text(surface, f"hold it... {max(0.0, seconds_left):.1f} s", (centre[0], centre[1] + height // 9),
-                           int(unit * 1.4), anchor="center")
-        else:
-            draw.draw_text(surface, "Relax", centre, height // 8, draw.GOOD, anchor="center")
-            draw.draw_text(surface, f"next in {max(0.0, seconds_left):.0f} s", (centre[0], centre[1] + height // 10),
-                           int(unit * 1.2), draw.MUTED, anchor="center")
+        _draw_stage(surface, stage, seconds_left, unit)
         bar = draw.Rect(2 * unit, height - 2 * unit, width - 4 * unit, unit // 2 + 4)
         pygame.draw.rect(surface, draw.BUTTON, pygame.Rect(bar))
         done = max(0, min(sample - (stage != "rest"), total)) / max(total, 1)
