@@ -146,13 +146,7 @@ def run_demo(
     warning = participant_count_warning(protocol.study.conditions, participants)
     if warning:
         log.warning("%s", warning)
-    ids = []
-    for index in range(participants):
-        pid = f"S{index + 1:02d}"
-        study.register(pid, simulated=True)
-        person = SimulatedParticipant(index, seed)
-        atomic_write(study.layout.sub(pid) / "sim-participant.json", json.dumps(model_record(person), indent=2) + "\n")
-        ids.append(pid)
+    ids = _register_simulated(study, participants, seed)
     jobs = max(1, min(jobs, participants))
     if jobs == 1:
         for index, pid in enumerate(ids):
@@ -166,6 +160,18 @@ def run_demo(
             on_progress("", "analysis", None)
         report_path = build_report_if_available(out)
     return DemoResult(out, report_path, ids, time.perf_counter() - started, warning)
+
+
+def _register_simulated(study: StudyFolder, participants: int, seed: int) -> list[str]:
+    """Register S01, S02, ... with each one's simulated-participant model beside its data; their IDs."""
+    ids = []
+    for index in range(participants):
+        pid = f"S{index + 1:02d}"
+        study.register(pid, simulated=True)
+        person = SimulatedParticipant(index, seed)
+        atomic_write(study.layout.sub(pid) / "sim-participant.json", json.dumps(model_record(person), indent=2) + "\n")
+        ids.append(pid)
+    return ids
 
 
 class _Direct:

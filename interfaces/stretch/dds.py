@@ -33,7 +33,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from types import ModuleType
+from collections.abc import Callable
+from types import ModuleType, SimpleNamespace
 from typing import Any
 
 from numpy.typing import ArrayLike
@@ -78,6 +79,30 @@ def dds_topic(ros_name: str) -> str:
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
     """Heading (rad) of a quaternion, rotation about z."""
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _import_cyclonedds() -> SimpleNamespace:
+    """The cyclonedds classes the link uses, and the messages (``.msg``: :mod:`interfaces.stretch.dds_messages`).
+
+    Raises
+    ------
+    OptionalDependencyError
+        If cyclonedds cannot be imported.
+    """
+    try:
+        from cyclonedds.core import Listener, Policy, Qos
+        from cyclonedds.domain import Domain, DomainParticipant
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.sub import DataReader
+        from cyclonedds.topic import Topic
+        from cyclonedds.util import duration
+
+        from interfaces.stretch import dds_messages as msg
+    except ImportError as exc:
+        raise OptionalDependencyError(f"the dds link needs the cyclonedds package: {exc}") from exc
+    return SimpleNamespace(Listener=Listener, Policy=Policy, Qos=Qos, Domain=Domain,
+                           DomainParticipant=DomainParticipant, DataWriter=DataWriter, DataReader=DataReader,
+                           Topic=Topic, duration=duration, msg=msg)
 
 
 class DdsLink(LiveLink):
@@ -155,66 +180,52 @@ class DdsLink(LiveLink):
             raise
 
     def _open(self, config: str | None) -> None:
+        dds = _import_cyclonedds()
+        msg = self._msg = dds.msg
         try:
-            from cyclonedds.core import Listener, Policy, Qos
-            from cyclonedds.domain import Domain, DomainParticipant
-            from cyclonedds.pub import DataWriter
-            from cyclonedds.sub import DataReader
-            from cyclonedds.topic import Topic
-            from cyclonedds.util import duration
-
-            from interfaces.stretch import dds_messages as msg
-        except ImportError as exc:
-            raise OptionalDependencyError(f"the dds link needs the cyclonedds package: {exc}") from exc
-        self._msg = msg
-        try:
-            self._domain = Domain(self.domain, config) if config is not None else None
-            self._participant = dp = DomainParticipant(self.domain)
-            plain = Policy.DataRepresentation(use_cdrv0_representation=True)
-            cmd_qos = Qos(
-                Policy.Reliability.Reliable(duration(milliseconds=50)),
-                Policy.Durability.Volatile,
-                Policy.History.KeepLast(1),
+            self._domain = dds.Domain(self.domain, config) if config is not None else None
+            self._participant = dp = dds.DomainParticipant(self.domain)
+            plain = dds.Policy.DataRepresentation(use_cdrv0_representation=True)
+            cmd_qos = dds.Qos(
+                dds.Policy.Reliability.Reliable(dds.duration(milliseconds=50)),
+                dds.Policy.Durability.Volatile,
+                dds.Policy.History.KeepLast(1),
                 plain,
             )
-            odom_qos = Qos(
-                Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(10), plain
-            )
-            self._cmd = DataWriter(dp, Topic(dp, dds_topic(CMD_VEL_TOPIC), msg.Twist), cmd_qos)
-            self._intent = DataWriter(
+            self._cmd = dds.DataWriter(dp, dds.Topic(dp, dds_topic(CMD_VEL_TOPIC), msg.Twist), cmd_qos)
+            self._intent = dds.DataWriter(
                 dp,
-                Topic(dp, dds_topic(INTENT_TOPIC), msg.String),
-                Qos(Policy.Reliability.Reliable(duration(milliseconds=10)), Policy.History.KeepLast(10), plain),
+                dds.Topic(dp, dds_topic(INTENT_TOPIC), msg.String),
+                dds.Qos(dds.Policy.Reliability.Reliable(dds.duration(milliseconds=10)),
+                        dds.Policy.History.KeepLast(10), plain),
             )
-            self._tactile = DataWriter(
+            self._tactile = dds.DataWriter(
                 dp,
-                Topic(dp, dds_topic(TACTILE_TOPIC), msg.Float32MultiArray),
-                Qos(Policy.Reliability.Reliable(duration(milliseconds=10)), Policy.History.KeepLast(5), plain),
+                dds.Topic(dp, dds_topic(TACTILE_TOPIC), msg.Float32MultiArray),
+                dds.Qos(dds.Policy.Reliability.Reliable(dds.duration(milliseconds=10)),
+                        dds.Policy.History.KeepLast(5), plain),
             )
-            self._runstop = DataReader(
-                dp,
-                Topic(dp, dds_topic(RUNSTOP_TOPIC), msg.Bool),
-                odom_qos,
-                listener=Listener(on_data_available=self._on_runstop_data),
-            )
-            self._mode = DataReader(
-                dp,
-                Topic(dp, dds_topic(MODE_TOPIC), msg.String),
-                odom_qos,
-                listener=Listener(on_data_available=self._on_mode_data),
-            )
-            self._odom = DataReader(
-                dp,
-                Topic(dp, dds_topic(ODOM_TOPIC), msg.Odometry),
-                odom_qos,
-                listener=Listener(on_data_available=self._on_odometry),
-            )
+            self._open_readers(dds, dp, plain)
         except Exception as exc:
             raise RobotLinkError(
                 f"could not start DDS on domain {self.domain}: {exc}; {describe_config()}"
             ) from exc
         self._entities_up = True
         log.info("dds link on domain %d (%s)", self.domain, describe_config())
+
+    def _open_readers(self, dds: SimpleNamespace, dp: Any, plain: Any) -> None:
+        """The run-stop, mode and odometry readers (best effort, the last 10), each with its listener."""
+        qos = dds.Qos(
+            dds.Policy.Reliability.BestEffort, dds.Policy.Durability.Volatile, dds.Policy.History.KeepLast(10), plain
+        )
+
+        def reader(topic: str, kind: Any, on_data: Callable[[Any], None]) -> Any:
+            return dds.DataReader(dp, dds.Topic(dp, dds_topic(topic), kind), qos,
+                                  listener=dds.Listener(on_data_available=on_data))
+
+        self._runstop = reader(RUNSTOP_TOPIC, dds.msg.Bool, self._on_runstop_data)
+        self._mode = reader(MODE_TOPIC, dds.msg.String, self._on_mode_data)
+        self._odom = reader(ODOM_TOPIC, dds.msg.Odometry, self._on_odometry)
 
     # -- navigation mode ----------------------------------------------------
 

@@ -36,6 +36,34 @@ __all__ = ["Ros2Link"]
 log = logging.getLogger(__name__)
 
 
+def _import_ros2() -> tuple[Any, dict[str, Any]]:
+    """rclpy and the ROS 2 message, service, QoS and executor types the link uses, by name.
+
+    Raises
+    ------
+    OptionalDependencyError
+        If rclpy or a ROS 2 message package cannot be imported.
+    """
+    try:
+        import rclpy
+        from geometry_msgs.msg import Twist
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import Bool, Float32MultiArray, MultiArrayDimension, String
+        from std_srvs.srv import SetBool, Trigger
+    except ImportError as exc:
+        raise OptionalDependencyError(
+            f"the ros2 link needs rclpy and the ROS 2 message packages (source ROS 2 Humble or Jazzy): {exc}"
+        ) from exc
+    return rclpy, {
+        "Twist": Twist, "String": String, "Float32MultiArray": Float32MultiArray,
+        "MultiArrayDimension": MultiArrayDimension, "Trigger": Trigger, "SetBool": SetBool,
+        "Odometry": Odometry, "Bool": Bool, "QoSProfile": QoSProfile, "ReliabilityPolicy": ReliabilityPolicy,
+        "SingleThreadedExecutor": SingleThreadedExecutor,
+    }
+
+
 class Ros2Link(LiveLink):
     """A Stretch base through rclpy. Parameters as :class:`~interfaces.stretch.dds.DdsLink`,
     plus ``node_name``; the domain comes from ``ROS_DOMAIN_ID`` as for any ROS 2 node.
@@ -71,38 +99,12 @@ class Ros2Link(LiveLink):
             max_linear=max_linear,
             max_angular=max_angular,
         )
-        try:
-            import rclpy
-            from geometry_msgs.msg import Twist
-            from nav_msgs.msg import Odometry
-            from rclpy.executors import SingleThreadedExecutor
-            from rclpy.qos import QoSProfile, ReliabilityPolicy
-            from std_msgs.msg import Bool, Float32MultiArray, MultiArrayDimension, String
-            from std_srvs.srv import SetBool, Trigger
-        except ImportError as exc:
-            raise OptionalDependencyError(
-                f"the ros2 link needs rclpy and the ROS 2 message packages (source ROS 2 Humble or Jazzy): {exc}"
-            ) from exc
-        self._types: dict[str, Any] = {
-            "Twist": Twist, "String": String, "Float32MultiArray": Float32MultiArray,
-            "MultiArrayDimension": MultiArrayDimension, "Trigger": Trigger, "SetBool": SetBool,
-        }
-        self._rclpy = rclpy
-        self._owns_context = not rclpy.ok()
+        self._rclpy, self._types = _import_ros2()
+        self._owns_context = not self._rclpy.ok()
         if self._owns_context:
-            rclpy.init()
+            self._rclpy.init()
         self.navigation_mode: bool | None = None
-        node = self._node = rclpy.create_node(node_name)
-        best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self._cmd = node.create_publisher(Twist, CMD_VEL_TOPIC, 1)
-        self._intent = node.create_publisher(String, INTENT_TOPIC, 10)
-        self._tactile = node.create_publisher(Float32MultiArray, TACTILE_TOPIC, 5)
-        node.create_subscription(Odometry, ODOM_TOPIC, self._on_odometry, best_effort)
-        node.create_subscription(Bool, RUNSTOP_TOPIC, lambda m: self._on_runstop(m.data), best_effort)
-        self._executor = SingleThreadedExecutor()
-        self._executor.add_node(node)
-        self._spinner = threading.Thread(target=self._executor.spin, name="Ros2Link-spin", daemon=True)
-        self._spinner.start()
+        self._start_node(node_name)
         try:
             self._switch_requested = switch_to_navigation
             if switch_to_navigation:
@@ -113,6 +115,21 @@ class Ros2Link(LiveLink):
         except BaseException:
             self.close()
             raise
+
+    def _start_node(self, node_name: str) -> None:
+        """The node, its publishers and subscriptions, spun by an executor in a daemon thread."""
+        t = self._types
+        node = self._node = self._rclpy.create_node(node_name)
+        best_effort = t["QoSProfile"](depth=10, reliability=t["ReliabilityPolicy"].BEST_EFFORT)
+        self._cmd = node.create_publisher(t["Twist"], CMD_VEL_TOPIC, 1)
+        self._intent = node.create_publisher(t["String"], INTENT_TOPIC, 10)
+        self._tactile = node.create_publisher(t["Float32MultiArray"], TACTILE_TOPIC, 5)
+        node.create_subscription(t["Odometry"], ODOM_TOPIC, self._on_odometry, best_effort)
+        node.create_subscription(t["Bool"], RUNSTOP_TOPIC, lambda m: self._on_runstop(m.data), best_effort)
+        self._executor = t["SingleThreadedExecutor"]()
+        self._executor.add_node(node)
+        self._spinner = threading.Thread(target=self._executor.spin, name="Ros2Link-spin", daemon=True)
+        self._spinner.start()
 
     def _call(self, kind: str, service: str, timeout: float, **request: Any) -> tuple[bool, str]:
         """Call a ``std_srvs`` service; its ``(success, message)``.

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from study.commands.registration import add_info_argument
+
+if TYPE_CHECKING:
+    from study.runner import Environment
 
 HELP = "calibrate a participant (prompts, capture, CK-SVM training, accept/redo); the session resumes after it"
 
@@ -26,6 +30,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fullscreen", action="store_true", help="prompts fill the display")
 
 
+def _environment(args: argparse.Namespace, protocol: Any, mode: Any, order_index: int) -> Environment:
+    """The simulated participant's environment (``--simulate-participant``), else the live one without a robot."""
+    if args.simulate_participant:
+        from study.participant_sim import SimulatedParticipant
+        from study.sim_env import SimEnvironment
+
+        return SimEnvironment(protocol, SimulatedParticipant(order_index, args.seed), dry_run=True)
+    from study.live_env import LiveEnvironment
+
+    return LiveEnvironment(protocol, robot=None, sensor=mode.sensor, fullscreen=args.fullscreen, dry_run=mode.dry_run)
+
+
 def run(args: argparse.Namespace) -> int:
     import json
     import sys
@@ -36,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from study.protocol import load_protocol
     from study.registry import StudyFolder
     from study.run_mode import default_out, run_mode
-    from study.runner import Environment, run_participant
+    from study.runner import run_participant
     from study.session import State
     from study.storage import validate_participant_id
 
@@ -68,16 +84,7 @@ def run(args: argparse.Namespace) -> int:
     if row is None:
         row = study.register(pid, simulated=mode.simulated, dry_run=mode.dry_run, info=participant_info(
             protocol.participant_fields, args.info, ask=None if mode.simulated or not sys.stdin.isatty() else input))
-    if args.simulate_participant:
-        from study.participant_sim import SimulatedParticipant
-        from study.sim_env import SimEnvironment
-
-        env: Environment = SimEnvironment(protocol, SimulatedParticipant(row.order_index, args.seed), dry_run=True)
-    else:
-        from study.live_env import LiveEnvironment
-
-        env = LiveEnvironment(protocol, robot=None, sensor=mode.sensor, fullscreen=args.fullscreen,
-                              dry_run=mode.dry_run)
+    env = _environment(args, protocol, mode, row.order_index)
     provenance = collect_provenance(protocol=protocol, link=None, sensor=mode.sensor, dry_run=mode.dry_run,
                                     simulated_components=mode.simulated_components, preflight=preflight)
     run_participant(study, pid, env, resume=resume and study.layout.session_json(pid).exists(),
