@@ -63,11 +63,16 @@ _COMMAND_EPS = 1e-3  # m/s or rad/s: smaller commanded components count as zero
 
 
 class RoomLike(Protocol):
-    """What the metrics need of ``interfaces.stretch.room.Room``."""
+    """What the metrics need of ``interfaces.stretch.room.Room`` (read-only: a Room is frozen)."""
 
-    start: Any
-    start_radius: float
-    near_miss_m: float
+    @property
+    def start(self) -> Any: ...
+
+    @property
+    def start_radius(self) -> float: ...
+
+    @property
+    def near_miss_m(self) -> float: ...
 
     def clearance(self, pose: Sequence[float]) -> float: ...
 
