@@ -2,7 +2,9 @@
 # Both create a venv with plain pip and install what they need.
 #
 # - `make demo` installs the package alone: no torch (only the `cnn` extra needs it).
-# - `make test` runs the whole suite twice: on Python 3.11 in .venv (with the
+# - `make test` runs the checks first (`make lint`: ruff and mypy, configured in
+#   pyproject.toml, from the 3.11 venv; mypy checks against Python 3.10), then
+#   the whole suite twice: on Python 3.11 in .venv (with the
 #   CPU build of torch, pinned first so nothing pulls a CUDA build), then on
 #   Python 3.10 (the Stretch 3's Ubuntu 22.04) in .venv-py310, without torch:
 #   PyPI has only a multi-GB CUDA build of torch for 3.10, so the CNN's tests
@@ -19,7 +21,7 @@ DEMO_STAMP := $(VENV)/.installed-demo
 STAMP310  := $(VENV310)/.installed
 PYTEST    := -m pytest -q
 
-.PHONY: demo test test-py311 test-py310 bench evaluate install clean
+.PHONY: demo lint test test-py311 test-py310 bench evaluate install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -52,7 +54,11 @@ demo: $(DEMO_STAMP)
 evaluate: $(STAMP)
 	$(BIN)/tacnav evaluate --quick
 
-test: test-py311 test-py310
+test: lint test-py311 test-py310
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 test-py311: $(STAMP)
 	$(BIN)/python $(PYTEST)
