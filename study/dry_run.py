@@ -53,7 +53,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from interfaces.clock import Clock
 from interfaces.compat import tomllib
@@ -62,7 +62,7 @@ from study.calibration import CalibrationResult
 from study.controllers import controller_kind
 from study.devices import SimRequest, TrialParts
 from study.errors import StudyError
-from study.live import LiveSnapshot
+from study.live import ConsoleEvent, LiveSnapshot, LiveView
 from study.live_env import LiveEnvironment, with_console
 from study.sim.actors import ActingParticipant
 
@@ -167,8 +167,12 @@ class ExperimenterScript:
         console = {name: _timed_keys(value, f"{source}: [console] {name}")
                    for name, value in data.get("console", {}).items()}
         defaults = cls()
-        return cls(answer=terminal.get("answer", defaults.answer), interview=terminal.get("interview", defaults.interview),
-                   calibration_keys=tuple(keys), console=console)
+        return cls(
+            answer=terminal.get("answer", defaults.answer),
+            interview=terminal.get("interview", defaults.interview),
+            calibration_keys=tuple(keys),
+            console=console,
+        )
 
     def keys_for(self, condition: str) -> tuple[tuple[float, str], ...]:
         """The console keys of ``condition``'s trial (its own, or the default)."""
@@ -203,14 +207,22 @@ class CueWriter:
             self("prompt", intent=intent, stage=stage, seconds_left=round(float(seconds_left), 3), sample=sample)
 
 
+class _ClosableView(LiveView, Protocol):
+    """A console that also closes its window (``study.ui.console.Console``)."""
+
+    def close(self) -> None:
+        """Close the window."""
+        ...
+
+
 class ScriptedConsole:
     """The real console, with the script's keys posted at their trial times."""
 
-    def __init__(self, console: Any, keys: Sequence[tuple[float, str]]) -> None:
+    def __init__(self, console: _ClosableView, keys: Sequence[tuple[float, str]]) -> None:
         self.console = console
         self._keys = list(keys)
 
-    def update(self, snapshot: LiveSnapshot) -> Sequence[Any]:
+    def update(self, snapshot: LiveSnapshot) -> Sequence[ConsoleEvent]:
         events = self.console.update(snapshot)  # opens the window first, so the keys land in its queue
         due = [key for t, key in self._keys if t <= snapshot.elapsed_s]
         if due:
