@@ -19,23 +19,57 @@ import queue
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from interfaces.clock import Clock, MonotonicClock
 from interfaces.errors import SensorError
-from interfaces.types import Intent, TactileFrame, TactileSource
+from interfaces.events import EventSink
+from interfaces.types import Intent, RobotLink, TactileFrame, TactileSource
 from study.calibration import CalibrationResult, run_calibration
+from study.controllers import controller_kind
+from study.devices import TrainedCalibration, TrialParts, TrialRequest
 from study.errors import RatingError, UsageError
+from study.live import LiveView
 from study.registry import StudyFolder
-from study.runner import TrialParts
 from study.storage import atomic_write
 from study.tlx_pairs import PairChoice
 
-__all__ = ["LiveEnvironment", "ThreadedFeed"]
+if TYPE_CHECKING:
+    from interfaces.tactile.serial_sensor import SerialTactileSensor, Tare
+
+__all__ = ["ConsoleWindow", "LiveEnvironment", "ThreadedFeed", "with_console"]
 
 log = logging.getLogger(__name__)
+
+
+class _CaptureSources:
+    """Opens the stream of each calibration capture (a redo opens another); the last one is closed at the end.
+
+    Parameters
+    ----------
+    open_source : callable
+        ``open_source(intents)``: a stream for a capture of those intents (None: all).
+    """
+
+    def __init__(self, open_source: Callable[[Sequence[Intent] | None], TactileSource]) -> None:
+        self._open = open_source
+        self.last: TactileSource | None = None
+
+    def __call__(self, intents: Sequence[Intent] | None) -> Iterator[TactileFrame]:
+        self.last = self._open(intents)
+        return iter(self.last)
+
+    def dead_taxels(self) -> list[tuple[int, int]]:
+        """The serial sensor's dead taxels, for the report (none for a simulated hand)."""
+        from interfaces.tactile.serial_sensor import SerialTactileSensor
+
+        return list(self.last.dead_taxels) if isinstance(self.last, SerialTactileSensor) else []
+
+    def close(self) -> None:
+        if self.last is not None:
+            self.last.close()
 
 
 def _ordinal(n: int) -> str:
@@ -126,6 +160,26 @@ class ThreadedFeed:
             self._thread = None
 
 
+class ConsoleWindow(LiveView, Protocol):
+    """The experimenter console of a trial (``study.ui.console.Console``): a live view that is closed after it."""
+
+    def close(self) -> None: ...
+
+
+def with_console(parts: TrialParts, console: ConsoleWindow) -> TrialParts:
+    """``parts`` with the experimenter console, closed after the parts' own cleanup."""
+    done = parts.cleanup
+
+    def cleanup() -> None:
+        if done is not None:
+            done()
+        console.close()
+
+    parts.console = console
+    parts.cleanup = cleanup
+    return parts
+
+
 class LiveEnvironment:
     """Real devices and screens for one participant.
 
@@ -173,7 +227,7 @@ class LiveEnvironment:
         # whenever our window (console, questionnaire) does not have the keyboard focus.
         os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
         self._clock = MonotonicClock()
-        self._tare: Any = None
+        self._tare: Tare | None = None
 
     @property
     def simulated_components(self) -> tuple[str, ...]:
@@ -196,9 +250,23 @@ class LiveEnvironment:
 
             grip = GripModel.for_participant(0)
             return SimulatedTactileSource(grip, [(0.0, Intent.NEUTRAL)], 24 * 3600.0, realtime=True)
+        return self._open_serial()
+
+    def _open_serial(self) -> SerialTactileSensor:
         from interfaces.tactile.serial_sensor import SerialTactileSensor
 
         return SerialTactileSensor(self.sensor, tare=self._tare)
+
+    def _calibration_source(self, intents: Sequence[Intent] | None) -> TactileSource:
+        """A stream for one calibration capture: the sensor, or (``sim``) a hand that follows the prompts."""
+        if self.sensor == "sim":  # in real time
+            from study.participant_sim import SimulatedParticipant
+
+            source: TactileSource = SimulatedParticipant(0, 0).calibration_source(
+                self.protocol.calibration, intents, realtime=True
+            )
+            return source
+        return self._open_serial()
 
     def _calibration_screen(self) -> Any:
         """The participant's calibration screen (a context manager)."""
@@ -206,55 +274,43 @@ class LiveEnvironment:
 
         return CalibrationScreen(fullscreen=self.fullscreen)
 
-    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: Any) -> CalibrationResult:
-        spec = self.protocol.calibration
-        sensor_box: dict[str, Any] = {}
+    def calibrate(self, pid: str, study: StudyFolder, paths: dict[str, Path], sink: EventSink) -> CalibrationResult:
+        """Tare the sensor (not ``sim``), then run the calibration on the participant's screen."""
         if self.sensor != "sim":
             self.ask("Calibration: ask the participant to let go of the handle, then press Enter to tare ")
-            sensor = self._open_sensor()
-            self._tare = sensor.record_tare()  # type: ignore[attr-defined]
+            sensor = self._open_serial()
+            self._tare = sensor.record_tare()
             sensor.close()
             buf = io.BytesIO()
             np.savez(buf, baseline=self._tare.baseline, scale=self._tare.scale)
             atomic_write(paths["report"].with_name(f"sub-{pid}_calib-tare.npz"), buf.getvalue())
-
-        def open_source(intents: Any) -> Iterator[TactileFrame]:
-            if self.sensor == "sim":  # a simulated hand that follows the prompts, in real time
-                from study.participant_sim import SimulatedParticipant
-
-                source: Any = SimulatedParticipant(0, 0).calibration_source(spec, intents, realtime=True)
-            else:
-                source = self._open_sensor()
-            sensor_box["sensor"] = source
-            return iter(source)
-
-        def dead() -> list[Any]:
-            sensor = sensor_box.get("sensor")
-            dead = getattr(sensor, "dead_taxels", [])  # a property of the serial sensor
-            return list(dead() if callable(dead) else dead)
-
+        sources = _CaptureSources(self._calibration_source)
         with self._calibration_screen() as screen:
             try:
-                return run_calibration(open_source, spec, screen, paths, simulated=self.simulated,
-                                       dry_run=self.dry_run, events=sink, dead_taxels=dead)
+                return run_calibration(sources, self.protocol.calibration, screen, paths, simulated=self.simulated,
+                                       dry_run=self.dry_run, events=sink, dead_taxels=sources.dead_taxels)
             finally:
-                if "sensor" in sensor_box:
-                    sensor_box["sensor"].close()
+                sources.close()
 
-    def _load_tare(self, calibration: Mapping[str, Any]) -> None:
+    def _load_tare(self, calibration: TrainedCalibration) -> None:
         """The tare recorded at calibration (a resumed session did not record one)."""
-        if self._tare is not None or self.sensor == "sim" or "paths" not in calibration:
+        if self._tare is not None or self.sensor == "sim":
             return
         from interfaces.tactile.serial_sensor import Tare
 
-        report = Path(calibration["paths"]["report"])
+        report = Path(calibration.paths["report"])
         tare_file = report.with_name(report.name.replace("report.json", "tare.npz"))
         if tare_file.exists():
             with np.load(tare_file) as data:
                 self._tare = Tare(baseline=data["baseline"], scale=data["scale"])
 
+    def tactile_feed(self, calibration: TrainedCalibration) -> ThreadedFeed:
+        """The tactile sensor (with the calibration's tare), read by a thread (:class:`~study.devices.LiveDevices`)."""
+        self._load_tare(calibration)
+        return ThreadedFeed(self._open_sensor)
+
     # -- trials -------------------------------------------------------------------
-    def _open_link(self, condition: str, sink: Any) -> Any:
+    def _open_link(self, condition: str, sink: EventSink) -> RobotLink:
         """The robot link for one trial (its safety gate takes the condition's limits)."""
         from interfaces.stretch import open_robot_link
 
@@ -263,9 +319,10 @@ class LiveEnvironment:
         kwargs: dict[str, Any] = {"clock": self._clock, "events": sink}
         if self.robot == "dds" and self.domain is not None:
             kwargs["domain"] = self.domain
-        return open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+        link: RobotLink = open_robot_link(self.robot, protocol=self.protocol.raw, condition=condition, **kwargs)
+        return link
 
-    def _console(self, condition: str) -> Any:
+    def _console(self, condition: str) -> ConsoleWindow:
         """The experimenter console for one trial."""
         from study.ui.console import Console
 
@@ -276,31 +333,19 @@ class LiveEnvironment:
             phases=self.protocol.task.phases,
         )
 
-    def trial(self, condition: str, sink: Any, calibration: Mapping[str, Any]) -> TrialParts:
+    def trial_clock(self) -> Clock:
+        """Every trial runs on the session's monotonic clock."""
+        return self._clock
+
+    def trial(self, condition: str, clock: Clock, sink: EventSink, calibration: CalibrationResult) -> TrialParts:
+        """The robot link, the condition's real controller and the experimenter console."""
         link = self._open_link(condition, sink)
         console = self._console(condition)
-        cond = self.protocol.condition(condition)
-        kind = cond["controller"]
-        if kind == "tactile":
-            from interfaces.tactile.controller import TactileController
+        kind = controller_kind(self.protocol.condition(condition)["controller"])
+        return with_console(kind.live(TrialRequest(self.protocol, condition, clock, link, sink, calibration), self),
+                            console)
 
-            self._load_tare(calibration)
-            report = calibration.get("report", {})
-            controller = TactileController(self.protocol.controller_config(condition), calibration["model"],
-                                           events=sink, grip_threshold=report.get("grip_threshold"))
-            feed = ThreadedFeed(self._open_sensor)
-            return TrialParts(controller, link, self._clock, feed=feed, console=console,
-                              cleanup=lambda: (feed.close(), console.close()))
-        from study import devices
-
-        if kind == "joystick":
-            controller = devices.live_joystick(self.protocol, condition, self._clock, sink)
-        else:
-            enrolment = self._voice_enrolment(condition, calibration, sink)
-            controller = devices.live_voice(self.protocol, condition, self._clock, sink, link, enrolment=enrolment)
-        return TrialParts(controller, link, self._clock, console=console, cleanup=console.close)
-
-    def _voice_enrolment(self, condition: str, calibration: Mapping[str, Any], sink: Any) -> Any:
+    def voice_enrolment(self, condition: str, calibration: TrainedCalibration, sink: EventSink) -> Any:
         """The participant's voice enrolment: the saved one, or recorded now (prompts at the terminal).
 
         None when the protocol turns enrolment off or the engine is not the
@@ -318,7 +363,7 @@ class LiveEnvironment:
         config = self.protocol.controller_config(condition)
         if config.engine != "sphinx" or config.enrolment_repeats == 0:
             return None
-        path = calibration.get("paths", {}).get("voice_enrolment")
+        path = calibration.paths.get("voice_enrolment")
         if path is not None and Path(path).exists():
             enrolment = load_voice_enrolment(Path(path))
             log.info("reusing the saved voice enrolment %s", path)
