@@ -100,7 +100,8 @@ class TactileConfig:
         kwargs: dict[str, Any] = {}
         for key, value in d.items():
             if key in cls._POSITIVE:
-                if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+                finite = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+                if not finite or value <= 0:
                     raise ValueError(f"{key} = {value!r}: expected a number > 0")
                 value = float(value)
             elif key in ("window_samples", "buffer_length"):

@@ -45,7 +45,9 @@ from interfaces.tactile.serial_sensor import ADC_FULL_SCALE
 from interfaces.tactile.sim_source import SIM_ADC_BASELINE, SIM_ADC_GAIN, to_counts
 from interfaces.tactile.wire import N_COLS, N_ROWS, SEQ_MODULUS, encode_binary, encode_text
 
-__all__ = ["BoardFaults", "BoardFrame", "BoardStats", "DeadTaxel", "FakeBoard", "FakeSkin", "FramePort", "parse_dead_taxel"]
+__all__ = [
+    "BoardFaults", "BoardFrame", "BoardStats", "DeadTaxel", "FakeBoard", "FakeSkin", "FramePort", "parse_dead_taxel",
+]
 
 log = logging.getLogger(__name__)
 

@@ -50,7 +50,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
-from sklearn.base import BaseEstimator, ClassifierMixin, TransformerMixin
+from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.model_selection import StratifiedGroupKFold
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
@@ -88,7 +88,8 @@ RESPONSIVE_GRID: dict[str, tuple[float, ...]] = {
 def _softmax(z: NDArray[np.float64]) -> NDArray[np.float64]:
     z = z - z.max(axis=1, keepdims=True)
     e = np.exp(z)
-    return e / e.sum(axis=1, keepdims=True)
+    out: NDArray[np.float64] = e / e.sum(axis=1, keepdims=True)
+    return out
 
 
 def _fit_temperature(margins: NDArray[np.float64], y: NDArray[np.int64]) -> float:
@@ -229,7 +230,9 @@ class ResponsiveIntentModel(ClassifierMixin, BaseEstimator):
             return fallback
         before = check_windows(lead_in, self.reference_samples)[:, -self.reference_samples :].copy()
         if before.shape[0] != x.shape[0] or before.shape[2:] != x.shape[2:]:
-            raise ValueError(f"lead_in has shape {before.shape!r}: expected ({x.shape[0]}, L, {x.shape[2]}, {x.shape[3]})")
+            raise ValueError(
+                f"lead_in has shape {before.shape!r}: expected ({x.shape[0]}, L, {x.shape[2]}, {x.shape[3]})"
+            )
         off = before.sum(axis=(2, 3)).mean(axis=1) < 0.5 * fallback.sum(axis=(2, 3)).mean(axis=1)
         before[off] = fallback[off]
         return before
@@ -268,4 +271,5 @@ class ResponsiveIntentModel(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: ArrayLike) -> NDArray[np.int64]:  # noqa: N803
         """The hold classifier's most probable intent per window, shape (n,)."""
-        return self.decision_function(X)[:, :N_INTENTS].argmax(axis=1)
+        labels: NDArray[np.int64] = self.decision_function(X)[:, :N_INTENTS].argmax(axis=1)
+        return labels

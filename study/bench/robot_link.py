@@ -26,10 +26,14 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 from interfaces.compat import tomllib
 from interfaces.types import Pose2D, Velocity
 from study.protocol import DEFAULT_PROTOCOL
+
+if TYPE_CHECKING:
+    from interfaces.stretch.safety import SafetyLimits
 
 PROTOCOL = DEFAULT_PROTOCOL
 PERIOD = 0.05  # 20 Hz control
@@ -44,7 +48,7 @@ SEQUENCE: tuple[tuple[Velocity, float], ...] = (
 )
 
 
-def _limits():  # noqa: ANN202
+def _limits() -> SafetyLimits:
     from interfaces.stretch.safety import SafetyLimits
 
     return SafetyLimits(max_linear=0.15, max_angular=0.5, max_linear_accel=0.5)
@@ -94,8 +98,11 @@ def start_fake_stretch(domain: int, *extra: str, timeout: float = 20.0) -> subpr
     return proc
 
 
-def _pace(dt: float, _tick: threading.Event = threading.Event()) -> None:
-    _tick.wait(dt)  # never set: a real-time pause of dt s
+_NEVER_SET = threading.Event()
+
+
+def _pace(dt: float) -> None:
+    _NEVER_SET.wait(dt)  # never set: a real-time pause of dt s
 
 
 class Pacer:

@@ -68,7 +68,8 @@ def summarise_outcomes(rows: list[dict[str, Any]]) -> dict[str, Any]:
             "collisions_per_trial": sum(r["collisions"] for r in mine) / len(mine),
         }
     if "tactile" in out and "joystick" in out:
-        out["tactile_to_joystick_median"] = out["tactile"]["completion_median_s"] / out["joystick"]["completion_median_s"]
+        tactile, joystick = out["tactile"]["completion_median_s"], out["joystick"]["completion_median_s"]
+        out["tactile_to_joystick_median"] = tactile / joystick
     return out
 
 
