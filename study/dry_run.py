@@ -53,7 +53,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from interfaces.clock import Clock
 from interfaces.compat import tomllib
@@ -62,8 +62,8 @@ from study.calibration import CalibrationResult
 from study.controllers import controller_kind
 from study.devices import SimRequest, TrialParts
 from study.errors import StudyError
-from study.live import ConsoleEvent, LiveSnapshot, LiveView
-from study.live_env import LiveEnvironment, with_console
+from study.live import ConsoleEvent, LiveSnapshot
+from study.live_env import ConsoleWindow, LiveEnvironment, with_console
 from study.sim.actors import ActingParticipant
 
 __all__ = ["CueWriter", "DryRunEnvironment", "ExperimenterScript", "ScriptedConsole", "post_keys"]
@@ -207,18 +207,10 @@ class CueWriter:
             self("prompt", intent=intent, stage=stage, seconds_left=round(float(seconds_left), 3), sample=sample)
 
 
-class _ClosableView(LiveView, Protocol):
-    """A console that also closes its window (``study.ui.console.Console``)."""
-
-    def close(self) -> None:
-        """Close the window."""
-        ...
-
-
 class ScriptedConsole:
     """The real console, with the script's keys posted at their trial times."""
 
-    def __init__(self, console: _ClosableView, keys: Sequence[tuple[float, str]]) -> None:
+    def __init__(self, console: ConsoleWindow, keys: Sequence[tuple[float, str]]) -> None:
         self.console = console
         self._keys = list(keys)
 
@@ -297,14 +289,18 @@ class DryRunEnvironment(LiveEnvironment):
         keys = self.experimenter.calibration_keys if self.experimenter is not None else ()
         return _ScriptedCalibrationScreen(super()._calibration_screen(), keys, self.cues)
 
+    def _console(self, condition: str) -> ConsoleWindow:
+        console = super()._console(condition)
+        if self.experimenter is None:
+            return console
+        return ScriptedConsole(console, self.experimenter.keys_for(condition))
+
     def trial(self, condition: str, clock: Clock, sink: EventSink, calibration: CalibrationResult) -> TrialParts:
         kind = self.protocol.condition(condition)["controller"]
         if self.participant is not None and kind != "tactile":  # the tactile hand is a person or tacnav fake-skin
             parts = self._simulated_trial(self.participant, condition, clock, sink, calibration)
         else:
             parts = super().trial(condition, clock, sink, calibration)
-        if self.experimenter is not None:
-            parts.console = ScriptedConsole(parts.console, self.experimenter.keys_for(condition))
         if self.cues is not None:
             self.cues("trial_start", condition=condition)
         done = parts.cleanup

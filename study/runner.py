@@ -55,10 +55,25 @@ log = logging.getLogger(__name__)
 class Environment(Protocol):
     """Where the participant, devices and screens come from."""
 
-    simulated: bool
-    dry_run: bool
-    auto_phases: bool
-    pace: float | None
+    @property
+    def simulated(self) -> bool:
+        """True when any part of the session is simulated (the data is marked so)."""
+        ...
+
+    @property
+    def dry_run(self) -> bool:
+        """True for a rehearsal (``--dry-run``): the data is marked dry-run."""
+        ...
+
+    @property
+    def auto_phases(self) -> bool:
+        """True when the room tells the task's phases (simulated); false when the experimenter keys them."""
+        ...
+
+    @property
+    def pace(self) -> float | None:
+        """None: as fast as possible; ``k``: ``k`` times faster than real time."""
+        ...
 
     def session_clock(self) -> Clock: ...
 
