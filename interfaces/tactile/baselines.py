@@ -147,7 +147,8 @@ class TaxelSeries(TransformerMixin, BaseEstimator):
         if not np.isfinite(windows).all():
             raise ValueError("windows contain NaN or inf")
         n, t = windows.shape[:2]
-        return windows.reshape(n, t, -1).transpose(0, 2, 1)
+        channels: NDArray[np.float64] = windows.reshape(n, t, -1).transpose(0, 2, 1)
+        return channels
 
 
 class CovarianceRidge(TransformerMixin, BaseEstimator):

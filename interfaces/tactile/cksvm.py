@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
+from typing import Any, TypedDict
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,7 +28,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from interfaces.compat import Self
 from interfaces.tactile.kernel import cylindrical_distances, min_over_shifts, shift_penalty, shifted_sq_distances
 
-__all__ = ["CylindricalKernelSVC", "CylindricalKernelSearchCV"]
+__all__ = ["CylindricalKernelSVC", "CylindricalKernelSearchCV", "SearchGrid"]
 
 log = logging.getLogger(__name__)
 
@@ -52,6 +53,14 @@ def _scale_gamma(maps: NDArray[np.float64]) -> float:
     """scikit-learn's ``gamma="scale"``: 1 / (n_features * X.var()), 1 when the variance is 0."""
     var = float(maps.var())
     return 1.0 / (maps[0].size * var) if var > 0 else 1.0
+
+
+class SearchGrid(TypedDict):
+    """A :class:`CylindricalKernelSearchCV` grid, passed as ``**grid``."""
+
+    deltas: tuple[float, ...]
+    gamma_factors: tuple[float, ...]
+    Cs: tuple[float, ...]
 
 
 class CylindricalKernelSVC(ClassifierMixin, BaseEstimator):
@@ -104,7 +113,7 @@ class CylindricalKernelSVC(ClassifierMixin, BaseEstimator):
         delta: float = 1.0,
         psd: str = "none",
         map_shape: tuple[int, int, int] | None = None,
-        class_weight: dict | str | None = None,
+        class_weight: dict[int | str, float] | str | None = None,
         decision_function_shape: str = "ovr",
     ) -> None:
         self.C = C
@@ -188,16 +197,18 @@ class CylindricalKernelSVC(ClassifierMixin, BaseEstimator):
             full[:, self.support_] = np.exp(-self.gamma_ * dist)
         return full
 
-    def predict(self, X: ArrayLike) -> NDArray:  # noqa: N803
+    def predict(self, X: ArrayLike) -> NDArray[Any]:  # noqa: N803
         """Predicted class per sample, shape (n,)."""
         gram = self._test_gram(X)
-        return self.svc_.predict(gram)
+        labels: NDArray[Any] = self.svc_.predict(gram)
+        return labels
 
     def decision_function(self, X: ArrayLike) -> NDArray[np.float64]:  # noqa: N803
         """SVC decision values: (n, n_classes) one-vs-rest shaped (or pairwise with
         ``decision_function_shape="ovo"``), or (n,) for two classes."""
         gram = self._test_gram(X)
-        return self.svc_.decision_function(gram)
+        values: NDArray[np.float64] = self.svc_.decision_function(gram)
+        return values
 
 
 class CylindricalKernelSearchCV(ClassifierMixin, BaseEstimator):
@@ -307,13 +318,14 @@ class CylindricalKernelSearchCV(ClassifierMixin, BaseEstimator):
         self.best_params_ = params[best]
         self.best_score_ = float(mean[best])
         self.best_estimator_ = CylindricalKernelSVC(
-            psd=self.psd, decision_function_shape=self.decision_function_shape, **self.best_params_
+            C=self.best_params_["C"], gamma=self.best_params_["gamma"], delta=self.best_params_["delta"],
+            psd=self.psd, decision_function_shape=self.decision_function_shape,
         ).fit(x, y_arr)
         self.classes_ = self.best_estimator_.classes_
         log.info("CK-SVM search: best %s, CV accuracy %.3f", self.best_params_, self.best_score_)
         return self
 
-    def predict(self, X: ArrayLike) -> NDArray:  # noqa: N803
+    def predict(self, X: ArrayLike) -> NDArray[Any]:  # noqa: N803
         """Predicted class per sample, shape (n,)."""
         check_is_fitted(self, "best_estimator_")
         return self.best_estimator_.predict(X)

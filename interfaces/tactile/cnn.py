@@ -192,7 +192,8 @@ class TactileCNN(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: ArrayLike) -> NDArray[Any]:
         """Predicted labels (n,) for feature maps X (n, C, k, m)."""
-        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+        labels: NDArray[Any] = self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+        return labels
 
     # -- internals ---------------------------------------------------------
     def _train(
@@ -216,7 +217,7 @@ class TactileCNN(ClassifierMixin, BaseEstimator):
                     xb = _roll_rows(xb, torch.randint(-self.shift_augment, self.shift_augment + 1,
                                                       (len(idx),), generator=gen))
                 opt.zero_grad()
-                F.cross_entropy(net(xb), t[idx]).backward()
+                F.cross_entropy(net(xb), t[idx]).backward()  # type: ignore[no-untyped-call]  # torch's Tensor.backward is unannotated
                 opt.step()
             net.eval()
             with torch.no_grad():

@@ -21,13 +21,13 @@ from sklearn.model_selection import GridSearchCV, StratifiedKFold
 from sklearn.pipeline import Pipeline
 from sklearn.svm import SVC
 
-from interfaces.tactile.cksvm import CylindricalKernelSearchCV
+from interfaces.tactile.cksvm import CylindricalKernelSearchCV, SearchGrid
 from interfaces.tactile.features import FeatureExtractor, Flattener, MapStandardizer
 
 __all__ = ["BUILDERS", "CK_SVM_GRID", "RBF_SVM_GRID", "make_intent_classifier", "methods"]
 
 #: The CK-SVM search grid (gamma as multiples of 1 / (n_features * var) of the standardised maps).
-CK_SVM_GRID: dict[str, tuple[float, ...]] = {
+CK_SVM_GRID: SearchGrid = {
     "deltas": (0.5, 1.0, 2.0, 4.0),
     "gamma_factors": (0.1, 0.3, 1.0, 3.0),
     "Cs": (1.0, 10.0, 100.0),

@@ -135,7 +135,8 @@ class MapStandardizer(TransformerMixin, BaseEstimator):
             raise ValueError(
                 f"maps must have shape (n, {self.n_channels_}, k, m), got shape {x.shape!r}"
             )
-        return (x - self.mean_[None, :, None, None]) / self.scale_[None, :, None, None]
+        scaled: NDArray[np.float64] = (x - self.mean_[None, :, None, None]) / self.scale_[None, :, None, None]
+        return scaled
 
 
 class Flattener(TransformerMixin, BaseEstimator):

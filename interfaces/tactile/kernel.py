@@ -132,7 +132,8 @@ def shifted_sq_distances(A: ArrayLike, B: ArrayLike) -> NDArray[np.float64]:  # 
 def min_over_shifts(sq: NDArray[np.float64], delta: float) -> NDArray[np.float64]:
     """``d_C`` from a (k, n, p) tensor of :func:`shifted_sq_distances`: min_s sq[s] + Lambda(s)."""
     penalty = shift_penalty(sq.shape[0], delta)
-    return np.min(sq + penalty[:, None, None], axis=0)
+    d_c: NDArray[np.float64] = np.min(sq + penalty[:, None, None], axis=0)
+    return d_c
 
 
 def cylindrical_distances(A: ArrayLike, B: ArrayLike, delta: float) -> NDArray[np.float64]:  # noqa: N803

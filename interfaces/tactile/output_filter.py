@@ -178,7 +178,8 @@ def _softmax(scores: NDArray[np.floating]) -> NDArray[np.float64]:
     z = np.asarray(scores, dtype=np.float64)
     z = z - z.max()
     e = np.exp(z)
-    return e / e.sum()
+    p: NDArray[np.float64] = e / e.sum()
+    return p
 
 
 class HysteresisFilter:
@@ -243,6 +244,8 @@ class HysteresisFilter:
         self.alpha, self.exit, self.temperature = float(alpha), float(exit), float(temperature)
         self.length = _positive_int("length", length)
         self._buf: deque[Intent] = deque(maxlen=self.length)
+        self._p: NDArray[np.float64] = np.zeros(len(INTENT_LABELS))
+        self._held: Intent | None = None
         self.reset()
 
     def update(self, raw: Intent, scores: NDArray[np.floating] | None = None) -> Intent:
@@ -269,12 +272,13 @@ class HysteresisFilter:
         self._buf.clear()
         self._p = np.zeros(len(INTENT_LABELS))
         self._p[Intent.NEUTRAL.label] = 1.0
-        self._held: Intent | None = None
+        self._held = None
 
     @property
     def probabilities(self) -> NDArray[np.float64]:
         """The smoothed class probabilities (5,), by label."""
-        return self._p.copy()
+        p: NDArray[np.float64] = self._p.copy()
+        return p
 
     @property
     def buffer(self) -> tuple[Intent, ...]:

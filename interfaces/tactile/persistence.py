@@ -73,7 +73,7 @@ def _refuse_foreign_types(data: bytes, where: str) -> list[str]:
     foreign = sorted(set(untrusted) - set(ALLOWED_TYPES))
     if foreign:
         raise ModelFileError(f"{where} holds types outside the allow-list: {foreign!r}")
-    return untrusted
+    return [str(name) for name in untrusted]
 
 
 def save_classifier(model: Any, path: str | os.PathLike[str]) -> Path:

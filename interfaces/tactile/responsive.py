@@ -56,7 +56,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
 from interfaces.compat import Self
-from interfaces.tactile.cksvm import CylindricalKernelSearchCV, CylindricalKernelSVC
+from interfaces.tactile.cksvm import CylindricalKernelSearchCV, CylindricalKernelSVC, SearchGrid
 from interfaces.tactile.features import FeatureExtractor, MapStandardizer
 from interfaces.tactile.stream_training import (
     CHANGE_LABELS,
@@ -78,7 +78,7 @@ _FALLBACK_BEFORE = 3  # frames of a recording that stand for the hand before the
 
 #: The search grid of both classifiers (a subset of the paper's CK-SVM grid,
 #: which keeps a calibration under a minute on 2 cores).
-RESPONSIVE_GRID: dict[str, tuple[float, ...]] = {
+RESPONSIVE_GRID: SearchGrid = {
     "deltas": (1.0, 2.0, 4.0),
     "gamma_factors": (0.3, 1.0),
     "Cs": (1.0, 10.0),
@@ -228,7 +228,8 @@ class ResponsiveIntentModel(ClassifierMixin, BaseEstimator):
         fallback = x[:, np.arange(self.reference_samples) % _FALLBACK_BEFORE]
         if lead_in is None:
             return fallback
-        before = check_windows(lead_in, self.reference_samples)[:, -self.reference_samples :].copy()
+        reference = check_windows(lead_in, self.reference_samples)
+        before: NDArray[np.float64] = reference[:, -self.reference_samples :].copy()
         if before.shape[0] != x.shape[0] or before.shape[2:] != x.shape[2:]:
             raise ValueError(
                 f"lead_in has shape {before.shape!r}: expected ({x.shape[0]}, L, {x.shape[2]}, {x.shape[3]})"

@@ -176,7 +176,8 @@ def to_counts(
 ) -> NDArray[np.uint16]:
     """ADC counts (11, 5) for skin pressures: ``round(baseline + gain * p)``, clipped to 0..4095."""
     counts = np.rint(baseline + gain * np.nan_to_num(np.asarray(taxels, dtype=float)))
-    return np.clip(counts, 0, 4095).astype(np.uint16)
+    adc: NDArray[np.uint16] = np.clip(counts, 0, 4095).astype(np.uint16)
+    return adc
 
 
 def sim_tare(*, baseline: float = SIM_ADC_BASELINE, gain: float = SIM_ADC_GAIN) -> Tare:

@@ -175,7 +175,10 @@ def encode_text(values: ArrayLike) -> bytes:
 class WireDecoder(Protocol):
     """An incremental decoder: bytes in, complete frames out."""
 
-    stats: WireStats
+    @property
+    def stats(self) -> WireStats:
+        """The decoder's counters (frames, CRC errors, gaps, garbage bytes)."""
+        ...
 
     def feed(self, data: bytes) -> list[RawFrame]:
         """Consume ``data``; return the frames completed by it, in order."""

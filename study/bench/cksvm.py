@@ -22,6 +22,7 @@ Figures (see BENCHMARKS.md, "CK-SVM"):
 
 from __future__ import annotations
 
+import functools
 import os
 import resource
 import time
@@ -154,7 +155,7 @@ def _gram_scaling(quick: bool) -> dict[str, dict[str, float]]:
         maps = np.random.default_rng(n).normal(size=(n, 4, 11, 5))
         repeats = 3 if n <= 1000 else 1
         tracemalloc.start()
-        seconds = _median_time(lambda m=maps: cylindrical_distances(m, m, delta=1.0), repeats)
+        seconds = _median_time(functools.partial(cylindrical_distances, maps, maps, delta=1.0), repeats)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         out[str(n)] = {"seconds": seconds, "traced_peak_mb": peak / 2**20, "repeats": repeats}

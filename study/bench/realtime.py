@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from interfaces.types import Velocity
+
 PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot.toml"
 
 
@@ -93,9 +95,7 @@ class _Forward:
 
     def stop(self) -> None: ...
 
-    def poll(self, now: float):  # noqa: ANN201
-        from interfaces.types import Velocity
-
+    def poll(self, now: float) -> Velocity:
         return Velocity(0.05, 0.0)
 
 
