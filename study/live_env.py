@@ -301,49 +301,13 @@ class LiveEnvironment:
         return TrialParts(controller, link, self._clock, console=console, cleanup=console.close)
 
     def _voice_enrolment(self, condition: str, calibration: Mapping[str, Any], sink: Any) -> Any:
-        """The participant's voice enrolment: the saved one, or recorded now (prompts at the terminal).
+        """The participant's voice enrolment, or None for the fixed thresholds (:mod:`study.voice_enrolment`)."""
+        from interfaces.voice import microphone_capture
+        from study.voice_enrolment import trial_enrolment
 
-        None when the protocol turns enrolment off or the engine is not the
-        offline one. A failed enrolment (too few commands heard as prompted) is
-        reported and asked for again; what it heard is logged either way.
-        """
-        from interfaces.errors import RecognizerError
-        from interfaces.voice import (
-            microphone_capture,
-            offline_recognizer,
-            record_enrolment,
-        )
-        from study.calibration import load_voice_enrolment, save_voice_enrolment
-
-        config = self.protocol.controller_config(condition)
-        if config.engine != "sphinx" or config.enrolment_repeats == 0:
-            return None
         path = calibration.get("paths", {}).get("voice_enrolment")
-        if path is not None and Path(path).exists():
-            enrolment = load_voice_enrolment(Path(path))
-            log.info("reusing the saved voice enrolment %s", path)
-        else:
-            recognizer = offline_recognizer(config)
-
-            def prompt(command: Intent, take: int, repeats: int) -> None:
-                phrase = command.value.replace("_", " ")
-                self.ask(f"Voice enrolment: the participant says {phrase!r} ({take} of {repeats}). "
-                         "Press Enter, then let them speak ")
-
-            while True:
-                with microphone_capture(config) as capture:
-                    try:
-                        enrolment = record_enrolment(recognizer, capture, prompt, repeats=config.enrolment_repeats)
-                        break
-                    except RecognizerError as exc:
-                        sink("fault", reason="voice_enrolment_failed", detail=str(exc))
-                        log.error("%s", exc)
-                        self.ask("Press Enter to redo the voice enrolment ")
-            if path is not None:
-                save_voice_enrolment(enrolment, Path(path))
-        sink("voice_enrolment", min_confidence_move=enrolment.min_confidence_move,
-             confused=sorted(c.value for c in enrolment.confused), samples=len(enrolment.samples))
-        return enrolment
+        return trial_enrolment(self.protocol.controller_config(condition), None if path is None else Path(path),
+                               capture_source=microphone_capture, ask=self.ask, sink=sink)
 
     def brief(self, condition: str, index: int, total: int) -> None:
         self.ask(f"Condition {index} of {total}: {condition}. Brief the participant, place the robot at the start, "

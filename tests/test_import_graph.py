@@ -21,9 +21,6 @@ FORBIDDEN = {"interfaces": ("study", "analysis"), "analysis": ("study",), "study
 #: was worked (breaking them meanwhile would have collided with that work). The test below fails as
 #: soon as one is gone, so an entry cannot outlive its cycle.
 KNOWN_CYCLES: tuple[frozenset[str], ...] = (
-    # issue 18's interfaces/voice/ (landed late): the recogniser imports the enrolment's types and
-    # functions at run time; fix: the enrolment carries its own margin, shared types move down
-    frozenset({"interfaces.voice.enrolment", "interfaces.voice.recognizer"}),
     # issue 14's analysis/html.py and report.py (landed late): html needs Analysis and FigureFile, which
     # live in report.py; fix: move them to analysis/results.py
     frozenset({"analysis.html", "analysis.report"}),

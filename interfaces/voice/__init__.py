@@ -4,6 +4,7 @@
 pocketsphinx are imported when a recogniser is built or a file is read.
 """
 
+from interfaces.voice.audio import condition_pcm
 from interfaces.voice.controller import (
     ENGINES,
     OnlineRecognizer,
@@ -12,16 +13,18 @@ from interfaces.voice.controller import (
     microphone_capture,
     offline_recognizer,
 )
-from interfaces.voice.audio import condition_pcm
 from interfaces.voice.decision import Scores, TemplateMatch, Thresholds, decide
-from interfaces.voice.microphone import MicrophoneLevel, microphone_level, pcm16_dbfs
 from interfaces.voice.enrolment import (
     EnrolmentSample,
+    FixedThresholdsUsed,
     VoiceEnrolment,
     enrol_pcm,
+    enrol_with_retries,
+    enrolment_from_dict,
     fit_enrolment,
     record_enrolment,
 )
+from interfaces.voice.microphone import MicrophoneLevel, microphone_level, pcm16_dbfs
 from interfaces.voice.recognizer import (
     COMMAND_PHRASES,
     Recognition,
@@ -34,6 +37,7 @@ __all__ = [
     "COMMAND_PHRASES",
     "ENGINES",
     "EnrolmentSample",
+    "FixedThresholdsUsed",
     "OnlineRecognizer",
     "Recognition",
     "Scores",
@@ -46,6 +50,8 @@ __all__ = [
     "condition_pcm",
     "decide",
     "enrol_pcm",
+    "enrol_with_retries",
+    "enrolment_from_dict",
     "fit_enrolment",
     "MicrophoneLevel",
     "microphone_capture",

@@ -58,7 +58,8 @@ def read_wav_pcm16(path: str | os.PathLike[str]) -> bytes:
             audio = sr.Recognizer().record(source)
     except (ValueError, EOFError) as exc:
         raise ValueError(f"{str(p)!r} is not a PCM WAV, AIFF or FLAC audio file: {exc}") from exc
-    return audio.get_raw_data(convert_rate=SAMPLE_RATE_HZ, convert_width=2)
+    pcm: bytes = audio.get_raw_data(convert_rate=SAMPLE_RATE_HZ, convert_width=2)
+    return pcm
 
 
 def condition_pcm(pcm: bytes) -> bytes:

@@ -30,14 +30,13 @@ from interfaces.config_table import check_table_keys
 from interfaces.errors import RecognizerError
 from interfaces.events import EventSink, null_sink
 from interfaces.types import Intent, OdometrySample, Velocity
+from interfaces.voice.commands import Recognition, parse_command
 from interfaces.voice.enrolment import VoiceEnrolment
 from interfaces.voice.recognizer import (
     DEFAULT_MIN_CONFIDENCE_MOVE,
     DEFAULT_MIN_CONFIDENCE_STOP,
     DEFAULT_MIN_MARGIN_MOVE,
-    Recognition,
     SphinxCommandRecognizer,
-    parse_command,
 )
 
 __all__ = ["ENGINES", "OnlineRecognizer", "VoiceConfig", "VoiceController", "microphone_capture", "offline_recognizer"]
@@ -84,6 +83,9 @@ class VoiceConfig:
         Times the participant says each command in the voice enrolment before
         the trial (:mod:`interfaces.voice.enrolment`); 0 keeps the fixed
         thresholds. Only the offline ``sphinx`` engine is enrolled.
+    enrolment_attempts : int
+        Enrolments tried before the voice trial falls back to the fixed
+        thresholds (logged, and recorded where the enrolment would be saved).
     enrolment_templates : bool
         Also compare each utterance with the participant's enrolment takes
         (:mod:`interfaces.voice.templates`; needs ``enrolment_repeats >= 2``).
@@ -111,6 +113,7 @@ class VoiceConfig:
     ambient_calibration_s: float = 1.0
     microphone_index: int | None = None
     enrolment_repeats: int = 2
+    enrolment_attempts: int = 3
     enrolment_templates: bool = True
     controller: str = "voice"
 
@@ -143,6 +146,10 @@ class VoiceConfig:
                 isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 10
             ):
                 raise ValueError(f"enrolment_repeats = {value!r}: expected a whole number 0..10")
+            elif key == "enrolment_attempts" and not (
+                isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 10
+            ):
+                raise ValueError(f"enrolment_attempts = {value!r}: expected a whole number 1..10")
             elif key == "enrolment_templates" and not isinstance(value, bool):
                 raise ValueError(f"enrolment_templates = {value!r}: expected true or false")
             elif key == "controller" and value != "voice":
@@ -155,7 +162,8 @@ class VoiceConfig:
             raise ValueError(f"turn_rate = {config.turn_rate!r}: expected at most max_angular = {config.max_angular!r}")
         if config.turn_tolerance_deg >= config.turn_angle_deg:
             raise ValueError(
-                f"turn_tolerance_deg = {config.turn_tolerance_deg!r}: expected less than turn_angle_deg = {config.turn_angle_deg!r}"
+                f"turn_tolerance_deg = {config.turn_tolerance_deg!r}: expected less than "
+                f"turn_angle_deg = {config.turn_angle_deg!r}"
             )
         return config
 
@@ -310,7 +318,8 @@ class VoiceController:
     def handle_recognition(self, result: Recognition, now: float, *, engine: str | None = None) -> Intent | None:
         """Log a recognition result and act on its command (None: nothing happens)."""
         command = result.command
-        confidence = None if result.confidence is None or not math.isfinite(result.confidence) else round(result.confidence, 2)
+        scored = result.confidence is not None and math.isfinite(result.confidence)
+        confidence = round(result.confidence, 2) if scored and result.confidence is not None else None
         self.events("voice_heard", text=result.text, command=None if command is None else command.value,
                     confidence=confidence, engine=engine or self.config.engine)
         self.events("input", text=result.text, command=None if command is None else command.value, source="voice")
@@ -328,7 +337,8 @@ class VoiceController:
                 self._speed = 0.0
                 if odom is None:
                     self._turn = None
-                    self.events("fault", reason="no_odometry", detail=f"cannot turn for {command.value}: no odometry yet")
+                    self.events("fault", reason="no_odometry",
+                                detail=f"cannot turn for {command.value}: no odometry yet")
                     return command
                 direction = 1.0 if command is Intent.TURN_LEFT else -1.0
                 self._turn = _Turn(direction, odom.yaw, now, command)

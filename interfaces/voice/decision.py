@@ -47,6 +47,7 @@ from interfaces.types import Intent
 
 __all__ = [
     "MOVING",
+    "Enrolled",
     "PersonalRule",
     "Scores",
     "TemplateMatch",
@@ -164,6 +165,14 @@ class PersonalRule(Protocol):
     def confusable_min_margin(self) -> float: ...
     @property
     def template_rule(self) -> TemplateRule: ...
+
+
+class Enrolled(PersonalRule, Protocol):
+    """A participant's enrolment as the recogniser uses it: the rule, and its comparison with their takes."""
+
+    def match(self, pcm: bytes) -> TemplateMatch | None:
+        """How an utterance (16 kHz mono 16-bit PCM) compares with the participant's takes (None: no templates)."""
+        ...
 
 
 def decide_fixed(scores: Scores, fixed: Thresholds) -> Intent | None:

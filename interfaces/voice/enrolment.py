@@ -35,18 +35,15 @@ import itertools
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from interfaces.errors import RecognizerError
 from interfaces.types import Intent
+from interfaces.voice.commands import Recognition, parse_command
 from interfaces.voice.decision import MOVING, TemplateMatch, TemplateRule, Thresholds
-from interfaces.voice.recognizer import Recognition, parse_command
 from interfaces.voice.templates import Spectrum, pair_distance, spectrum, template_distances
-
-if TYPE_CHECKING:
-    from interfaces.voice.recognizer import SphinxCommandRecognizer
 
 __all__ = [
     "CONFUSABLE_MIN_MARGIN",
@@ -57,8 +54,12 @@ __all__ = [
     "PRIOR_SPREAD",
     "PRIOR_WEIGHT",
     "EnrolmentSample",
+    "FixedThresholdsUsed",
+    "PcmRecognizer",
     "VoiceEnrolment",
     "enrol_pcm",
+    "enrol_with_retries",
+    "enrolment_from_dict",
     "fit_enrolment",
     "record_enrolment",
 ]
@@ -79,6 +80,18 @@ CONFUSABLE_MIN_MARGIN = 15.0
 MIN_USABLE_SAMPLES = 3
 _PROMPTED = (Intent.TURN_LEFT, Intent.TURN_RIGHT, Intent.SPEED_UP, Intent.STOP)
 FORMAT = 2  # enrolment file format; 1 (threshold and confused commands only) is still read
+_FIXED = "fixed"  # the ``thresholds_used`` of a file recording that the enrolment failed
+
+
+class PcmRecognizer(Protocol):
+    """What the enrolment needs of a recogniser (:class:`~interfaces.voice.recognizer.SphinxCommandRecognizer`)."""
+
+    @property
+    def fixed(self) -> Thresholds: ...
+
+    def recognize_pcm(self, pcm: bytes) -> Recognition:
+        """Recognise one utterance of 16 kHz mono 16-bit PCM."""
+        ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,6 +176,7 @@ class VoiceEnrolment:
         """A JSON-ready dict (floats may be inf; see :func:`study.storage.to_json`)."""
         return {
             "format": FORMAT,
+            "thresholds_used": "enrolment",
             "min_confidence_move": self.min_confidence_move,
             "confusable": sorted(sorted(c.value for c in pair) for pair in self.confusable),
             "confused": sorted(c.value for c in self.confused),
@@ -191,6 +205,9 @@ class VoiceEnrolment:
         ValueError
             Naming the bad field and what was expected.
         """
+        if d.get("thresholds_used") == _FIXED:
+            raise ValueError(f"voice enrolment: the file records that the enrolment failed {d.get('attempts')} "
+                             "times and the fixed thresholds were used; it holds no enrolment")
         try:
             t = d["min_confidence_move"]
             if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
@@ -323,14 +340,14 @@ def fit_enrolment(
     return VoiceEnrolment(threshold, _confusable_pairs(samples), tuple(samples), templates, take_distance)
 
 
-def enrol_pcm(recognizer: SphinxCommandRecognizer, takes: Iterable[tuple[Intent, bytes]]) -> VoiceEnrolment:
+def enrol_pcm(recognizer: PcmRecognizer, takes: Iterable[tuple[Intent, bytes]]) -> VoiceEnrolment:
     """Recognise each (prompted command, PCM) take with ``recognizer`` and fit (see :func:`fit_enrolment`)."""
     return fit_enrolment(((command, recognizer.recognize_pcm(pcm), pcm) for command, pcm in takes),
                          recognizer.fixed)
 
 
 def record_enrolment(
-    recognizer: SphinxCommandRecognizer,
+    recognizer: PcmRecognizer,
     capture: Callable[[], Any],
     prompt: Callable[[Intent, int, int], None],
     *,
@@ -340,8 +357,9 @@ def record_enrolment(
 
     Parameters
     ----------
-    recognizer : SphinxCommandRecognizer
-        Used with its fixed thresholds (an enrolment applied to it does not
+    recognizer : PcmRecognizer
+        A :class:`~interfaces.voice.recognizer.SphinxCommandRecognizer`, used
+        with its fixed thresholds (an enrolment applied to it does not
         change the confidences).
     capture : callable
         Returns the next utterance as a SpeechRecognition ``AudioData``
@@ -367,3 +385,88 @@ def record_enrolment(
             prompt(command, take, repeats)
             takes.append((command, capture().get_raw_data(convert_rate=SAMPLE_RATE_HZ, convert_width=2)))
     return enrol_pcm(recognizer, takes)
+
+
+@dataclass(frozen=True, slots=True)
+class FixedThresholdsUsed:
+    """The record that a participant's enrolment failed every attempt and the fixed thresholds were used.
+
+    Attributes
+    ----------
+    attempts : int
+        Enrolments tried.
+    failures : tuple of str
+        Why each failed (what it heard), in order.
+    thresholds : Thresholds
+        The fixed thresholds used instead.
+    """
+
+    attempts: int
+    failures: tuple[str, ...]
+    thresholds: Thresholds
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict, saved where the enrolment would have been."""
+        t = self.thresholds
+        return {"format": FORMAT, "thresholds_used": _FIXED, "attempts": self.attempts,
+                "failures": list(self.failures),
+                "fixed": {"min_confidence_move": t.min_confidence_move, "min_confidence_stop": t.min_confidence_stop,
+                          "min_margin_move": t.min_margin_move}}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> FixedThresholdsUsed:
+        """Rebuild from :meth:`to_dict`'s output.
+
+        Raises
+        ------
+        ValueError
+            Naming the bad field and what was expected.
+        """
+        try:
+            attempts = d["attempts"]
+            if isinstance(attempts, bool) or not isinstance(attempts, int) or attempts < 1:
+                raise ValueError(f"attempts = {attempts!r}: expected a whole number >= 1")
+            return cls(attempts, tuple(str(f) for f in d["failures"]), Thresholds(**d["fixed"]))
+        except KeyError as exc:
+            raise ValueError(f"voice enrolment record: missing field {exc.args[0]!r}") from exc
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"voice enrolment record: {exc}") from exc
+
+
+def enrolment_from_dict(d: Mapping[str, Any]) -> VoiceEnrolment | FixedThresholdsUsed:
+    """An enrolment file's content: the participant's enrolment, or the record that the fixed thresholds were used."""
+    return FixedThresholdsUsed.from_dict(d) if d.get("thresholds_used") == _FIXED else VoiceEnrolment.from_dict(d)
+
+
+def enrol_with_retries(
+    attempt: Callable[[], VoiceEnrolment],
+    *,
+    attempts: int,
+    fixed: Thresholds,
+    on_failure: Callable[[int, RecognizerError], None],
+) -> VoiceEnrolment | FixedThresholdsUsed:
+    """Enrol, at most ``attempts`` times; after that many failures, the record that the fixed thresholds are used.
+
+    Parameters
+    ----------
+    attempt : callable
+        Records and fits one enrolment (e.g. :func:`record_enrolment`);
+        raises :class:`~interfaces.errors.RecognizerError` when it fails.
+    attempts : int
+        Most enrolments tried (>= 1).
+    fixed : Thresholds
+        The thresholds used when every attempt failed.
+    on_failure : callable
+        ``on_failure(attempt_number, error)`` after each failed attempt (1-based):
+        report it, and before another attempt let the participant get ready.
+    """
+    if isinstance(attempts, bool) or not isinstance(attempts, int) or attempts < 1:
+        raise ValueError(f"attempts = {attempts!r}: expected a whole number >= 1")
+    failures = []
+    for number in range(1, attempts + 1):
+        try:
+            return attempt()
+        except RecognizerError as exc:
+            failures.append(str(exc))
+            on_failure(number, exc)
+    return FixedThresholdsUsed(attempts, tuple(failures), fixed)

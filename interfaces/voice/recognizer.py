@@ -43,21 +43,17 @@ from __future__ import annotations
 import logging
 import math
 import os
-import re
 import threading
 import time
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from interfaces.errors import RecognizerError
 from interfaces.types import Intent
 from interfaces.voice.audio import SAMPLE_RATE_HZ, condition_pcm, read_wav_pcm16
-from interfaces.voice.decision import Scores, TemplateMatch, Thresholds, decide, personal_threshold, required_margin
-
-if TYPE_CHECKING:
-    from interfaces.voice.enrolment import VoiceEnrolment
+from interfaces.voice.commands import COMMAND_PHRASES, Recognition, parse_command
+from interfaces.voice.decision import Enrolled, Scores, Thresholds, decide, personal_threshold, required_margin
 
 __all__ = [
     "COMMAND_PHRASES",
@@ -72,12 +68,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-COMMAND_PHRASES: dict[str, Intent] = {
-    "turn left": Intent.TURN_LEFT,
-    "turn right": Intent.TURN_RIGHT,
-    "speed up": Intent.SPEED_UP,
-    "stop": Intent.STOP,
-}
 #: Chosen on the development set (make_sets.py dev), on conditioned audio: the most
 #: commands with at most 1 in 8 out-of-grammar phrases accepted as a moving command.
 DEFAULT_MIN_CONFIDENCE_MOVE = Thresholds().min_confidence_move
@@ -93,57 +83,6 @@ _UNDERFLOW = -7_000_000  # log-domain scores at or below this have underflowed
 _BEAMS = {"beam": 1e-80, "wbeam": 1e-60, "pbeam": 1e-80}
 
 
-def parse_command(text: str | None) -> Intent | None:
-    """The command a transcript states, or None.
-
-    Case, punctuation and extra spaces are ignored; anything but exactly one of
-    the four phrases (``"turn left"``, ``"turn right"``, ``"speed up"``,
-    ``"stop"``) is no command.
-    """
-    if not text:
-        return None
-    words = re.sub(r"[^a-z ]+", " ", text.lower()).split()
-    return COMMAND_PHRASES.get(" ".join(words))
-
-
-@dataclass(frozen=True, slots=True)
-class Recognition:
-    """One utterance's recognition result.
-
-    Attributes
-    ----------
-    text : str
-        The grammar pass's hypothesis ('' when it found none).
-    command : Intent or None
-        The accepted command, or None when rejected.
-    confidence : float
-        Score margin per speech frame against the free phone loop (-inf when
-        the grammar found nothing); None for engines that give none.
-    phones : str
-        The phone loop's transcript (for the log; '' for other engines).
-    latency_s : float
-        Wall time spent recognising, s.
-    margin : float or None
-        Lead of the grammar's best command over the runner-up command, per
-        speech frame (inf when no other command is in the n-best list); None
-        for engines that give none.
-    runner_up : Intent or None
-        The runner-up command of the n-best list (None: none, or another engine).
-    template : TemplateMatch or None
-        How the utterance compares with the participant's enrolment takes
-        (None without an enrolment with templates).
-    """
-
-    text: str
-    command: Intent | None
-    confidence: float | None
-    phones: str = ""
-    latency_s: float = 0.0
-    margin: float | None = None
-    runner_up: Intent | None = None
-    template: TemplateMatch | None = None
-
-
 class SphinxCommandRecognizer:
     """pocketsphinx grammar decode + phone-loop rejection (offline).
 
@@ -156,8 +95,9 @@ class SphinxCommandRecognizer:
     min_margin_move : float
         Least lead over the runner-up command (per speech frame) to accept
         ``turn_left``, ``turn_right``, ``speed_up``.
-    enrolment : VoiceEnrolment or None
-        A participant's fitted settings (:mod:`interfaces.voice.enrolment`);
+    enrolment : Enrolled or None
+        A participant's fitted settings (a
+        :class:`~interfaces.voice.enrolment.VoiceEnrolment`);
         decisions then follow :func:`interfaces.voice.decision.decide`.
     model_dir : path or None
         A pocketsphinx model folder with ``en-us/`` (acoustic model),
@@ -175,25 +115,25 @@ class SphinxCommandRecognizer:
         min_confidence_move: float = DEFAULT_MIN_CONFIDENCE_MOVE,
         min_confidence_stop: float = DEFAULT_MIN_CONFIDENCE_STOP,
         min_margin_move: float = DEFAULT_MIN_MARGIN_MOVE,
-        enrolment: VoiceEnrolment | None = None,
+        enrolment: Enrolled | None = None,
         model_dir: str | os.PathLike[str] | None = None,
     ) -> None:
         self.fixed = Thresholds(min_confidence_move, min_confidence_stop, min_margin_move)
-        self.enrolment: VoiceEnrolment | None = None
+        self.enrolment: Enrolled | None = None
         self._lock = threading.Lock()
         self._decoder = self._make_decoder(model_dir)
         self._logmath = self._decoder.get_logmath()
         if enrolment is not None:
             self.apply_enrolment(enrolment)
 
-    def apply_enrolment(self, enrolment: VoiceEnrolment | None) -> None:
+    def apply_enrolment(self, enrolment: Enrolled | None) -> None:
         """Use a participant's fitted settings from now on (None: the fixed thresholds again)."""
         with self._lock:
             self.enrolment = enrolment
 
     @property
     def min_confidence_move(self) -> float:
-        """The moving-command threshold in use: the participant's (never stricter than the fixed one) or the fixed one."""
+        """The moving-command threshold in use: the participant's (never stricter than fixed) or the fixed one."""
         enrolment = self.enrolment
         return self.fixed.min_confidence_move if enrolment is None else personal_threshold(self.fixed, enrolment)
 
@@ -250,7 +190,7 @@ class SphinxCommandRecognizer:
     def _command_scores(self) -> dict[str, float]:
         """Best n-best path score of each complete command phrase, from the last grammar decode."""
         scores: dict[str, float] = {}
-        for _, hyp in zip(range(_NBEST), self._decoder.nbest()):
+        for _, hyp in zip(range(_NBEST), self._decoder.nbest(), strict=False):
             if hyp is None or hyp.score <= 0:  # the iterator can end on an empty entry
                 break
             phrase = hyp.hypstr.strip()
@@ -268,24 +208,13 @@ class SphinxCommandRecognizer:
             phones, p_score, _ = self._decode("phones", conditioned)
             enrolment = self.enrolment
         speech = sum(s.end_frame - s.start_frame + 1 for s in segs if not s.word.startswith(("<", "[", "+")))
-        heard = COMMAND_PHRASES.get(text)
-        confidence = margin = -math.inf
-        runner_up = None
-        scored = heard is not None and g_score is not None and p_score is not None and speech > 0
-        if scored and g_score > _UNDERFLOW and p_score > _UNDERFLOW and speech * _FRAME_S <= _MAX_SPEECH_S:
-            confidence = (g_score - p_score) / speech
-            best = rivals.pop(text, g_score)
-            if rivals:
-                rival = max(rivals, key=rivals.__getitem__)
-                margin, runner_up = (best - rivals[rival]) / speech, COMMAND_PHRASES[rival]
-            else:
-                margin = math.inf
-        scores = Scores(heard, confidence, margin, runner_up)
-        match = enrolment.match(pcm) if enrolment is not None and heard is not None else None
+        scores = _scores(text, g_score, p_score, speech, rivals)
+        match = enrolment.match(pcm) if enrolment is not None and scores.heard is not None else None
         accepted = decide(scores, self.fixed, enrolment, match)
-        result = Recognition(text, accepted, confidence, phones, time.perf_counter() - t0, margin, runner_up, match)
+        result = Recognition(text, accepted, scores.confidence, phones, time.perf_counter() - t0, scores.margin,
+                             scores.runner_up, match)
         log.debug("heard %r (phones %r): confidence %.1f, margin %.1f over %s, templates %s -> %s",
-                  text, phones, confidence, margin, runner_up, match, accepted)
+                  text, phones, scores.confidence, scores.margin, scores.runner_up, match, accepted)
         return result
 
     def recognize_audio(self, audio: Any) -> Recognition:
@@ -295,3 +224,18 @@ class SphinxCommandRecognizer:
     def recognize_file(self, path: str | os.PathLike[str]) -> Recognition:
         """Recognise one audio file (see :func:`read_wav_pcm16` for the errors)."""
         return self.recognize_pcm(read_wav_pcm16(path))
+
+
+def _scores(text: str, grammar: int | None, phones: int | None, speech: int, rivals: dict[str, float]) -> Scores:
+    """Confidence and margin per speech frame from the two passes' path scores (log units) and the rivals'."""
+    heard = COMMAND_PHRASES.get(text)
+    if heard is None or grammar is None or phones is None or speech <= 0:
+        return Scores(heard, -math.inf, -math.inf)
+    if grammar <= _UNDERFLOW or phones <= _UNDERFLOW or speech * _FRAME_S > _MAX_SPEECH_S:
+        return Scores(heard, -math.inf, -math.inf)
+    others = {phrase: score for phrase, score in rivals.items() if phrase != text}
+    if not others:
+        return Scores(heard, (grammar - phones) / speech, math.inf)
+    best = rivals.get(text, grammar)
+    rival = max(others, key=others.__getitem__)
+    return Scores(heard, (grammar - phones) / speech, (best - others[rival]) / speech, COMMAND_PHRASES[rival])

@@ -91,7 +91,8 @@ class Spectrum:
 
 
 def _db(power: np.ndarray) -> np.ndarray:
-    return np.round(10 * np.log10(np.maximum(power, _POWER_FLOOR)) / _RESOLUTION_DB) * _RESOLUTION_DB
+    db: np.ndarray = np.round(10 * np.log10(np.maximum(power, _POWER_FLOOR)) / _RESOLUTION_DB) * _RESOLUTION_DB
+    return db
 
 
 def spectrum(pcm: bytes) -> Spectrum:

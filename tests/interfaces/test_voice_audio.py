@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from voice_signals import RATE, pcm, samples, tone_burst
 
 from interfaces.voice import condition_pcm

@@ -310,7 +310,8 @@ def test_an_enrolment_of_clean_takes_does_not_reject_noisy_takes_fixed_threshold
 
     from interfaces.voice import SphinxCommandRecognizer, read_wav_pcm16
 
-    assert {r["condition"] for r in _rows(voice_heldout / "enrolment" / "manifest.csv") if r["voice"] == voice} == {"clean"}
+    conditions = {r["condition"] for r in _rows(voice_heldout / "enrolment" / "manifest.csv") if r["voice"] == voice}
+    assert conditions == {"clean"}
     enrolment = _enrol(recognizer, voice_heldout, voice)
     takes = [(Intent(r["expected"]), _with_noise(read_wav_pcm16(voice_heldout / r["file"]), noise_dbfs, r["file"]))
              for r in _rows(voice_heldout / "manifest.csv")
