@@ -47,7 +47,8 @@ def _takes(voice: str, repeats: int) -> list[Path]:
     with (FIXTURES / "enrolment" / "manifest.csv").open(newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["voice"] == voice]
     order = ("turn_left", "turn_right", "speed_up", "stop")
-    return [FIXTURES / "enrolment" / r["file"] for c in order for r in [r for r in rows if r["prompted"] == c][:repeats]]
+    by_command = {c: [FIXTURES / "enrolment" / r["file"] for r in rows if r["prompted"] == c] for c in order}
+    return [take for c in order for take in by_command[c][:repeats]]
 
 
 def test_every_attempt_failing_falls_back_to_the_fixed_thresholds_and_records_it(
@@ -109,7 +110,8 @@ def test_retries_stop_at_the_bound_and_keep_each_failure() -> None:
         calls.append(1)
         raise RecognizerError(f"attempt {len(calls)} heard nothing")
 
-    got = enrol_with_retries(attempt, attempts=3, fixed=Thresholds(), on_failure=lambda n, e: failed.append((n, str(e))))
+    got = enrol_with_retries(attempt, attempts=3, fixed=Thresholds(),
+                             on_failure=lambda n, e: failed.append((n, str(e))))
     assert got == FixedThresholdsUsed(3, ("attempt 1 heard nothing", "attempt 2 heard nothing",
                                           "attempt 3 heard nothing"), Thresholds())
     assert len(calls) == 3 and [n for n, _ in failed] == [1, 2, 3]
