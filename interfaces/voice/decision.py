@@ -44,6 +44,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from interfaces.types import Intent
+from interfaces.voice.adaptation import MllrTransform
 
 __all__ = [
     "MOVING",
@@ -168,7 +169,12 @@ class PersonalRule(Protocol):
 
 
 class Enrolled(PersonalRule, Protocol):
-    """A participant's enrolment as the recogniser uses it: the rule, and its comparison with their takes."""
+    """A participant's enrolment as the recogniser uses it: the rule, the model adapted to them, their takes."""
+
+    @property
+    def mllr(self) -> MllrTransform | None:
+        """The acoustic model's adaptation to the participant (None: the unadapted model)."""
+        ...
 
     def match(self, pcm: bytes) -> TemplateMatch | None:
         """How an utterance (16 kHz mono 16-bit PCM) compares with the participant's takes (None: no templates)."""

@@ -41,6 +41,7 @@ import numpy as np
 
 from interfaces.errors import RecognizerError
 from interfaces.types import Intent
+from interfaces.voice.adaptation import MllrTransform
 from interfaces.voice.commands import Recognition, parse_command
 from interfaces.voice.decision import MOVING, TemplateMatch, TemplateRule, Thresholds
 from interfaces.voice.templates import Spectrum, pair_distance, spectrum, template_distances
@@ -89,8 +90,12 @@ class PcmRecognizer(Protocol):
     @property
     def fixed(self) -> Thresholds: ...
 
-    def recognize_pcm(self, pcm: bytes) -> Recognition:
-        """Recognise one utterance of 16 kHz mono 16-bit PCM."""
+    def measure_pcm(self, pcm: bytes, transform: MllrTransform | None = None) -> Recognition:
+        """Recognise one utterance of 16 kHz mono 16-bit PCM with the model adapted by ``transform``."""
+        ...
+
+    def speaker_transform(self, takes: Sequence[tuple[Intent, bytes]]) -> MllrTransform | None:
+        """The model's adaptation to the speaker of these takes (None: none could be estimated)."""
         ...
 
 
@@ -145,6 +150,9 @@ class VoiceEnrolment:
         Least margin between the two commands of a confusable pair.
     template_rule : TemplateRule
         When the templates verify a command.
+    mllr : MllrTransform or None
+        The acoustic model's adaptation to this speaker, estimated from their
+        takes (:mod:`interfaces.voice.adaptation`; None: the unadapted model).
     """
 
     min_confidence_move: float
@@ -154,6 +162,7 @@ class VoiceEnrolment:
     take_distance: float = math.inf
     confusable_min_margin: float = CONFUSABLE_MIN_MARGIN
     template_rule: TemplateRule = field(default_factory=TemplateRule)
+    mllr: MllrTransform | None = None
 
     @property
     def confused(self) -> frozenset[Intent]:
@@ -181,6 +190,7 @@ class VoiceEnrolment:
             "confusable": sorted(sorted(c.value for c in pair) for pair in self.confusable),
             "confused": sorted(c.value for c in self.confused),
             "take_distance": _num(self.take_distance),
+            "mllr": None if self.mllr is None else {"matrices": self.mllr.matrices, "offsets": self.mllr.offsets},
             "constants": {"coverage": COVERAGE, "prior_spread": PRIOR_SPREAD, "prior_weight": PRIOR_WEIGHT,
                           "floor": ENROLMENT_FLOOR, "near_miss_margin": NEAR_MISS_MARGIN,
                           "confusable_min_margin": self.confusable_min_margin,
@@ -226,8 +236,11 @@ class VoiceEnrolment:
             rule = TemplateRule(**constants.get("template_rule", {}))
             templates = {Intent(c): tuple(_spectrum_from_dict(s) for s in takes)
                          for c, takes in d.get("templates", {}).items()}
+            mllr = d.get("mllr")
+            transform = None if mllr is None else MllrTransform.from_arrays(np.asarray(mllr["matrices"]),
+                                                                            np.asarray(mllr["offsets"]))
             return cls(float(t), confusable, samples, templates, float(d.get("take_distance", math.inf)),
-                       float(constants.get("confusable_min_margin", CONFUSABLE_MIN_MARGIN)), rule)
+                       float(constants.get("confusable_min_margin", CONFUSABLE_MIN_MARGIN)), rule, transform)
         except KeyError as exc:
             raise ValueError(f"voice enrolment: missing field {exc.args[0]!r}") from exc
         except (TypeError, ValueError) as exc:
@@ -296,7 +309,8 @@ def _templates(takes: Iterable[tuple[Intent, bytes]]) -> tuple[dict[Intent, tupl
 
 
 def fit_enrolment(
-    takes: Iterable[tuple[Intent, Recognition, bytes | None]], fixed: Thresholds | None = None
+    takes: Iterable[tuple[Intent, Recognition, bytes | None]], fixed: Thresholds | None = None,
+    mllr: MllrTransform | None = None,
 ) -> VoiceEnrolment:
     """Fit a speaker's settings from their enrolment takes.
 
@@ -308,6 +322,8 @@ def fit_enrolment(
     fixed : Thresholds or None
         The recogniser's fixed thresholds (default: the defaults); the fitted
         threshold is never above its ``min_confidence_move``.
+    mllr : MllrTransform or None
+        The model's adaptation the takes were recognised with (kept in the enrolment).
 
     Raises
     ------
@@ -337,13 +353,22 @@ def fit_enrolment(
         )
     threshold = min(fixed.min_confidence_move, max(ENROLMENT_FLOOR, prediction_bound(usable)))
     templates, take_distance = _templates(audio)
-    return VoiceEnrolment(threshold, _confusable_pairs(samples), tuple(samples), templates, take_distance)
+    return VoiceEnrolment(threshold, _confusable_pairs(samples), tuple(samples), templates, take_distance, mllr=mllr)
 
 
-def enrol_pcm(recognizer: PcmRecognizer, takes: Iterable[tuple[Intent, bytes]]) -> VoiceEnrolment:
-    """Recognise each (prompted command, PCM) take with ``recognizer`` and fit (see :func:`fit_enrolment`)."""
-    return fit_enrolment(((command, recognizer.recognize_pcm(pcm), pcm) for command, pcm in takes),
-                         recognizer.fixed)
+def enrol_pcm(recognizer: PcmRecognizer, takes: Iterable[tuple[Intent, bytes]], *,
+              adapt: bool = True) -> VoiceEnrolment:
+    """Adapt the model to the speaker of these (prompted command, PCM) takes, recognise them with it, and fit.
+
+    ``adapt``: estimate the participant's MLLR transform from the takes
+    (:mod:`interfaces.voice.adaptation`) and recognise the takes with the
+    adapted model; False: the unadapted model, no transform. Raises as
+    :func:`fit_enrolment`.
+    """
+    takes = list(takes)
+    transform = recognizer.speaker_transform(takes) if adapt else None
+    return fit_enrolment(((c, recognizer.measure_pcm(pcm, transform), pcm) for c, pcm in takes),
+                         recognizer.fixed, transform)
 
 
 def record_enrolment(

@@ -43,14 +43,17 @@ from __future__ import annotations
 import logging
 import math
 import os
+import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from interfaces.errors import RecognizerError
 from interfaces.types import Intent
+from interfaces.voice.adaptation import AcousticModel, MllrTransform, estimate_mllr
 from interfaces.voice.audio import SAMPLE_RATE_HZ, condition_pcm, read_wav_pcm16
 from interfaces.voice.commands import COMMAND_PHRASES, Recognition, parse_command
 from interfaces.voice.decision import Enrolled, Scores, Thresholds, decide, personal_threshold, required_margin
@@ -76,6 +79,7 @@ DEFAULT_MIN_MARGIN_MOVE = Thresholds().min_margin_move
 _NBEST = 20  # n-best entries read for the runner-up command
 _FRAME_S = 0.01
 _MAX_SPEECH_S = 3.0  # a command is short; longer speech is not one
+_MAX_DECODERS = 4  # adapted decoders kept (each holds a copy of the model, about 40 MB)
 _UNDERFLOW = -7_000_000  # log-domain scores at or below this have underflowed
 # Wider than pocketsphinx's defaults (1e-48, 7e-29, 1e-48): with those, the
 # grammar pass pruned the right path of some accents' "turn left" and fell
@@ -121,8 +125,8 @@ class SphinxCommandRecognizer:
         self.fixed = Thresholds(min_confidence_move, min_confidence_stop, min_margin_move)
         self.enrolment: Enrolled | None = None
         self._lock = threading.Lock()
-        self._decoder = self._make_decoder(model_dir)
-        self._logmath = self._decoder.get_logmath()
+        self._paths = _model_paths(model_dir)
+        self._decoders: dict[MllrTransform | None, Any] = {None: self._make_decoder(None)}
         if enrolment is not None:
             self.apply_enrolment(enrolment)
 
@@ -151,32 +155,54 @@ class SphinxCommandRecognizer:
         """Least margin (per speech frame) ``command`` needs over ``runner_up``: larger for a confusable pair."""
         return required_margin(self.fixed, self.enrolment, Scores(command, 0.0, 0.0, runner_up))
 
-    @staticmethod
-    def _make_decoder(model_dir: str | os.PathLike[str] | None) -> Any:
-        try:
-            from pocketsphinx import Decoder, get_model_path
-        except ImportError as exc:
-            raise RecognizerError("the offline recogniser needs pocketsphinx (pip install pocketsphinx)") from exc
-        root = Path(model_dir) if model_dir is not None else Path(get_model_path()) / "en-us"
-        paths = {"hmm": root / "en-us", "dict": root / "cmudict-en-us.dict", "phones": root / "en-us-phone.lm.bin"}
-        for what, p in paths.items():
-            if not p.exists():
-                raise RecognizerError(f"pocketsphinx model file {str(p)!r} ({what}) is missing")
+    def _make_decoder(self, transform: MllrTransform | None, **options: Any) -> Any:
+        """A decoder of the model (means adapted by ``transform``), with the grammar and the phone loop."""
+        from pocketsphinx import Decoder
+
         grammar = resources.files("interfaces.voice").joinpath("commands.jsgf").read_text()
-        try:
-            decoder = Decoder(
-                hmm=str(paths["hmm"]), dict=str(paths["dict"]), lm=None, logfn=os.devnull,
-                compallsen=True, **_BEAMS,
-            )
-            decoder.add_jsgf_string("commands", grammar)
-            decoder.add_allphone_file("phones", str(paths["phones"]))
-        except RuntimeError as exc:
-            raise RecognizerError(f"pocketsphinx could not load the model in {str(root)!r}: {exc}") from exc
+        with tempfile.TemporaryDirectory(prefix="tacnav-voice-") as tmp:
+            if transform is not None:  # pocketsphinx reads the transform from a file, when the decoder is made
+                options["mllr"] = os.path.join(tmp, "mllr")
+                Path(options["mllr"]).write_text(transform.to_text())
+            try:
+                decoder = Decoder(hmm=str(self._paths["hmm"]), dict=str(self._paths["dict"]), lm=None,
+                                  logfn=os.devnull, compallsen=True, **_BEAMS, **options)
+                decoder.add_jsgf_string("commands", grammar)
+                decoder.add_allphone_file("phones", str(self._paths["phones"]))
+            except RuntimeError as exc:
+                raise RecognizerError(f"pocketsphinx could not load the model {str(self._paths['hmm'])!r}: "
+                                      f"{exc}") from exc
         return decoder
 
-    def _decode(self, search: str, pcm: bytes) -> tuple[str, int | None, list[Any]]:
+    def _decoder(self, transform: MllrTransform | None) -> Any:
+        """The decoder adapted by ``transform`` (made on first use; call with the lock held)."""
+        if transform not in self._decoders:
+            if len(self._decoders) > _MAX_DECODERS:  # one per participant of a bench: keep the unadapted one
+                for key in [k for k in self._decoders if k is not None][:-1]:
+                    del self._decoders[key]
+            self._decoders[transform] = self._make_decoder(transform)
+        return self._decoders[transform]
+
+    def speaker_transform(self, takes: Sequence[tuple[Intent, bytes]]) -> MllrTransform | None:
+        """An MLLR transform of the model to the speaker of these (prompted command, PCM) takes.
+
+        See :mod:`interfaces.voice.adaptation`; None when no take aligns to its phrase.
+        """
+        from pocketsphinx import Decoder
+
+        model = AcousticModel.load(self._paths["hmm"])
+
+        def aligner(logdir: str, mllr: str | None) -> Any:
+            extra = {} if mllr is None else {"mllr": mllr}
+            return Decoder(hmm=str(self._paths["hmm"]), dict=str(self._paths["dict"]), lm=None, logfn=os.devnull,
+                           mfclogdir=logdir, **_BEAMS, **extra)
+
+        phrases = {intent: phrase for phrase, intent in COMMAND_PHRASES.items()}
+        return estimate_mllr(model, aligner, [(condition_pcm(pcm), phrases[c]) for c, pcm in takes])
+
+    @staticmethod
+    def _decode(d: Any, search: str, pcm: bytes) -> tuple[str, int | None, list[Any]]:
         """Decode with one search: (hypothesis, path score in log units, word segments)."""
-        d = self._decoder
         d.reinit_feat()  # fresh noise estimate: each utterance decodes the same whatever came before
         d.activate_search(search)
         d.start_utt()
@@ -185,37 +211,67 @@ class SphinxCommandRecognizer:
         hyp = d.hyp()
         if hyp is None:
             return "", None, []
-        return hyp.hypstr.strip(), int(self._logmath.log(hyp.score)), list(d.seg() or [])
+        return hyp.hypstr.strip(), int(d.get_logmath().log(hyp.score)), list(d.seg() or [])
 
-    def _command_scores(self) -> dict[str, float]:
-        """Best n-best path score of each complete command phrase, from the last grammar decode."""
+    @staticmethod
+    def _command_scores(d: Any) -> dict[str, float]:
+        """Best n-best path score of each complete command phrase, from the decoder's last grammar decode."""
         scores: dict[str, float] = {}
-        for _, hyp in zip(range(_NBEST), self._decoder.nbest(), strict=False):
+        logmath = d.get_logmath()
+        for _, hyp in zip(range(_NBEST), d.nbest(), strict=False):
             if hyp is None or hyp.score <= 0:  # the iterator can end on an empty entry
                 break
             phrase = hyp.hypstr.strip()
             if phrase in COMMAND_PHRASES:
-                scores[phrase] = max(scores.get(phrase, -math.inf), self._logmath.log(hyp.score))
+                scores[phrase] = max(scores.get(phrase, -math.inf), logmath.log(hyp.score))
         return scores
 
-    def recognize_pcm(self, pcm: bytes) -> Recognition:
-        """Recognise one utterance: 16 kHz mono 16-bit little-endian PCM."""
+    def _measure(self, conditioned: bytes, transform: MllrTransform | None) -> tuple[str, str, Scores]:
+        """Decode a conditioned utterance with the model adapted by ``transform``: (text, phones, scores)."""
+        with self._lock:
+            d = self._decoder(transform)
+            text, g_score, segs = self._decode(d, "commands", conditioned)
+            rivals = self._command_scores(d) if text in COMMAND_PHRASES else {}
+            phones, p_score, _ = self._decode(d, "phones", conditioned)
+        speech = sum(s.end_frame - s.start_frame + 1 for s in segs if not s.word.startswith(("<", "[", "+")))
+        return text, phones, _scores(text, g_score, p_score, speech, rivals)
+
+    def measure_pcm(self, pcm: bytes, transform: MllrTransform | None = None) -> Recognition:
+        """Recognise one utterance with the model adapted by ``transform``, decided by the fixed thresholds."""
+        t0 = time.perf_counter()
+        text, phones, scores = self._measure(condition_pcm(pcm), transform)
+        return Recognition(text, decide(scores, self.fixed), scores.confidence, phones, time.perf_counter() - t0,
+                           scores.margin, scores.runner_up)
+
+    def recognize_pcm(self, pcm: bytes, *, adapted: bool = True) -> Recognition:
+        """Recognise one utterance: 16 kHz mono 16-bit little-endian PCM.
+
+        With an enrolment, the utterance is decoded with the model adapted to
+        the participant (their MLLR transform, if the enrolment has one) and
+        decided by :func:`~interfaces.voice.decision.decide`; when that rejects
+        it, it is decoded again with the unadapted model and decided by the
+        same rule, so the adaptation only adds commands to what the enrolment
+        accepts. ``adapted=False``: the unadapted model only.
+        """
         t0 = time.perf_counter()
         conditioned = condition_pcm(pcm)
-        with self._lock:
-            text, g_score, segs = self._decode("commands", conditioned)
-            rivals = self._command_scores() if text in COMMAND_PHRASES else {}
-            phones, p_score, _ = self._decode("phones", conditioned)
-            enrolment = self.enrolment
-        speech = sum(s.end_frame - s.start_frame + 1 for s in segs if not s.word.startswith(("<", "[", "+")))
-        scores = _scores(text, g_score, p_score, speech, rivals)
-        match = enrolment.match(pcm) if enrolment is not None and scores.heard is not None else None
-        accepted = decide(scores, self.fixed, enrolment, match)
-        result = Recognition(text, accepted, scores.confidence, phones, time.perf_counter() - t0, scores.margin,
-                             scores.runner_up, match)
-        log.debug("heard %r (phones %r): confidence %.1f, margin %.1f over %s, templates %s -> %s",
-                  text, phones, scores.confidence, scores.margin, scores.runner_up, match, accepted)
-        return result
+        enrolment = self.enrolment
+        models = [None] if enrolment is None or enrolment.mllr is None or not adapted else [enrolment.mllr, None]
+        match, rejected = None, []
+        for transform in models:
+            text, phones, scores = self._measure(conditioned, transform)
+            if match is None and enrolment is not None and scores.heard is not None:
+                match = enrolment.match(pcm)
+            accepted = decide(scores, self.fixed, enrolment, match)
+            result = Recognition(text, accepted, scores.confidence, phones, time.perf_counter() - t0, scores.margin,
+                                 scores.runner_up, match if scores.heard is not None else None)
+            log.debug("heard %r (phones %r; %s model): confidence %.1f, margin %.1f over %s, templates %s -> %s",
+                      text, phones, "unadapted" if transform is None else "adapted", scores.confidence,
+                      scores.margin, scores.runner_up, match, accepted)
+            if accepted is not None:
+                return result
+            rejected.append(result)
+        return rejected[0]
 
     def recognize_audio(self, audio: Any) -> Recognition:
         """Recognise a SpeechRecognition ``AudioData`` (any rate/width; converted)."""
@@ -224,6 +280,26 @@ class SphinxCommandRecognizer:
     def recognize_file(self, path: str | os.PathLike[str]) -> Recognition:
         """Recognise one audio file (see :func:`read_wav_pcm16` for the errors)."""
         return self.recognize_pcm(read_wav_pcm16(path))
+
+
+def _model_paths(model_dir: str | os.PathLike[str] | None) -> dict[str, Path]:
+    """The acoustic model, dictionary and phone language model of a pocketsphinx model folder.
+
+    Raises
+    ------
+    RecognizerError
+        If pocketsphinx is not installed or a file is missing.
+    """
+    try:
+        from pocketsphinx import get_model_path
+    except ImportError as exc:
+        raise RecognizerError("the offline recogniser needs pocketsphinx (pip install pocketsphinx)") from exc
+    root = Path(model_dir) if model_dir is not None else Path(get_model_path()) / "en-us"
+    paths = {"hmm": root / "en-us", "dict": root / "cmudict-en-us.dict", "phones": root / "en-us-phone.lm.bin"}
+    for what, p in paths.items():
+        if not p.exists():
+            raise RecognizerError(f"pocketsphinx model file {str(p)!r} ({what}) is missing")
+    return paths
 
 
 def _scores(text: str, grammar: int | None, phones: int | None, speech: int, rivals: dict[str, float]) -> Scores:

@@ -83,15 +83,21 @@ def enrol_voices(recognizer: Any, folder: Path) -> tuple[dict[str, Any], dict[st
     return enrolments, failed
 
 
-def _decisions(result: Any, recognizer: Any, enrolment: Any) -> dict[str, str | None]:
-    """The three modes' decisions from one recognition (decoded with the full enrolment applied, if any)."""
-    from interfaces.voice import Scores, decide, parse_command
+def _scores(result: Any) -> Any:
+    from interfaces.voice import Scores, parse_command
 
-    scores = Scores(parse_command(result.text), float(result.confidence), float(result.margin), result.runner_up)
-    thresholds_only = None if enrolment is None else replace(enrolment, templates={})
+    return Scores(parse_command(result.text), float(result.confidence), float(result.margin), result.runner_up)
+
+
+def _decisions(result: Any, unadapted: Any, recognizer: Any, enrolment: Any) -> dict[str, str | None]:
+    """The three modes' decisions: ``result`` recognised with the full enrolment applied (if any), ``unadapted``
+    decoded with the unadapted model (the same as ``result`` without an enrolment or a transform)."""
+    from interfaces.voice import decide
+
+    thresholds_only = None if enrolment is None else replace(enrolment, templates={}, mllr=None)
     got = {
-        "fixed": decide(scores, recognizer.fixed),
-        "enrolled_thresholds": decide(scores, recognizer.fixed, thresholds_only, None),
+        "fixed": decide(_scores(unadapted), recognizer.fixed),
+        "enrolled_thresholds": decide(_scores(unadapted), recognizer.fixed, thresholds_only, None),
         "enrolled": result.command,
     }
     return {mode: None if c is None else c.value for mode, c in got.items()}
@@ -113,6 +119,7 @@ def _empty_counts() -> dict[str, Any]:
 
 
 def _count(counts: dict[str, Any], row: dict[str, str], heard: str | None, got: dict[str, str | None]) -> None:
+    """Add one file: ``heard`` is the unadapted grammar pass's command."""
     if row["expected"]:
         counts["commands"] += 1
         counts["ceiling"] += heard == row["expected"]
@@ -137,15 +144,30 @@ def _errors(row: dict[str, str], result: Any, got: dict[str, str | None]) -> lis
     return out
 
 
+def _heard(result: Any) -> str | None:
+    from interfaces.voice import parse_command
+
+    heard = parse_command(result.text)
+    return None if heard is None else heard.value
+
+
+def _recognise(recognizer: Any, enrolment: Any, pcm: bytes) -> tuple[Any, Any]:
+    """(with the enrolment, with the unadapted model): decoded again only when the enrolment adapts the model."""
+    recognizer.apply_enrolment(enrolment)
+    result = recognizer.recognize_pcm(pcm)
+    adapted = enrolment is not None and enrolment.mllr is not None
+    return result, recognizer.recognize_pcm(pcm, adapted=False) if adapted else result
+
+
 def evaluate_set(folder: Path, quick: bool = False) -> dict[str, Any]:
     """Decode one set (its commands, phrases and enrolment takes) and count every mode, per voice and condition."""
-    from interfaces.voice import SphinxCommandRecognizer, parse_command
+    from interfaces.voice import SphinxCommandRecognizer
 
     t0 = time.perf_counter()
     recognizer = SphinxCommandRecognizer()
     load_s = time.perf_counter() - t0
     rows = load_manifest(folder)
-    rows = rows[::4] if quick else rows
+    rows = sorted(rows[::4] if quick else rows, key=lambda r: r["voice"])  # one voice's model at a time
     t0 = time.perf_counter()
     enrolments, enrolment_failed = enrol_voices(recognizer, folder / "enrolment")
     enrol_s = (time.perf_counter() - t0) / len(enrolments)
@@ -158,18 +180,16 @@ def evaluate_set(folder: Path, quick: bool = False) -> dict[str, Any]:
     decided: dict[str, dict[str, str | None]] = {}
     for row in rows:
         enrolment = enrolments[row["voice"]]
-        recognizer.apply_enrolment(enrolment)
         pcm = _pcm(folder / row["file"], None)
-        result = recognizer.recognize_pcm(pcm)
+        result, unadapted = _recognise(recognizer, enrolment, pcm)
         latencies.append(result.latency_s)
         if result.template is not None:  # the comparison with the templates again, timed on its own
             t0 = time.perf_counter()
             enrolment.match(pcm)
             template_s.append(time.perf_counter() - t0)
-        got = decided[row["file"]] = _decisions(result, recognizer, enrolment)
-        heard = parse_command(result.text)
+        got = decided[row["file"]] = _decisions(result, unadapted, recognizer, enrolment)
         for counts in (total, by_voice[row["voice"]], by_condition[row.get("condition", "as recorded")]):
-            _count(counts, row, None if heard is None else heard.value, got)
+            _count(counts, row, _heard(unadapted), got)
         errors += _errors(row, result, got)
     out: dict[str, Any] = {
         "folder": str(folder), "utterances": len(rows), "total": total,
@@ -183,6 +203,7 @@ def evaluate_set(folder: Path, quick: bool = False) -> dict[str, Any]:
                                  "min_margin_move": recognizer.fixed.min_margin_move},
                        "enrolled_min_confidence_move": {v: round(e.min_confidence_move, 1)
                                                         for v, e in sorted(enrolments.items()) if e is not None},
+                       "adapted": sorted(v for v, e in enrolments.items() if e is not None and e.mllr is not None),
                        "confusable": {v: sorted("/".join(sorted(c.value for c in p)) for p in e.confusable)
                                       for v, e in sorted(enrolments.items()) if e is not None and e.confusable}},
         "latency_ms_median": round(1000 * statistics.median(latencies), 1),  # with the voice's enrolment
@@ -206,9 +227,8 @@ def _variants(folder: Path, rows: list[dict[str, str]], recognizer: Any, enrolme
         changed = dict.fromkeys(MODES, 0)
         right = dict.fromkeys(MODES, 0)
         for row in rows:
-            recognizer.apply_enrolment(enrolments[row["voice"]])
-            result = recognizer.recognize_pcm(_pcm(folder / row["file"], variant))
-            got = _decisions(result, recognizer, enrolments[row["voice"]])
+            result, unadapted = _recognise(recognizer, enrolments[row["voice"]], _pcm(folder / row["file"], variant))
+            got = _decisions(result, unadapted, recognizer, enrolments[row["voice"]])
             for m in MODES:
                 changed[m] += got[m] != decided[row["file"]][m]
                 right[m] += bool(row["expected"]) and got[m] == row["expected"]

@@ -172,13 +172,13 @@ def recognizer():
     return SphinxCommandRecognizer()
 
 
-def _enrol(recognizer, folder: Path, voice: str) -> VoiceEnrolment:
+def _enrol(recognizer, folder: Path, voice: str, adapt: bool = True) -> VoiceEnrolment:
     from interfaces.voice import enrol_pcm, read_wav_pcm16
 
     rows = [r for r in _rows(folder / "enrolment" / "manifest.csv") if r["voice"] == voice]
     assert len(rows) == 8
     return enrol_pcm(recognizer, [(Intent(r["prompted"]), read_wav_pcm16(folder / "enrolment" / r["file"]))
-                                  for r in rows])
+                                  for r in rows], adapt=adapt)
 
 
 @pytest.fixture(scope="module")
@@ -220,7 +220,7 @@ def test_a_confusable_pair_needs_the_margin_the_enrolment_carries(caribbean) -> 
     from interfaces.voice import SphinxCommandRecognizer
 
     path = FIXTURES / "cmd_turn_left_en-029-m4_185.wav"  # heard right, 10.3 per frame over "stop"
-    thresholds_only = replace(caribbean, templates={})
+    thresholds_only = replace(caribbean, templates={}, mllr=None)  # the unadapted model's scores
     plain = SphinxCommandRecognizer(enrolment=thresholds_only).recognize_file(path)
     assert plain.command is Intent.TURN_LEFT and plain.runner_up is Intent.STOP and 10.0 <= plain.margin < 11.0
     pair = frozenset({frozenset({Intent.TURN_LEFT, Intent.STOP})})
@@ -245,9 +245,12 @@ def test_record_enrolment_prompts_each_command_and_recognises_what_is_said(recog
     enrolment = record_enrolment(recognizer, capture, lambda c, k, n: prompts.append((c, k, n)), repeats=2)
     assert [p[0] for p in prompts] == [c for c in PHRASE for _ in range(2)]
     assert [p[1:] for p in prompts[:2]] == [(1, 2), (2, 2)]
-    # Each sample is what the recogniser makes of the take captured after its prompt, in order.
+    # Each sample is what the model adapted to the takes makes of the take captured after its prompt, in order.
+    from interfaces.voice import read_wav_pcm16
+
     takes = [(c, ENROLMENT / rows[(c.value, speed)]) for c in PHRASE for speed in ("150", "170")]
-    direct = [(c, recognizer.recognize_file(f)) for c, f in takes]
+    assert enrolment.mllr is not None
+    direct = [(c, recognizer.measure_pcm(read_wav_pcm16(f), enrolment.mllr)) for c, f in takes]
     assert [(s.prompted, s.heard, s.confidence) for s in enrolment.samples] == [
         (c, r.text, r.confidence) for c, r in direct
     ]
@@ -326,7 +329,8 @@ def test_an_enrolment_of_clean_takes_does_not_reject_noisy_takes_fixed_threshold
 def test_the_templates_mend_a_turn_the_acoustic_model_hears_the_wrong_way(recognizer, voice_heldout: Path) -> None:
     from interfaces.voice import SphinxCommandRecognizer
 
-    enrolment = _enrol(recognizer, voice_heldout, "en-029+anika")
+    enrolment = _enrol(recognizer, voice_heldout, "en-029+anika", adapt=False)  # the unadapted model's confusion
+    assert enrolment.mllr is None
     assert frozenset({Intent.TURN_LEFT, Intent.TURN_RIGHT}) in enrolment.confusable
     for name in ("cmd_turn_left_en-029-anika_135_clean.wav", "cmd_turn_left_en-029-anika_190_noisy.wav"):
         fixed = recognizer.recognize_file(voice_heldout / name)
