@@ -27,13 +27,8 @@ from interfaces.errors import RecognizerError
 from interfaces.events import EventSink
 from interfaces.types import Intent
 from interfaces.voice.controller import VoiceConfig, offline_recognizer
-from interfaces.voice.enrolment import (
-    FixedThresholdsUsed,
-    VoiceEnrolment,
-    enrol_with_retries,
-    enrolment_from_dict,
-    record_enrolment,
-)
+from interfaces.voice.enrolment import VoiceEnrolment, record_enrolment
+from interfaces.voice.fallback import FixedThresholdsUsed, enrol_with_retries, enrolment_from_dict
 from study.calibration import save_voice_enrolment
 
 __all__ = ["CaptureSource", "load_enrolment_outcome", "trial_enrolment"]

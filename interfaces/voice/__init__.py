@@ -16,14 +16,12 @@ from interfaces.voice.controller import (
 from interfaces.voice.decision import Scores, TemplateMatch, Thresholds, decide
 from interfaces.voice.enrolment import (
     EnrolmentSample,
-    FixedThresholdsUsed,
     VoiceEnrolment,
     enrol_pcm,
-    enrol_with_retries,
-    enrolment_from_dict,
     fit_enrolment,
     record_enrolment,
 )
+from interfaces.voice.fallback import FixedThresholdsUsed, enrol_with_retries, enrolment_from_dict
 from interfaces.voice.microphone import MicrophoneLevel, microphone_level, pcm16_dbfs
 from interfaces.voice.recognizer import (
     COMMAND_PHRASES,

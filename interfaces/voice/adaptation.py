@@ -125,7 +125,8 @@ def _sendump(path: Path, n_stream: int, n_density: int) -> np.ndarray:
     q = np.frombuffer(raw[offset + 8:offset + 8 + n_stream * n_density * n_senones], dtype=np.uint8)
     log_w = -(q.astype(np.int64) << shift).astype(np.float64) * np.log(1.0001)
     weights: np.ndarray = np.exp(log_w.reshape(n_stream, n_density, n_senones).transpose(2, 0, 1))
-    return weights / weights.sum(axis=-1, keepdims=True)  # the quantisation truncates: about 0.95 in all
+    weights /= weights.sum(axis=-1, keepdims=True)  # the quantisation truncates: about 0.95 in all
+    return weights
 
 
 def _ciphones(path: Path) -> list[str]:

@@ -55,12 +55,9 @@ __all__ = [
     "PRIOR_SPREAD",
     "PRIOR_WEIGHT",
     "EnrolmentSample",
-    "FixedThresholdsUsed",
     "PcmRecognizer",
     "VoiceEnrolment",
     "enrol_pcm",
-    "enrol_with_retries",
-    "enrolment_from_dict",
     "fit_enrolment",
     "record_enrolment",
 ]
@@ -81,7 +78,7 @@ CONFUSABLE_MIN_MARGIN = 15.0
 MIN_USABLE_SAMPLES = 3
 _PROMPTED = (Intent.TURN_LEFT, Intent.TURN_RIGHT, Intent.SPEED_UP, Intent.STOP)
 FORMAT = 2  # enrolment file format; 1 (threshold and confused commands only) is still read
-_FIXED = "fixed"  # the ``thresholds_used`` of a file recording that the enrolment failed
+FIXED_THRESHOLDS = "fixed"  # the ``thresholds_used`` of a file recording that the enrolment failed
 
 
 class PcmRecognizer(Protocol):
@@ -215,7 +212,7 @@ class VoiceEnrolment:
         ValueError
             Naming the bad field and what was expected.
         """
-        if d.get("thresholds_used") == _FIXED:
+        if d.get("thresholds_used") == FIXED_THRESHOLDS:
             raise ValueError(f"voice enrolment: the file records that the enrolment failed {d.get('attempts')} "
                              "times and the fixed thresholds were used; it holds no enrolment")
         try:
@@ -410,88 +407,3 @@ def record_enrolment(
             prompt(command, take, repeats)
             takes.append((command, capture().get_raw_data(convert_rate=SAMPLE_RATE_HZ, convert_width=2)))
     return enrol_pcm(recognizer, takes)
-
-
-@dataclass(frozen=True, slots=True)
-class FixedThresholdsUsed:
-    """The record that a participant's enrolment failed every attempt and the fixed thresholds were used.
-
-    Attributes
-    ----------
-    attempts : int
-        Enrolments tried.
-    failures : tuple of str
-        Why each failed (what it heard), in order.
-    thresholds : Thresholds
-        The fixed thresholds used instead.
-    """
-
-    attempts: int
-    failures: tuple[str, ...]
-    thresholds: Thresholds
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict, saved where the enrolment would have been."""
-        t = self.thresholds
-        return {"format": FORMAT, "thresholds_used": _FIXED, "attempts": self.attempts,
-                "failures": list(self.failures),
-                "fixed": {"min_confidence_move": t.min_confidence_move, "min_confidence_stop": t.min_confidence_stop,
-                          "min_margin_move": t.min_margin_move}}
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> FixedThresholdsUsed:
-        """Rebuild from :meth:`to_dict`'s output.
-
-        Raises
-        ------
-        ValueError
-            Naming the bad field and what was expected.
-        """
-        try:
-            attempts = d["attempts"]
-            if isinstance(attempts, bool) or not isinstance(attempts, int) or attempts < 1:
-                raise ValueError(f"attempts = {attempts!r}: expected a whole number >= 1")
-            return cls(attempts, tuple(str(f) for f in d["failures"]), Thresholds(**d["fixed"]))
-        except KeyError as exc:
-            raise ValueError(f"voice enrolment record: missing field {exc.args[0]!r}") from exc
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"voice enrolment record: {exc}") from exc
-
-
-def enrolment_from_dict(d: Mapping[str, Any]) -> VoiceEnrolment | FixedThresholdsUsed:
-    """An enrolment file's content: the participant's enrolment, or the record that the fixed thresholds were used."""
-    return FixedThresholdsUsed.from_dict(d) if d.get("thresholds_used") == _FIXED else VoiceEnrolment.from_dict(d)
-
-
-def enrol_with_retries(
-    attempt: Callable[[], VoiceEnrolment],
-    *,
-    attempts: int,
-    fixed: Thresholds,
-    on_failure: Callable[[int, RecognizerError], None],
-) -> VoiceEnrolment | FixedThresholdsUsed:
-    """Enrol, at most ``attempts`` times; after that many failures, the record that the fixed thresholds are used.
-
-    Parameters
-    ----------
-    attempt : callable
-        Records and fits one enrolment (e.g. :func:`record_enrolment`);
-        raises :class:`~interfaces.errors.RecognizerError` when it fails.
-    attempts : int
-        Most enrolments tried (>= 1).
-    fixed : Thresholds
-        The thresholds used when every attempt failed.
-    on_failure : callable
-        ``on_failure(attempt_number, error)`` after each failed attempt (1-based):
-        report it, and before another attempt let the participant get ready.
-    """
-    if isinstance(attempts, bool) or not isinstance(attempts, int) or attempts < 1:
-        raise ValueError(f"attempts = {attempts!r}: expected a whole number >= 1")
-    failures = []
-    for number in range(1, attempts + 1):
-        try:
-            return attempt()
-        except RecognizerError as exc:
-            failures.append(str(exc))
-            on_failure(number, exc)
-    return FixedThresholdsUsed(attempts, tuple(failures), fixed)
