@@ -2,7 +2,12 @@
 
 The tactile condition is calibrated per participant; so is the voice condition.
 Before the voice trial the participant says each command ``repeats`` times
-(default 2). Each take is recognised as usual, and three things are kept:
+(default 2). The acoustic model is first adapted to the speaker from the takes
+(a global MLLR mean transform, :mod:`interfaces.voice.adaptation`), each take is
+recognised with the adapted model, and four things are kept:
+
+- **The transform**, with which the recogniser decodes this speaker first
+  (:class:`~interfaces.voice.recognizer.SphinxCommandRecognizer`).
 
 - **The moving-command threshold, never stricter than the fixed one.** A
   speaker whose accent the acoustic model fits poorly scores low on every

@@ -32,6 +32,10 @@ one level, and a noise floor where the recording has none), so digital
 silence and the recording level do not change what is heard. The decision is
 :func:`interfaces.voice.decision.decide`: the fixed thresholds, or with a
 participant's enrolment their own threshold, confusable pairs and templates.
+An enrolment may also carry the acoustic model's adaptation to the participant
+(an MLLR transform, :mod:`interfaces.voice.adaptation`): the utterance is then
+decoded with the adapted model first and, when that decision rejects it, with
+the unadapted model by the same rule.
 
 The decoder is used directly rather than through SpeechRecognition's
 ``recognize_sphinx(grammar=...)``, which writes a ``.fsg`` next to the grammar
@@ -110,7 +114,8 @@ class SphinxCommandRecognizer:
 
     Notes
     -----
-    Thread-safe (one decoder, behind a lock). Loading takes about 0.3 s.
+    Thread-safe (the decoders behind one lock). Loading takes about 0.3 s, and
+    as long again the first time a participant's adapted model is used.
     """
 
     def __init__(
