@@ -255,8 +255,9 @@ class SphinxCommandRecognizer:
         the participant (their MLLR transform, if the enrolment has one) and
         decided by :func:`~interfaces.voice.decision.decide`; when that rejects
         it, it is decoded again with the unadapted model and decided by the
-        same rule, so the adaptation only adds commands to what the enrolment
-        accepts. ``adapted=False``: the unadapted model only.
+        same rule, which is never stricter than the fixed thresholds unless the
+        participant's takes showed a confusion. ``adapted=False``: the
+        unadapted model only.
         """
         t0 = time.perf_counter()
         conditioned = condition_pcm(pcm)

@@ -214,13 +214,15 @@ def test_enrolment_recovers_a_speaker_the_fixed_threshold_rejects(recognizer, ca
             assert enrolled_recognizer.recognize_file(FIXTURES / r["file"]).command in (None, Intent.STOP), r["text"]
 
 
-def test_a_confusable_pair_needs_the_margin_the_enrolment_carries(caribbean) -> None:
+def test_a_confusable_pair_needs_the_margin_the_enrolment_carries(recognizer) -> None:
     from dataclasses import replace
 
     from interfaces.voice import SphinxCommandRecognizer
 
     path = FIXTURES / "cmd_turn_left_en-029-m4_185.wav"  # heard right, 10.3 per frame over "stop"
-    thresholds_only = replace(caribbean, templates={}, mllr=None)  # the unadapted model's scores
+    # the unadapted model's scores and threshold (-40: the floor), no templates
+    thresholds_only = replace(_enrol(recognizer, FIXTURES, "en-029+m4", adapt=False), templates={})
+    assert thresholds_only.mllr is None and thresholds_only.min_confidence_move == -40.0
     plain = SphinxCommandRecognizer(enrolment=thresholds_only).recognize_file(path)
     assert plain.command is Intent.TURN_LEFT and plain.runner_up is Intent.STOP and 10.0 <= plain.margin < 11.0
     pair = frozenset({frozenset({Intent.TURN_LEFT, Intent.STOP})})
