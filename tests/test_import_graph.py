@@ -17,17 +17,9 @@ PACKAGES = ("interfaces", "study", "analysis")
 #: package -> packages of ours it must not import
 FORBIDDEN = {"interfaces": ("study", "analysis"), "analysis": ("study",), "study": ()}
 
-#: Cycles not yet broken, each with why: they sit in files other branches were changing while issue 15
-#: was worked (breaking them meanwhile would have collided with that work). The test below fails as
+#: Cycles not yet broken, each with why and how it is to be broken (none left). The test below fails as
 #: soon as one is gone, so an entry cannot outlive its cycle.
-KNOWN_CYCLES: tuple[frozenset[str], ...] = (
-    # issue 14's analysis/html.py and report.py (landed late): html needs Analysis and FigureFile, which
-    # live in report.py; fix: move them to analysis/results.py
-    frozenset({"analysis.html", "analysis.report"}),
-    # issue 13 is still changing study/participant_sim.py: the actors and ratings import the participant
-    # they drive; fix: a study/sim/ package for the navigator and the actors
-    frozenset({"study.participant_sim", "study.sim_actors", "study.sim_ratings"}),
-)
+KNOWN_CYCLES: tuple[frozenset[str], ...] = ()
 
 
 def module_name(path: Path) -> str:
