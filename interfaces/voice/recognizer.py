@@ -83,7 +83,7 @@ DEFAULT_MIN_MARGIN_MOVE = Thresholds().min_margin_move
 _NBEST = 20  # n-best entries read for the runner-up command
 _FRAME_S = 0.01
 _MAX_SPEECH_S = 3.0  # a command is short; longer speech is not one
-_MAX_DECODERS = 4  # adapted decoders kept (each holds a copy of the model, about 40 MB)
+_MAX_DECODERS = 4  # adapted decoders kept (each holds its own copy of the model)
 _UNDERFLOW = -7_000_000  # log-domain scores at or below this have underflowed
 # Wider than pocketsphinx's defaults (1e-48, 7e-29, 1e-48): with those, the
 # grammar pass pruned the right path of some accents' "turn left" and fell

@@ -133,7 +133,8 @@ def test_voice_trial_enrols_the_participant_once_and_reuses_it(tmp_path: Path, m
     sink = EventRecorder()
     parts = env.trial("voice", env.trial_clock(), sink, _calibration(paths={"voice_enrolment": saved}))
     parts.cleanup()
-    assert parts.controller.enrolment is not None and parts.controller.enrolment.min_confidence_move == -40.0
+    enrolment = parts.controller.enrolment  # fitted on the takes, with the model adapted to them
+    assert enrolment is not None and enrolment.mllr is not None and enrolment.min_confidence_move < -27.5
     assert saved.exists() and next(played, None) is None
     assert sum("Voice enrolment" in q for q in asked) == 16 and sum("redo" in q for q in asked) == 1
     kinds = [e[0] for e in sink.events]
