@@ -310,11 +310,8 @@ class CylindricalKernelSearchCV(ClassifierMixin, BaseEstimator):
                     scores.append(fold_scores)
         mean = np.array([np.mean(s) for s in scores])
         best = int(np.argmax(mean))
-        self.cv_results_ = {
-            "params": params,
-            "mean_test_score": mean,
-            "std_test_score": np.array([np.std(s) for s in scores]),
-        }
+        self.cv_results_ = {"params": params, "mean_test_score": mean,
+                            "std_test_score": np.array([np.std(s) for s in scores])}
         self.best_params_ = params[best]
         self.best_score_ = float(mean[best])
         self.best_estimator_ = CylindricalKernelSVC(
