@@ -304,29 +304,21 @@ class CalibrationResult:
     paths: dict[str, Path]
 
 
-def _persistence() -> tuple[Any, Any]:
-    import interfaces.tactile as tactile
-
-    save = getattr(tactile, "save_classifier", None)
-    load = getattr(tactile, "load_classifier", None)
-    if save is None or load is None:
-        raise ImportError("interfaces.tactile has no save_classifier/load_classifier: cannot save the model")
-    return save, load
-
-
 def save_model(model: Any, path: Path) -> None:
     """Save with the tactile layer's persistence (atomic; it never overwrites a model)."""
-    save, _ = _persistence()
+    from interfaces.tactile.persistence import save_classifier
+
     try:
-        save(model, path)
+        save_classifier(model, path)
     except OSError as exc:
         raise StorageError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
 
 
 def load_model(path: Path) -> Any:
     """Load a calibration model saved by :func:`save_model`."""
-    _, load = _persistence()
-    return load(path)
+    from interfaces.tactile.persistence import load_classifier
+
+    return load_classifier(path)
 
 
 def save_voice_enrolment(enrolment: Any, path: Path) -> None:

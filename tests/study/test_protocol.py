@@ -280,7 +280,7 @@ def test_the_wheel_speed_rule_fires_only_above_the_limit(tmp_path: Path) -> None
 def test_every_problem_is_collected(tmp_path: Path) -> None:
     bad = _edited(tmp_path, "watchdog_s = 0.3 ", "watchdog_secs = 0.3 ")
     bad.write_text(bad.read_text().replace("max_linear = 0.15 ", "max_linear = 1.5 ", 1))
-    with pytest.raises(ProtocolError) as info:
+    with pytest.raises(ProtocolError, match="unknown key 'watchdog_secs'") as info:
         load_protocol(bad)
     problems = info.value.problems
     assert any("unknown key 'watchdog_secs' (did you mean 'watchdog_s'?)" in p for p in problems), problems

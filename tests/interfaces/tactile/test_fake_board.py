@@ -125,7 +125,7 @@ def test_the_serial_driver_reads_the_fake_board_and_its_faults_through_a_pty(pty
             frames = [sensor.read_frame() for _ in range(300)]
             running.stop.set()  # the board stops; its port stays
             running.thread.join(timeout=5)
-            with pytest.raises(SensorTimeoutError):  # everything the board sent is read
+            with pytest.raises(SensorTimeoutError, match="no valid tactile frame"):  # everything the board sent is read
                 while True:
                     frames.append(sensor.read_frame())
         stats = sensor.stats
