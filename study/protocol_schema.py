@@ -26,7 +26,7 @@ import math
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple, TypeVar
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar
 
 from interfaces.config_table import did_you_mean
 
@@ -137,7 +137,10 @@ def _default(f: dataclasses.Field[Any]) -> Any:
     return f.default
 
 
-T = TypeVar("T")
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+T = TypeVar("T", bound="DataclassInstance")
 
 
 def resolve(cls: type[T], table: Any, where: str, ctx: Context) -> T | None:
@@ -156,7 +159,7 @@ def resolve(cls: type[T], table: Any, where: str, ctx: Context) -> T | None:
     if not isinstance(table, Mapping):
         ctx.problem(f"[{where}] is {table!r}: expected a table")
         return None
-    declared = [f for f in dataclasses.fields(cls) if "check" in f.metadata]  # type: ignore[arg-type]
+    declared = [f for f in dataclasses.fields(cls) if "check" in f.metadata]
     names = [f.name for f in declared]
     ok = True
     for name in sorted(set(table) - set(names), key=str):

@@ -35,7 +35,7 @@ import math
 import time
 from collections.abc import Callable
 from types import ModuleType, SimpleNamespace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from numpy.typing import ArrayLike
 
@@ -46,6 +46,9 @@ from interfaces.stretch.dds_config import check_domain, describe_config, domain_
 from interfaces.stretch.live import LiveLink
 from interfaces.stretch.safety import SafetyLimits
 from interfaces.types import Intent, TactileFrame, Velocity
+
+if TYPE_CHECKING:
+    from cyclonedds.sub import DataReader
 
 __all__ = [
     "CMD_VEL_TOPIC",
@@ -274,8 +277,8 @@ class DdsLink(LiveLink):
 
     # -- wire ---------------------------------------------------------------
 
-    def _on_odometry(self, reader: object) -> None:
-        for sample in reader.take(N=10):  # type: ignore[attr-defined]
+    def _on_odometry(self, reader: DataReader[Any]) -> None:  # samples of the runtime-built ROS 2 types
+        for sample in reader.take(N=10):
             if not isinstance(sample, self._msg.Odometry):
                 continue  # a dispose or no-writers notice
             stamp_ns = sample.header.stamp.sec * 10**9 + sample.header.stamp.nanosec  # kept as the robot sent it
@@ -286,13 +289,13 @@ class DdsLink(LiveLink):
                 stamp_ns=stamp_ns,
             )
 
-    def _on_runstop_data(self, reader: object) -> None:
-        for sample in reader.take(N=10):  # type: ignore[attr-defined]
+    def _on_runstop_data(self, reader: DataReader[Any]) -> None:
+        for sample in reader.take(N=10):
             if isinstance(sample, self._msg.Bool):
                 self._on_runstop(sample.data)
 
-    def _on_mode_data(self, reader: object) -> None:
-        for sample in reader.take(N=10):  # type: ignore[attr-defined]
+    def _on_mode_data(self, reader: DataReader[Any]) -> None:
+        for sample in reader.take(N=10):
             if isinstance(sample, self._msg.String):
                 self._on_mode(sample.data)
 

@@ -52,9 +52,9 @@ Waypoint = str
 def _pair(table: Mapping[str, Any], key: str, n: int, where: str) -> tuple[float, ...]:
     value = table.get(key)
     try:
-        if isinstance(value, str):
+        if value is None or isinstance(value, str):
             raise TypeError(value)
-        values = tuple(float(v) for v in value)  # type: ignore[union-attr]
+        values = tuple(float(v) for v in value)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"[{where}] {key} = {value!r}: expected a list of {n} numbers") from exc
     if len(values) != n or not all(math.isfinite(v) for v in values):
@@ -160,12 +160,13 @@ class Room:
                 raise ValueError(f"[room] obstacles[{i}] = {raw!r}: expected [x_min, y_min, x_max, y_max]")
             obstacles.append(rect)
         length, width_fp = _pair(robot, "footprint", 2, "robot")
+        table_x, table_y = _pair(room, "table_stop", 2, "room")
         return cls(
             size=(width, depth),
             obstacles=tuple(obstacles),
             start=start,
             start_radius=_number(room, "start_radius", "room"),
-            table_stop=_pair(room, "table_stop", 2, "room"),  # type: ignore[arg-type]
+            table_stop=(table_x, table_y),
             table_radius=_number(room, "table_radius", "room"),
             near_miss_m=_number(room, "near_miss_m", "room"),
             footprint=(length, width_fp),

@@ -82,13 +82,14 @@ def room_view(room: Mapping[str, Any] | Any, footprint: Sequence[float] | None =
     if footprint is None and not isinstance(room, Mapping):
         footprint = getattr(room, "footprint", None)
     try:
-        obstacles = tuple(tuple(float(v) for v in box) for box in get("obstacles"))
-        if any(len(box) != 4 for box in obstacles):
+        boxes = [tuple(float(v) for v in box) for box in get("obstacles")]
+        if any(len(box) != 4 for box in boxes):
             raise ValueError("an obstacle is not 4 numbers")
+        obstacles = tuple((box[0], box[1], box[2], box[3]) for box in boxes)
         start = tuple(float(v) for v in get("start"))
         view = RoomView(
             size=(float(get("size")[0]), float(get("size")[1])),
-            obstacles=obstacles,  # type: ignore[arg-type]
+            obstacles=obstacles,
             start=(start[0], start[1], start[2] if len(start) > 2 else 0.0),
             start_radius=float(get("start_radius")),
             table_stop=(float(get("table_stop")[0]), float(get("table_stop")[1])),
