@@ -17,14 +17,9 @@ PACKAGES = ("interfaces", "study", "analysis")
 #: package -> packages of ours it must not import
 FORBIDDEN = {"interfaces": ("study", "analysis"), "analysis": ("study",), "study": ()}
 
-#: Cycles not yet broken, each with why: they sit in files other branches were changing while issue 15
-#: was worked (breaking them meanwhile would have collided with that work). The test below fails as
+#: Cycles not yet broken, each with why and how it is to be broken (none left). The test below fails as
 #: soon as one is gone, so an entry cannot outlive its cycle.
-KNOWN_CYCLES: tuple[frozenset[str], ...] = (
-    # issue 18's interfaces/voice/ (landed late): the recogniser imports the enrolment's types and
-    # functions at run time; fix: the enrolment carries its own margin, shared types move down
-    frozenset({"interfaces.voice.enrolment", "interfaces.voice.recognizer"}),
-)
+KNOWN_CYCLES: tuple[frozenset[str], ...] = ()
 
 
 def module_name(path: Path) -> str:

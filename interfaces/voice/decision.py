@@ -44,9 +44,11 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from interfaces.types import Intent
+from interfaces.voice.adaptation import MllrTransform
 
 __all__ = [
     "MOVING",
+    "Enrolled",
     "PersonalRule",
     "Scores",
     "TemplateMatch",
@@ -164,6 +166,19 @@ class PersonalRule(Protocol):
     def confusable_min_margin(self) -> float: ...
     @property
     def template_rule(self) -> TemplateRule: ...
+
+
+class Enrolled(PersonalRule, Protocol):
+    """A participant's enrolment as the recogniser uses it: the rule, the model adapted to them, their takes."""
+
+    @property
+    def mllr(self) -> MllrTransform | None:
+        """The acoustic model's adaptation to the participant (None: the unadapted model)."""
+        ...
+
+    def match(self, pcm: bytes) -> TemplateMatch | None:
+        """How an utterance (16 kHz mono 16-bit PCM) compares with the participant's takes (None: no templates)."""
+        ...
 
 
 def decide_fixed(scores: Scores, fixed: Thresholds) -> Intent | None:

@@ -2,7 +2,12 @@
 
 The tactile condition is calibrated per participant; so is the voice condition.
 Before the voice trial the participant says each command ``repeats`` times
-(default 2). Each take is recognised as usual, and three things are kept:
+(default 2). The acoustic model is first adapted to the speaker from the takes
+(a global MLLR mean transform, :mod:`interfaces.voice.adaptation`), each take is
+recognised with the adapted model, and four things are kept:
+
+- **The transform**, with which the recogniser decodes this speaker first
+  (:class:`~interfaces.voice.recognizer.SphinxCommandRecognizer`).
 
 - **The moving-command threshold, never stricter than the fixed one.** A
   speaker whose accent the acoustic model fits poorly scores low on every
@@ -35,18 +40,16 @@ import itertools
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from interfaces.errors import RecognizerError
 from interfaces.types import Intent
+from interfaces.voice.adaptation import MllrTransform
+from interfaces.voice.commands import Recognition, parse_command
 from interfaces.voice.decision import MOVING, TemplateMatch, TemplateRule, Thresholds
-from interfaces.voice.recognizer import Recognition, parse_command
 from interfaces.voice.templates import Spectrum, pair_distance, spectrum, template_distances
-
-if TYPE_CHECKING:
-    from interfaces.voice.recognizer import SphinxCommandRecognizer
 
 __all__ = [
     "CONFUSABLE_MIN_MARGIN",
@@ -57,6 +60,7 @@ __all__ = [
     "PRIOR_SPREAD",
     "PRIOR_WEIGHT",
     "EnrolmentSample",
+    "PcmRecognizer",
     "VoiceEnrolment",
     "enrol_pcm",
     "fit_enrolment",
@@ -79,6 +83,22 @@ CONFUSABLE_MIN_MARGIN = 15.0
 MIN_USABLE_SAMPLES = 3
 _PROMPTED = (Intent.TURN_LEFT, Intent.TURN_RIGHT, Intent.SPEED_UP, Intent.STOP)
 FORMAT = 2  # enrolment file format; 1 (threshold and confused commands only) is still read
+FIXED_THRESHOLDS = "fixed"  # the ``thresholds_used`` of a file recording that the enrolment failed
+
+
+class PcmRecognizer(Protocol):
+    """What the enrolment needs of a recogniser (:class:`~interfaces.voice.recognizer.SphinxCommandRecognizer`)."""
+
+    @property
+    def fixed(self) -> Thresholds: ...
+
+    def measure_pcm(self, pcm: bytes, transform: MllrTransform | None = None) -> Recognition:
+        """Recognise one utterance of 16 kHz mono 16-bit PCM with the model adapted by ``transform``."""
+        ...
+
+    def speaker_transform(self, takes: Sequence[tuple[Intent, bytes]]) -> MllrTransform | None:
+        """The model's adaptation to the speaker of these takes (None: none could be estimated)."""
+        ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,6 +152,9 @@ class VoiceEnrolment:
         Least margin between the two commands of a confusable pair.
     template_rule : TemplateRule
         When the templates verify a command.
+    mllr : MllrTransform or None
+        The acoustic model's adaptation to this speaker, estimated from their
+        takes (:mod:`interfaces.voice.adaptation`; None: the unadapted model).
     """
 
     min_confidence_move: float
@@ -141,6 +164,7 @@ class VoiceEnrolment:
     take_distance: float = math.inf
     confusable_min_margin: float = CONFUSABLE_MIN_MARGIN
     template_rule: TemplateRule = field(default_factory=TemplateRule)
+    mllr: MllrTransform | None = None
 
     @property
     def confused(self) -> frozenset[Intent]:
@@ -163,10 +187,12 @@ class VoiceEnrolment:
         """A JSON-ready dict (floats may be inf; see :func:`study.storage.to_json`)."""
         return {
             "format": FORMAT,
+            "thresholds_used": "enrolment",
             "min_confidence_move": self.min_confidence_move,
             "confusable": sorted(sorted(c.value for c in pair) for pair in self.confusable),
             "confused": sorted(c.value for c in self.confused),
             "take_distance": _num(self.take_distance),
+            "mllr": None if self.mllr is None else {"matrices": self.mllr.matrices, "offsets": self.mllr.offsets},
             "constants": {"coverage": COVERAGE, "prior_spread": PRIOR_SPREAD, "prior_weight": PRIOR_WEIGHT,
                           "floor": ENROLMENT_FLOOR, "near_miss_margin": NEAR_MISS_MARGIN,
                           "confusable_min_margin": self.confusable_min_margin,
@@ -191,6 +217,9 @@ class VoiceEnrolment:
         ValueError
             Naming the bad field and what was expected.
         """
+        if d.get("thresholds_used") == FIXED_THRESHOLDS:
+            raise ValueError(f"voice enrolment: the file records that the enrolment failed {d.get('attempts')} "
+                             "times and the fixed thresholds were used; it holds no enrolment")
         try:
             t = d["min_confidence_move"]
             if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
@@ -209,8 +238,11 @@ class VoiceEnrolment:
             rule = TemplateRule(**constants.get("template_rule", {}))
             templates = {Intent(c): tuple(_spectrum_from_dict(s) for s in takes)
                          for c, takes in d.get("templates", {}).items()}
+            mllr = d.get("mllr")
+            transform = None if mllr is None else MllrTransform.from_arrays(np.asarray(mllr["matrices"]),
+                                                                            np.asarray(mllr["offsets"]))
             return cls(float(t), confusable, samples, templates, float(d.get("take_distance", math.inf)),
-                       float(constants.get("confusable_min_margin", CONFUSABLE_MIN_MARGIN)), rule)
+                       float(constants.get("confusable_min_margin", CONFUSABLE_MIN_MARGIN)), rule, transform)
         except KeyError as exc:
             raise ValueError(f"voice enrolment: missing field {exc.args[0]!r}") from exc
         except (TypeError, ValueError) as exc:
@@ -279,7 +311,8 @@ def _templates(takes: Iterable[tuple[Intent, bytes]]) -> tuple[dict[Intent, tupl
 
 
 def fit_enrolment(
-    takes: Iterable[tuple[Intent, Recognition, bytes | None]], fixed: Thresholds | None = None
+    takes: Iterable[tuple[Intent, Recognition, bytes | None]], fixed: Thresholds | None = None,
+    mllr: MllrTransform | None = None,
 ) -> VoiceEnrolment:
     """Fit a speaker's settings from their enrolment takes.
 
@@ -291,6 +324,8 @@ def fit_enrolment(
     fixed : Thresholds or None
         The recogniser's fixed thresholds (default: the defaults); the fitted
         threshold is never above its ``min_confidence_move``.
+    mllr : MllrTransform or None
+        The model's adaptation the takes were recognised with (kept in the enrolment).
 
     Raises
     ------
@@ -320,17 +355,26 @@ def fit_enrolment(
         )
     threshold = min(fixed.min_confidence_move, max(ENROLMENT_FLOOR, prediction_bound(usable)))
     templates, take_distance = _templates(audio)
-    return VoiceEnrolment(threshold, _confusable_pairs(samples), tuple(samples), templates, take_distance)
+    return VoiceEnrolment(threshold, _confusable_pairs(samples), tuple(samples), templates, take_distance, mllr=mllr)
 
 
-def enrol_pcm(recognizer: SphinxCommandRecognizer, takes: Iterable[tuple[Intent, bytes]]) -> VoiceEnrolment:
-    """Recognise each (prompted command, PCM) take with ``recognizer`` and fit (see :func:`fit_enrolment`)."""
-    return fit_enrolment(((command, recognizer.recognize_pcm(pcm), pcm) for command, pcm in takes),
-                         recognizer.fixed)
+def enrol_pcm(recognizer: PcmRecognizer, takes: Iterable[tuple[Intent, bytes]], *,
+              adapt: bool = True) -> VoiceEnrolment:
+    """Adapt the model to the speaker of these (prompted command, PCM) takes, recognise them with it, and fit.
+
+    ``adapt``: estimate the participant's MLLR transform from the takes
+    (:mod:`interfaces.voice.adaptation`) and recognise the takes with the
+    adapted model; False: the unadapted model, no transform. Raises as
+    :func:`fit_enrolment`.
+    """
+    takes = list(takes)
+    transform = recognizer.speaker_transform(takes) if adapt else None
+    return fit_enrolment(((c, recognizer.measure_pcm(pcm, transform), pcm) for c, pcm in takes),
+                         recognizer.fixed, transform)
 
 
 def record_enrolment(
-    recognizer: SphinxCommandRecognizer,
+    recognizer: PcmRecognizer,
     capture: Callable[[], Any],
     prompt: Callable[[Intent, int, int], None],
     *,
@@ -340,8 +384,9 @@ def record_enrolment(
 
     Parameters
     ----------
-    recognizer : SphinxCommandRecognizer
-        Used with its fixed thresholds (an enrolment applied to it does not
+    recognizer : PcmRecognizer
+        A :class:`~interfaces.voice.recognizer.SphinxCommandRecognizer`, used
+        with its fixed thresholds (an enrolment applied to it does not
         change the confidences).
     capture : callable
         Returns the next utterance as a SpeechRecognition ``AudioData``
