@@ -74,6 +74,11 @@ Schedule = list[tuple[float, Intent | None]]
 def bench_schedule(duration_s: float, rng: np.random.Generator) -> tuple[Schedule, list[float]]:
     """Random holds of 2 to 6 s with a release and re-grip every 20 to 40 s.
 
+    Every scored hold is whole: a hold the stream's end would cut short is
+    not held (the hand stays in neutral, or in the hold before it when that
+    was neutral), so no hold counts as missed for lack of time. The draws
+    are the same either way, so every earlier hold and frame is unchanged.
+
     Returns
     -------
     schedule : list of (start_s, intent or None)
@@ -91,9 +96,15 @@ def bench_schedule(duration_s: float, rng: np.random.Generator) -> tuple[Schedul
         t += REGRIP_NEUTRAL_S
         current: Intent = Intent.NEUTRAL
         while t < min(placement_end, duration_s):
+            previous = current
             current = [i for i in INTENT_LABELS if i is not current][int(rng.integers(len(INTENT_LABELS) - 1))]
-            schedule.append((t, current))
-            t += float(rng.uniform(2.0, 6.0))
+            length = float(rng.uniform(2.0, 6.0))
+            if t + length > duration_s:  # cut by the stream's end: not held
+                if previous is not Intent.NEUTRAL:
+                    schedule.append((t, Intent.NEUTRAL))
+            else:
+                schedule.append((t, current))
+            t += length
         if t < duration_s:
             schedule.append((t, None))
             t += float(rng.uniform(0.5, 1.0))

@@ -30,6 +30,16 @@ def test_bench_schedule_holds_change_and_the_hand_regrips() -> None:
             assert 2.0 <= end - start <= 6.0 and following is not intent
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_bench_schedule_never_cuts_a_command_hold_at_the_stream_end(seed: int) -> None:
+    duration = 60.0
+    schedule, _ = bench_schedule(duration, np.random.default_rng(seed))
+    ends = [s for s, _ in schedule[1:]] + [duration]
+    for (start, intent), end in zip(schedule, ends, strict=True):
+        if intent is not None and intent is not N:
+            assert 2.0 <= end - start <= 6.0, (start, intent, end)
+
+
 def test_score_stream_by_hand() -> None:
     schedule = [(0.0, N), (2.0, L), (5.0, X), (7.0, None), (7.5, N), (9.5, R)]
     regrips = [0.0, 7.5]
