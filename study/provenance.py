@@ -4,7 +4,8 @@ Each run of a session (the first, and each ``--resume``) appends one record to
 ``session.json``'s ``provenance`` list:
 
 - ``tacnav_version``, ``git_commit`` (the checkout's ``HEAD``, ``+dirty`` when
-  it has uncommitted changes, or ``"unknown"``), ``python``, ``os``,
+  it has uncommitted changes, or ``"unknown"``, also for code installed
+  inside another repository), ``python``, ``os``,
   ``dependencies`` (versions of the key packages, ``"not installed"``);
 - ``link`` (``sim``, ``dds``, ``ros2``), ``dds_domain`` and ``dds_profile``
   (the Cyclone profile in force) for ``dds``;
@@ -39,8 +40,17 @@ _ROOT = Path(__file__).resolve().parents[1]
 
 
 def git_commit(root: Path = _ROOT) -> str:
-    """The checkout's ``HEAD`` commit (``+dirty`` with uncommitted changes), or ``"unknown"``."""
+    """The checkout's ``HEAD`` commit (``+dirty`` with uncommitted changes), or ``"unknown"``.
+
+    Only a checkout whose top level is ``root`` counts: code installed inside
+    some other repository (a site-packages under a project's ``.venv``) is
+    ``"unknown"``, not that repository's commit.
+    """
     try:
+        top = subprocess.run(["git", "-C", str(root), "rev-parse", "--show-toplevel"], capture_output=True,
+                             text=True, timeout=5, check=True).stdout.strip()
+        if not top or Path(top).resolve() != Path(root).resolve():
+            return "unknown"
         head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
                               timeout=5, check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 import re
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -85,6 +86,19 @@ def test_provenance_of_a_dds_session_with_its_preflight(monkeypatch: pytest.Monk
 
 def test_git_commit_outside_a_checkout_is_unknown(tmp_path: Path) -> None:
     assert git_commit(tmp_path) == "unknown"
+
+
+def test_git_commit_of_code_inside_another_repository_is_unknown(tmp_path: Path) -> None:
+    """An install under some project's checkout (its .venv) must not record that project's commit."""
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@example.org"]
+    subprocess.run([*git, "init", "-q", str(tmp_path)], check=True)
+    (tmp_path / "README").write_text("another project\n")
+    subprocess.run([*git, "-C", str(tmp_path), "add", "README"], check=True)
+    subprocess.run([*git, "-C", str(tmp_path), "commit", "-qm", "x"], check=True)
+    installed = tmp_path / ".venv" / "lib" / "site-packages"
+    installed.mkdir(parents=True)
+    assert re.fullmatch(r"[0-9a-f]{40}", git_commit(tmp_path))  # the project's own checkout
+    assert git_commit(installed) == "unknown"
 
 
 def test_session_log_keeps_the_console_quiet(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
