@@ -45,7 +45,7 @@ log = logging.getLogger(__name__)
 
 
 class _CaptureSources:
-    """Opens the stream of each calibration capture (a redo opens another); the last one is closed at the end.
+    """Opens the stream of each calibration capture (a redo opens another, after closing the one before).
 
     Parameters
     ----------
@@ -58,6 +58,7 @@ class _CaptureSources:
         self.last: TactileSource | None = None
 
     def __call__(self, intents: Sequence[Intent] | None) -> Iterator[TactileFrame]:
+        self.close()  # a redo's capture: the previous one is over, release its port first
         self.last = self._open(intents)
         return iter(self.last)
 

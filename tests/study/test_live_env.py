@@ -8,7 +8,7 @@ import pytest
 
 from study.bag import BagRecorder
 from study.calibration import CalibrationResult
-from study.live_env import LiveEnvironment
+from study.live_env import LiveEnvironment, _CaptureSources
 from study.protocol import load_protocol
 from study.storage import EventLog, TsvAppender, read_events
 from study.trial import TRAJECTORY_COLUMNS, TrialRecorder, TrialSetup, open_trajectory, run_trial
@@ -255,3 +255,32 @@ def test_threaded_feed_reports_a_reader_bug_as_a_sensor_fault(caplog: pytest.Log
         feed.frames(0.0)
     assert any("tactile reader thread failed" in r.message and r.exc_info for r in caplog.records)
     feed.close()
+
+
+def test_a_calibration_redo_releases_the_first_captures_sensor_port() -> None:
+    """Each capture (the first, then a redo) opens the sensor; the earlier port is closed before the next opens."""
+    import os
+    import tty
+
+    from interfaces.tactile.serial_sensor import SerialTactileSensor
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    opened: list[SerialTactileSensor] = []
+
+    def open_sensor(intents: object) -> SerialTactileSensor:
+        opened.append(SerialTactileSensor(os.ttyname(slave)))
+        return opened[-1]
+
+    sources = _CaptureSources(open_sensor)
+    try:
+        sources(None)
+        sources(None)  # the redo of one intent
+        assert [sensor._port.is_open for sensor in opened] == [False, True]
+        sources.close()
+        assert not opened[1]._port.is_open
+    finally:
+        for sensor in opened:
+            sensor.close()
+        os.close(master)
+        os.close(slave)
