@@ -47,15 +47,13 @@ def git_commit(root: Path = _ROOT) -> str:
     ``"unknown"``, not that repository's commit.
     """
     try:
-        top = subprocess.run(["git", "-C", str(root), "rev-parse", "--show-toplevel"], capture_output=True,
-                             text=True, timeout=5, check=True).stdout.strip()
-        if not top or Path(top).resolve() != Path(root).resolve():
+        top, head = subprocess.run(["git", "-C", str(root), "rev-parse", "--show-toplevel", "HEAD"],
+                                   capture_output=True, text=True, timeout=5, check=True).stdout.split("\n")[:2]
+        if Path(top).resolve() != Path(root).resolve():
             return "unknown"
-        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                              timeout=5, check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
                                capture_output=True, text=True, timeout=5, check=True).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
+    except (OSError, subprocess.SubprocessError, ValueError):  # ValueError: not the two lines asked for
         return "unknown"
     return f"{head}+dirty" if dirty else (head or "unknown")
 
