@@ -35,6 +35,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import softmax
 
 from interfaces.tactile.evidence import EvidenceFilter
 from interfaces.types import INTENT_LABELS, Intent
@@ -174,14 +175,6 @@ class AsymmetricFilter:
         return tuple(self._buf)
 
 
-def _softmax(scores: NDArray[np.floating]) -> NDArray[np.float64]:
-    z = np.asarray(scores, dtype=np.float64)
-    z = z - z.max()
-    e = np.exp(z)
-    p: NDArray[np.float64] = e / e.sum()
-    return p
-
-
 class HysteresisFilter:
     """Probability smoothing with hysteresis.
 
@@ -259,7 +252,7 @@ class HysteresisFilter:
             if s.shape != (len(INTENT_LABELS),) or not np.all(np.isfinite(s)):
                 q[Intent.NEUTRAL.label] = 1.0
             else:
-                q = _softmax(self.temperature * s)
+                q = softmax(self.temperature * s)
         self._p = (1.0 - self.alpha) * self._p + self.alpha * q
         if self._held is not None and self._p[self._held.label] < self.exit:
             self._held = None

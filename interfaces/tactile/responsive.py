@@ -50,6 +50,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
+from scipy.special import softmax
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.model_selection import StratifiedGroupKFold
 from sklearn.pipeline import Pipeline
@@ -85,18 +86,11 @@ RESPONSIVE_GRID: SearchGrid = {
 }
 
 
-def _softmax(z: NDArray[np.float64]) -> NDArray[np.float64]:
-    z = z - z.max(axis=1, keepdims=True)
-    e = np.exp(z)
-    out: NDArray[np.float64] = e / e.sum(axis=1, keepdims=True)
-    return out
-
-
 def _fit_temperature(margins: NDArray[np.float64], y: NDArray[np.int64]) -> float:
     """The factor ``a`` minimising the log loss of ``softmax(a * margins)`` on out-of-fold margins."""
 
     def loss(a: float) -> float:
-        p = _softmax(a * margins)[np.arange(len(y)), y]
+        p = softmax(a * margins, axis=1)[np.arange(len(y)), y]
         return float(-np.mean(np.log(np.maximum(p, 1e-12))))
 
     return float(minimize_scalar(loss, bounds=(0.05, 50.0), method="bounded").x)
@@ -255,7 +249,9 @@ class ResponsiveIntentModel(ClassifierMixin, BaseEstimator):
         return np.maximum(out, -1e3)
 
     def _probabilities(self, pipe: Pipeline, X: ArrayLike, temperature: float, n: int) -> NDArray[np.float64]:  # noqa: N803
-        return _softmax(temperature * pairwise_margins(pipe.decision_function(X), n))
+        margins = pairwise_margins(pipe.decision_function(X), n)
+        probabilities: NDArray[np.float64] = softmax(temperature * margins, axis=1)
+        return probabilities
 
     def decision_function(self, X: ArrayLike) -> NDArray[np.float64]:  # noqa: N803
         """Calibrated probabilities per decoder window, shape (n, 11).
