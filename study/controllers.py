@@ -11,7 +11,8 @@ To add an interface (say head tracking): write its controller and config
 dataclass under ``interfaces/`` (``from_mapping(table)`` reads the condition's
 table), its builders in ``study/devices.py`` (a live one and a simulated one,
 the simulated one with an actor in ``study/sim/actors.py`` that drives it like
-a participant), and add one entry below.
+a participant), and add one entry below (with the devices its live trial
+reads, so the session's preflight checks them).
 """
 
 from __future__ import annotations
@@ -47,11 +48,17 @@ class ControllerKind:
     simulated : callable
         ``simulated(request) -> TrialParts``: the real controller driven by the
         simulated participant.
+    devices : frozenset of str
+        The devices a live trial of this kind reads, among the preflight's
+        :data:`~study.preflight.DEVICES` (``"sensor"``, ``"joystick"``,
+        ``"microphone"``); the session's preflight checks these before the
+        first trial. Empty for a kind that needs none of them.
     """
 
     config: Callable[[], ConfigType]
     live: Callable[[TrialRequest, LiveDevices], TrialParts]
     simulated: Callable[[SimRequest], TrialParts]
+    devices: frozenset[str] = frozenset()
 
 
 def _tactile_config() -> ConfigType:
@@ -73,9 +80,9 @@ def _voice_config() -> ConfigType:
 
 
 CONTROLLERS: dict[str, ControllerKind] = {
-    "tactile": ControllerKind(_tactile_config, devices.live_tactile, devices.sim_tactile),
-    "joystick": ControllerKind(_joystick_config, devices.live_joystick, devices.sim_joystick),
-    "voice": ControllerKind(_voice_config, devices.live_voice, devices.sim_voice),
+    "tactile": ControllerKind(_tactile_config, devices.live_tactile, devices.sim_tactile, frozenset({"sensor"})),
+    "joystick": ControllerKind(_joystick_config, devices.live_joystick, devices.sim_joystick, frozenset({"joystick"})),
+    "voice": ControllerKind(_voice_config, devices.live_voice, devices.sim_voice, frozenset({"microphone"})),
 }
 """The controllers by their fixed names."""
 

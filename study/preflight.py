@@ -24,7 +24,10 @@ from typing import Any
 from study import preflight_checks as checks
 from study.preflight_report import FAIL, PASS, WARN, CheckResult, PreflightReport
 
-__all__ = ["FAIL", "PASS", "WARN", "CheckResult", "PreflightReport", "PreflightRequest", "devices_for", "run_preflight"]
+__all__ = [
+    "DEVICES", "FAIL", "PASS", "WARN", "CheckResult", "PreflightReport", "PreflightRequest", "devices_for",
+    "run_preflight",
+]
 
 log = logging.getLogger(__name__)
 
@@ -57,14 +60,23 @@ class PreflightRequest:
     out: Path = Path(".")
 
 
+#: The devices the preflight can check, by the names controllers give them.
+DEVICES: tuple[str, ...] = ("sensor", "joystick", "microphone")
+
+
 def devices_for(protocol: Any, conditions: Sequence[str], *, calibrated: bool = False) -> dict[str, bool]:
-    """Which devices a session with ``conditions`` still to run needs: sensor, joystick, microphone."""
-    kinds = {protocol.condition(c)["controller"] for c in conditions}
-    return {
-        "sensor": "tactile" in kinds or not calibrated,
-        "joystick": "joystick" in kinds,
-        "microphone": "voice" in kinds,
-    }
+    """Which of :data:`DEVICES` a session with ``conditions`` still to run needs.
+
+    Each condition's controller says which devices its live trial reads
+    (:attr:`study.controllers.ControllerKind.devices`); the sensor is also
+    needed while the participant is not calibrated (the calibration reads it).
+    """
+    from study.controllers import controller_kind
+
+    needed: set[str] = set() if calibrated else {"sensor"}
+    for condition in conditions:
+        needed |= controller_kind(protocol.condition(condition)["controller"]).devices
+    return {device: device in needed for device in DEVICES}
 
 
 def _threaded(checks: Sequence[tuple[str, Callable[[], CheckResult]]]) -> list[CheckResult]:

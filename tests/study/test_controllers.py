@@ -159,3 +159,28 @@ def test_a_fourth_controller_is_one_registry_entry(tmp_path: Path, monkeypatch: 
     assert out.reason == "returned"
     phases = [e["name"] for e in read_events(tmp_path / "e.jsonl") if e["kind"] == "phase"]
     assert phases == ["start", "reached_table", "picked_bottle", "returned"]
+
+
+def test_the_preflight_checks_the_devices_each_remaining_condition_names(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Devices come from the registry entries of the conditions still to run, not from their names."""
+    from study.controllers import ControllerKind
+    from study.preflight import devices_for
+
+    pilot = load_protocol(PILOT)
+    assert devices_for(pilot, ["tactile", "joystick", "voice"], calibrated=True) == {
+        "sensor": True, "joystick": True, "microphone": True}
+    assert devices_for(pilot, ["voice"], calibrated=True) == {"sensor": False, "joystick": False, "microphone": True}
+    assert devices_for(pilot, ["voice"], calibrated=False)["sensor"]  # the calibration still reads the sensor
+    assert devices_for(pilot, [], calibrated=True) == {"sensor": False, "joystick": False, "microphone": False}
+
+    joystick = CONTROLLERS["joystick"]
+    monkeypatch.setitem(CONTROLLERS, "head_tracking", ControllerKind(
+        lambda: _HeadTrackingConfig, joystick.live, joystick.simulated, frozenset({"microphone"})))
+    path = tmp_path / "p.toml"
+    path.write_text(PILOT.read_text().replace('controller = "joystick"', 'controller = "head_tracking"', 1))
+    protocol = load_protocol(path)
+    # the condition called "joystick" now runs a kind that reads the microphone and no stick
+    assert devices_for(protocol, ["joystick"], calibrated=True) == {
+        "sensor": False, "joystick": False, "microphone": True}
