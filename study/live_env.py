@@ -30,7 +30,7 @@ from interfaces.types import Intent, RobotLink, TactileFrame, TactileSource
 from study.calibration import CalibrationResult, run_calibration
 from study.controllers import controller_kind
 from study.devices import TrainedCalibration, TrialParts, TrialRequest
-from study.errors import RatingError, UsageError
+from study.errors import CalibrationError, RatingError, UsageError
 from study.live import LiveView
 from study.registry import StudyFolder
 from study.storage import atomic_write
@@ -302,8 +302,14 @@ class LiveEnvironment:
         report = Path(calibration.paths["report"])
         tare_file = report.with_name(report.name.replace("report.json", "tare.npz"))
         if tare_file.exists():
-            with np.load(tare_file) as data:
-                self._tare = Tare(baseline=data["baseline"], scale=data["scale"])
+            try:
+                with np.load(tare_file) as data:
+                    self._tare = Tare(baseline=data["baseline"], scale=data["scale"])
+            except (OSError, ValueError, KeyError) as exc:
+                raise CalibrationError(
+                    f"tare file {tare_file} cannot be read as a tare ({type(exc).__name__}): expected the .npz of "
+                    "'baseline' and 'scale' arrays that the calibration writes; calibrate the participant again"
+                ) from exc
 
     def tactile_feed(self, calibration: TrainedCalibration) -> ThreadedFeed:
         """The tactile sensor (with the calibration's tare), read by a thread (:class:`~study.devices.LiveDevices`)."""
@@ -339,12 +345,26 @@ class LiveEnvironment:
         return self._clock
 
     def trial(self, condition: str, clock: Clock, sink: EventSink, calibration: CalibrationResult) -> TrialParts:
-        """The robot link, the condition's real controller and the experimenter console."""
-        link = self._open_link(condition, sink)
-        console = self._console(condition)
+        """The robot link, the condition's real controller and the experimenter console.
+
+        If the controller cannot be built (a device missing, a bad tare file),
+        the console and the link opened for the trial are closed (the link
+        publishes zero and stops republishing) before the error propagates.
+        """
         kind = controller_kind(self.protocol.condition(condition)["controller"])
-        return with_console(kind.live(TrialRequest(self.protocol, condition, clock, link, sink, calibration), self),
-                            console)
+        link = self._open_link(condition, sink)
+        try:
+            console = self._console(condition)
+        except BaseException:
+            link.close()
+            raise
+        try:
+            parts = kind.live(TrialRequest(self.protocol, condition, clock, link, sink, calibration), self)
+        except BaseException:
+            console.close()
+            link.close()
+            raise
+        return with_console(parts, console)
 
     def voice_enrolment(self, condition: str, calibration: TrainedCalibration, sink: EventSink) -> Any:
         """The participant's voice enrolment, or None for the fixed thresholds (:mod:`study.voice_enrolment`)."""

@@ -284,3 +284,31 @@ def test_a_calibration_redo_releases_the_first_captures_sensor_port() -> None:
             sensor.close()
         os.close(master)
         os.close(slave)
+
+
+def test_a_trial_whose_controller_cannot_be_built_closes_its_link(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A tactile trial with a corrupt tare file: the error propagates, the link opened for it stops and closes."""
+    from interfaces.events import EventRecorder
+    from study.errors import CalibrationError
+
+    calib = tmp_path / "calib"
+    calib.mkdir()
+    (calib / "sub-P01_tare.npz").write_bytes(b"not a numpy archive")
+    env = LiveEnvironment(load_protocol(PILOT), robot="sim", sensor="/dev/tacnav-no-such-port")
+    opened = []
+    open_link = env._open_link
+
+    def spy(condition: str, sink: object) -> object:
+        opened.append(open_link(condition, sink))  # the real simulated link, recorded
+        return opened[-1]
+
+    monkeypatch.setattr(env, "_open_link", spy)
+    calibration = _calibration(paths={"report": calib / "sub-P01_report.json"})
+    unreadable = r"tare file .*sub-P01_tare\.npz cannot be read as a tare .*expected the \.npz"
+    with pytest.raises(CalibrationError, match=unreadable):
+        env.trial("tactile", env.trial_clock(), EventRecorder(), calibration)
+    assert len(opened) == 1
+    link = opened[0]
+    assert link.gate.closed and link.output.linear == 0.0 and link.output.angular == 0.0
