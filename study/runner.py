@@ -34,7 +34,7 @@ from interfaces.events import EventSink
 from study.bag import BagRecorder, recover_bag
 from study.calibration import CalibrationResult, load_model
 from study.devices import TrialParts
-from study.errors import DataRefusalError, ParticipantWithdrawnError, SessionStateError
+from study.errors import CalibrationError, DataRefusalError, ParticipantWithdrawnError, SessionStateError
 from study.protocol import Protocol as StudyProtocol
 from study.registry import StudyFolder
 from study.session import Session, SessionModel, State
@@ -166,11 +166,30 @@ def _calibration_files(layout: StudyLayout, pid: str) -> dict[str, Path]:
 
 
 def _load_calibration(paths: dict[str, Path]) -> CalibrationResult:
-    """The participant's calibration as saved: what every trial uses, in a resumed session or not."""
-    with np.load(paths["windows"]) as windows:
-        X, y, t_start = windows["X"], windows["y"], windows["t_start"]  # noqa: N806
-    report = json.loads(paths["report"].read_text())
+    """The participant's calibration as saved: what every trial uses, in a resumed session or not.
+
+    Raises
+    ------
+    CalibrationError
+        If the windows or the report cannot be read (one line naming the file).
+    ModelFileError
+        If the model file is not a Tac-Nav classifier.
+    """
+    try:
+        with np.load(paths["windows"]) as windows:
+            X, y, t_start = windows["X"], windows["y"], windows["t_start"]  # noqa: N806
+    except (OSError, ValueError, KeyError) as exc:
+        raise _unreadable(paths["windows"], "the .npz of 'X', 'y' and 't_start'", exc) from exc
+    try:
+        report = json.loads(paths["report"].read_text())
+    except (OSError, ValueError) as exc:
+        raise _unreadable(paths["report"], "the JSON report", exc) from exc
     return CalibrationResult(X, y, t_start, load_model(paths["model"]), report, dict(paths))
+
+
+def _unreadable(path: Path, expected: str, exc: BaseException) -> CalibrationError:
+    return CalibrationError(f"calibration file {str(path)!r} cannot be read ({type(exc).__name__}): expected "
+                            f"{expected} that the calibration writes; calibrate the participant again")
 
 
 def run_participant(
