@@ -75,7 +75,10 @@ class SkinParams:
         Per-trial force of each hold patch, log-normal sigma.
     trial_intent_force_log_std : float
         Per-trial force of each patch an intent adds (how hard this push,
-        pull or twist is), log-normal sigma.
+        pull or twist is), log-normal sigma. The draw belongs to the patch's
+        slot (its index in the intent's patches, :meth:`GripModel.draw_hold`),
+        so intents whose extra patches share a slot are pressed weakly or
+        firmly together within one placement of the hand.
     palm_pressure, finger_pressure, thumb_pressure : float
         The constant hold (palm, fingers, thumb) present in every touching
         state; intents add to it.

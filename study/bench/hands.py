@@ -29,6 +29,14 @@ All keep the grip model's structure (a constant hold plus the intent's
 patches, :meth:`GripModel.stream`), so the decoder and the calibration run
 unchanged; :func:`participant` returns a simulated participant carrying the
 hand.
+
+Two consequences of that structure, measured after the figures were final
+and left as they are (BENCHMARKS.md, "Where the missed holds come from"):
+each placement draws one force per patch slot, so on ``other-hand`` the
+single-contact commands (both turns, speed up) are faint together in a
+placement whose draw is low; on ``third-hand`` the two turns use the same
+two slots, so in a placement where the weaker end is drawn the stronger,
+the two turns swap presses.
 """
 
 from __future__ import annotations
