@@ -12,6 +12,7 @@ terminal (``ask``).
 
 from __future__ import annotations
 
+import contextlib
 import io
 import logging
 import os
@@ -352,18 +353,13 @@ class LiveEnvironment:
         publishes zero and stops republishing) before the error propagates.
         """
         kind = controller_kind(self.protocol.condition(condition)["controller"])
-        link = self._open_link(condition, sink)
-        try:
+        with contextlib.ExitStack() as opened:
+            link = self._open_link(condition, sink)
+            opened.callback(link.close)
             console = self._console(condition)
-        except BaseException:
-            link.close()
-            raise
-        try:
+            opened.callback(console.close)
             parts = kind.live(TrialRequest(self.protocol, condition, clock, link, sink, calibration), self)
-        except BaseException:
-            console.close()
-            link.close()
-            raise
+            opened.pop_all()  # built: the trial closes them
         return with_console(parts, console)
 
     def voice_enrolment(self, condition: str, calibration: TrainedCalibration, sink: EventSink) -> Any:
